@@ -1,0 +1,47 @@
+cmake_minimum_required(VERSION 3.25)
+project(jamix VERSION 0.1.0 LANGUAGES CXX)
+
+# Release with optimisation unless the user asks otherwise: DEM runs are long.
+if(NOT CMAKE_BUILD_TYPE AND NOT CMAKE_CONFIGURATION_TYPES)
+  set(CMAKE_BUILD_TYPE Release CACHE STRING "Build type" FORCE)
+endif()
+
+set(CMAKE_CXX_STANDARD 20)
+set(CMAKE_CXX_STANDARD_REQUIRED ON)
+set(CMAKE_CXX_EXTENSIONS OFF)
+set(CMAKE_EXPORT_COMPILE_COMMANDS ON)
+
+option(JAMIX_BUILD_TESTS "Build the GoogleTest suite" ON)
+option(JAMIX_BUILD_BENCH "Build the benchmarks in bench/" ON)
+option(JAMIX_WERROR "Treat warnings as errors" OFF)
+
+find_package(Eigen3 3.3 REQUIRED NO_MODULE)
+find_package(GSL REQUIRED)
+find_package(Boost 1.74 REQUIRED COMPONENTS graph)
+find_package(tomlplusplus REQUIRED)
+find_package(nlohmann_json 3 REQUIRED)
+find_package(CLI11 REQUIRED)
+find_package(fmt REQUIRED)
+find_package(PkgConfig REQUIRED)
+pkg_check_modules(CAIRO REQUIRED IMPORTED_TARGET cairo)
+find_package(Threads REQUIRED)
+
+# One place for the warning flags every jamix target uses.
+add_library(jamix_warnings INTERFACE)
+target_compile_options(jamix_warnings INTERFACE -Wall -Wextra -Wpedantic
+  $<$<BOOL:${JAMIX_WERROR}>:-Werror>)
+
+add_subdirectory(dem)
+add_subdirectory(arches)
+add_subdirectory(mapping)
+add_subdirectory(study)
+
+if(JAMIX_BUILD_TESTS)
+  find_package(GTest REQUIRED)
+  enable_testing()
+  add_subdirectory(tests)
+endif()
+
+if(JAMIX_BUILD_BENCH)
+  add_subdirectory(bench)
+endif()

@@ -1,0 +1,99 @@
+#pragma once
+// Half Verlet list built from a cell list, with the contact history (LAMMPS's
+// shear displacement) stored beside each entry so the force loop reads it with
+// the partner index. History survives rebuilds, reordering and removal of
+// grains (rebuild's `old_to_new` map).
+//
+// An entry (i, j) with i < j is stored once, in i's row. The partner word packs
+// j with the periodic image that makes x_i - x_j the minimum image in y:
+//   delta_y = y_i - y_j + image_shift(code),  code = partner >> 30.
+// Positions are wrapped into [0, period_y) at each rebuild only, so an entry's
+// image stays valid until the next rebuild.
+
+#include <cstdint>
+#include <span>
+#include <vector>
+
+#include "jamix/dem/particles.hpp"
+#include "jamix/dem/vec3.hpp"
+
+namespace jamix::dem {
+
+struct NeighborListDef {
+  double skin = 0.1;         ///< [d] extra reach beyond contact; rebuild when a grain moved skin/2
+  Vec3 domain_lo{0, 0, 0};   ///< [d] lower corner of the cell grid (grains outside are clamped in)
+  Vec3 domain_hi{1, 1, 1};   ///< [d] upper corner of the cell grid
+  double period_y = 0.0;     ///< [d] periodic length in y, 0 = not periodic
+  double max_radius = 0.575; ///< [d] largest grain radius the list must handle
+  int max_cells = 1 << 22;   ///< cap on grid cells (memory guard for huge domains)
+
+  void validate() const;
+};
+
+class NeighborList {
+ public:
+  static constexpr std::uint32_t kIndexMask = (1u << 30) - 1;
+  static constexpr std::uint32_t kRemoved = 0xffffffffu;
+
+  NeighborList() = default;
+  explicit NeighborList(const NeighborListDef& def);
+
+  /// True when some grain moved more than skin/2 since the last build (or the
+  /// list was never built / was invalidated).
+  bool needs_rebuild(std::span<const Vec3> position) const;
+  void invalidate() { valid_ = false; }
+
+  /// Wraps y into the period, bins grains, builds the half list (frozen-frozen
+  /// pairs excluded) and carries over the history of touching pairs.
+  /// `old_to_new[i_old]` gives the new slot of old grain i_old (kRemoved if it
+  /// is gone); empty means slots did not change.
+  void rebuild(ParticleState& state, std::span<const std::uint32_t> old_to_new = {});
+
+  // Read access for the force loop (CSR layout).
+  std::span<const std::uint32_t> offsets() const { return offsets_; }
+  std::span<const std::uint32_t> partners() const { return partners_; }
+  std::span<Vec3> shear() { return shear_; }
+  std::span<const Vec3> shear() const { return shear_; }
+  /// y shift for a partner's image code (0, +period, -period).
+  const double* image_shifts() const { return image_shift_; }
+  static std::uint32_t index_of(std::uint32_t partner) { return partner & kIndexMask; }
+  static std::uint32_t image_of(std::uint32_t partner) { return partner >> 30; }
+
+  std::size_t entries() const { return partners_.size(); }
+  std::uint64_t builds() const { return builds_; }
+  const NeighborListDef& def() const { return def_; }
+
+  /// History of pair (i, j) as seen from i, or zero if the pair is not listed.
+  Vec3 history(std::uint32_t i, std::uint32_t j) const;
+
+  /// Restores a list saved with the accessors above (checkpoints): the exact
+  /// list, history and build positions, so a resumed run repeats bit for bit.
+  void restore(std::vector<std::uint32_t> offsets, std::vector<std::uint32_t> partners, std::vector<Vec3> shear,
+               std::vector<Vec3> position_at_build, std::uint64_t builds);
+  std::span<const Vec3> position_at_build() const { return position_at_build_; }
+
+  /// Bytes held by the list (capacity, not size), for the memory budget.
+  std::size_t memory_bytes() const;
+
+ private:
+  struct CellGrid;
+  void bin(const ParticleState& state);
+
+  NeighborListDef def_{};
+  double image_shift_[4] = {0, 0, 0, 0};
+  std::vector<std::uint32_t> offsets_{0};
+  std::vector<std::uint32_t> partners_;
+  std::vector<Vec3> shear_;
+  std::vector<Vec3> position_at_build_;
+  bool valid_ = false;
+  std::uint64_t builds_ = 0;
+
+  // Cell-list scratch, kept between builds to avoid reallocation.
+  int ncell_[3] = {1, 1, 1};
+  double cell_inv_[3] = {1, 1, 1};
+  std::vector<std::uint32_t> cell_start_;
+  std::vector<std::uint32_t> cell_grains_;
+  std::vector<std::uint32_t> grain_cell_;
+};
+
+}  // namespace jamix::dem

@@ -1,0 +1,126 @@
+#pragma once
+// The DEM engine: grains, contacts, gravity and time stepping, nothing else.
+//
+// One step of World::step() reads as named stages (Box2D v3 style), each a
+// private member below:
+//   stage_kick_drift      v += dt/2 F/m, x += dt v, w += dt/2 T/I   (fix nve/sphere, first half)
+//   stage_neighbors       rebuild the Verlet list when a grain moved skin/2
+//   stage_contact_forces  clear F, T; Hookean history law over the list
+//   stage_body_forces     gravity on mobile grains
+//   stage_kick            v += dt/2 F/m, w += dt/2 T/I                (fix nve/sphere, second half)
+// Frozen grains (walls, and grains held by a closed valve) have zero inverse
+// mass and inertia: the integrator leaves them at rest and the contact law
+// sees them as infinitely heavy, exactly as LAMMPS's fix freeze.
+
+#include <cstdint>
+#include <functional>
+#include <span>
+#include <string>
+#include <vector>
+
+#include "jamix/dem/contact_law.hpp"
+#include "jamix/dem/neighbor_list.hpp"
+#include "jamix/dem/particles.hpp"
+#include "jamix/dem/snapshot.hpp"
+#include "jamix/dem/vec3.hpp"
+
+namespace jamix::dem {
+
+struct WorldDef {
+  Dimension dimension = Dimension::Three;  ///< spheres (quasi-3D) or disks in the x-z plane
+  Vec3 gravity{0.0, 0.0, -1.0};            ///< [g] acceleration of gravity
+  double dt = 1.0e-4;                      ///< [tau] time step; see time_step.hpp for choosing it
+  ContactParams contact{};                 ///< the contact law's parameters
+  double skin = 0.1;                       ///< [d] Verlet skin
+  Vec3 domain_lo{0, 0, 0};                 ///< [d] region of the cell grid (grains outside still work)
+  Vec3 domain_hi{10, 10, 10};              ///< [d]
+  double period_y = 0.0;                   ///< [d] periodic length in y; 0 = not periodic (must be 0 in 2D)
+  double max_diameter = 1.15;              ///< [d] largest grain diameter that will ever be added
+
+  static WorldDef defaults() { return {}; }
+  /// Throws InputError naming the field, its value and what is allowed.
+  void validate() const;
+};
+
+class World {
+ public:
+  explicit World(const WorldDef& def);
+
+  /// Adds one grain; returns its slot. Throws InputError for a diameter above
+  /// WorldDef::max_diameter or a non-finite position.
+  std::uint32_t add_grain(const GrainDef& grain);
+
+  /// Removes grains by slot (e.g. those that left through an orifice).
+  /// Slots of the remaining grains are compacted, keeping their order; the
+  /// contact history of the remaining pairs is kept.
+  void remove_grains(std::span<const std::uint32_t> slots);
+
+  /// Valve API: freeze holds a grain at rest (v = w = 0, infinite mass for its
+  /// partners); release gives it back its mass and inertia. Wall grains cannot
+  /// be released.
+  void freeze(std::uint32_t slot);
+  void release(std::uint32_t slot);
+
+  /// Computes forces for the current state without advancing the history
+  /// (LAMMPS's setup pass). step() calls it when needed.
+  void setup();
+
+  /// Advances one time step.
+  void step();
+  /// Advances n steps.
+  void run(std::uint64_t steps);
+
+  // State (read-only for analyzers; controllers use the valve API above).
+  const ParticleState& state() const { return state_; }
+  const ParticleInfo& info() const { return info_; }
+  const NeighborList& neighbors() const { return neighbors_; }
+  const WorldDef& def() const { return def_; }
+  std::size_t size() const { return state_.size(); }
+  std::uint64_t step_count() const { return step_; }
+  double time() const { return time_; }
+  double dt() const { return def_.dt; }
+
+  /// Slot of a grain id, or -1.
+  std::int64_t slot_of(std::int64_t id) const;
+
+  /// [m g d] translational + rotational kinetic energy of the mobile grains.
+  double kinetic_energy() const;
+  /// [m d / tau] total momentum of the mobile grains.
+  Vec3 momentum() const;
+  std::size_t mobile_count() const;
+  /// [m] lightest mobile grain, for the stability bound.
+  double lightest_mobile_mass() const;
+
+  /// Snapshot of all grains (dump types: wall grains 2, others 1).
+  Snapshot snapshot() const;
+
+  /// Bytes held per grain (state, bookkeeping, neighbour list with history).
+  std::size_t memory_bytes() const;
+
+  /// Direct write access for engine tests and checkpoint restore only.
+  ParticleState& mutable_state() { return state_; }
+  NeighborList& mutable_neighbors() { return neighbors_; }
+  void restore_clock(std::uint64_t step, double time) { step_ = step; time_ = time; }
+  void set_needs_setup(bool v) { needs_setup_ = v; }
+
+ private:
+  void stage_kick_drift();
+  void stage_neighbors();
+  void stage_contact_forces(bool update_history);
+  void stage_body_forces();
+  void stage_kick();
+  void check_time_step() const;
+
+  WorldDef def_;
+  HookeHistoryLaw law_;
+  ParticleState state_;
+  ParticleInfo info_;
+  NeighborList neighbors_;
+  std::uint64_t step_ = 0;
+  double time_ = 0.0;
+  std::int64_t next_id_ = 1;
+  bool needs_setup_ = true;
+  std::vector<std::uint32_t> pending_old_to_new_;  // slot map for the next rebuild after removals
+};
+
+}  // namespace jamix::dem

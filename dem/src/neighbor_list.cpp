@@ -1,0 +1,227 @@
+#include "jamix/dem/neighbor_list.hpp"
+
+#include <fmt/format.h>
+
+#include <algorithm>
+#include <cmath>
+#include <tuple>
+
+#include "jamix/dem/errors.hpp"
+
+namespace jamix::dem {
+
+void NeighborListDef::validate() const {
+  if (!(skin > 0.0) || !std::isfinite(skin))
+    throw InputError(fmt::format("neighbor skin = {} d: must be a positive number (typical 0.1 to 0.3)", skin));
+  if (!(max_radius > 0.0)) throw InputError(fmt::format("largest grain radius = {} d: must be positive", max_radius));
+  for (int a = 0; a < 3; ++a)
+    if (!(domain_hi[a] >= domain_lo[a]))
+      throw InputError(fmt::format("neighbor grid domain axis {}: upper bound {} below lower bound {}", a,
+                                   domain_hi[a], domain_lo[a]));
+  const double cutoff = 2.0 * max_radius + skin;
+  if (period_y < 0.0) throw InputError(fmt::format("period_y = {}: must be >= 0", period_y));
+  // One periodic image per pair keeps the list simple and exact: a pair can
+  // then never touch through two images at once.
+  if (period_y > 0.0 && period_y < 2.0 * cutoff)
+    throw InputError(fmt::format(
+        "periodic thickness {} d is below twice the neighbour cutoff (2 x (largest diameter {} + skin {}) = {} d): "
+        "a pair could touch through two periodic images; use a thicker silo or a smaller skin",
+        period_y, 2.0 * max_radius, skin, 2.0 * cutoff));
+}
+
+NeighborList::NeighborList(const NeighborListDef& def) : def_(def) {
+  def_.validate();
+  image_shift_[0] = 0.0;
+  image_shift_[1] = def_.period_y;
+  image_shift_[2] = -def_.period_y;
+  image_shift_[3] = 0.0;
+}
+
+bool NeighborList::needs_rebuild(std::span<const Vec3> position) const {
+  if (!valid_ || position.size() != position_at_build_.size()) return true;
+  const double limit_sq = 0.25 * def_.skin * def_.skin;
+  for (std::size_t i = 0; i < position.size(); ++i)
+    if ((position[i] - position_at_build_[i]).squaredNorm() > limit_sq) return true;
+  return false;
+}
+
+void NeighborList::bin(const ParticleState& state) {
+  const double cutoff = 2.0 * def_.max_radius + def_.skin;
+  const std::size_t n = state.size();
+  double extent[3];
+  for (int a = 0; a < 3; ++a) extent[a] = def_.domain_hi[a] - def_.domain_lo[a];
+  if (def_.period_y > 0.0) extent[1] = def_.period_y;
+  long total = 1;
+  for (int a = 0; a < 3; ++a) {
+    ncell_[a] = std::max(1, static_cast<int>(std::floor(extent[a] / cutoff)));
+    total *= ncell_[a];
+  }
+  // Coarsen the grid until it fits the memory guard (correct, only slower).
+  while (total > def_.max_cells) {
+    total = 1;
+    for (int a = 0; a < 3; ++a) {
+      ncell_[a] = std::max(1, ncell_[a] / 2);
+      total *= ncell_[a];
+    }
+  }
+  for (int a = 0; a < 3; ++a) cell_inv_[a] = extent[a] > 0.0 ? ncell_[a] / extent[a] : 0.0;
+
+  const double y0 = def_.period_y > 0.0 ? 0.0 : def_.domain_lo[1];
+  grain_cell_.resize(n);
+  cell_start_.assign(static_cast<std::size_t>(total) + 1, 0);
+  for (std::size_t i = 0; i < n; ++i) {
+    const Vec3& x = state.position[i];
+    auto clamp_cell = [&](double coord, double lo, int a) {
+      const int c = static_cast<int>(std::floor((coord - lo) * cell_inv_[a]));
+      return std::clamp(c, 0, ncell_[a] - 1);
+    };
+    const int cx = clamp_cell(x[0], def_.domain_lo[0], 0);
+    const int cy = clamp_cell(x[1], y0, 1);
+    const int cz = clamp_cell(x[2], def_.domain_lo[2], 2);
+    const std::uint32_t c = static_cast<std::uint32_t>((cz * ncell_[1] + cy) * ncell_[0] + cx);
+    grain_cell_[i] = c;
+    ++cell_start_[c + 1];
+  }
+  for (std::size_t c = 1; c < cell_start_.size(); ++c) cell_start_[c] += cell_start_[c - 1];
+  cell_grains_.resize(n);
+  std::vector<std::uint32_t> fill(cell_start_.begin(), cell_start_.end() - 1);
+  for (std::size_t i = 0; i < n; ++i) cell_grains_[fill[grain_cell_[i]]++] = static_cast<std::uint32_t>(i);
+}
+
+void NeighborList::rebuild(ParticleState& state, std::span<const std::uint32_t> old_to_new) {
+  const std::size_t n = state.size();
+  if (n > kIndexMask) throw InputError(fmt::format("{} grains exceed the neighbour list's limit of {}", n, kIndexMask));
+
+  // 1. Keep the history of touching pairs (non-zero shear), in new slots,
+  //    oriented a < b (the stored shear is seen from the lower slot).
+  struct Kept {
+    std::uint32_t a, b;
+    Vec3 shear;
+  };
+  std::vector<Kept> kept;
+  const std::size_t old_n = offsets_.size() - 1;
+  for (std::size_t i = 0; i < old_n; ++i) {
+    for (std::uint32_t k = offsets_[i]; k < offsets_[i + 1]; ++k) {
+      if (shear_[k].isZero(0.0)) continue;
+      std::uint32_t a = static_cast<std::uint32_t>(i), b = index_of(partners_[k]);
+      if (!old_to_new.empty()) {
+        a = old_to_new[a];
+        b = old_to_new[b];
+        if (a == kRemoved || b == kRemoved) continue;
+      }
+      if (a < b) kept.push_back({a, b, shear_[k]});
+      else kept.push_back({b, a, -shear_[k]});
+    }
+  }
+  std::sort(kept.begin(), kept.end(), [](const Kept& l, const Kept& r) { return std::tie(l.a, l.b) < std::tie(r.a, r.b); });
+
+  // 2. Wrap into the periodic box; images are fixed from here to the next build.
+  const double py = def_.period_y;
+  if (py > 0.0)
+    for (Vec3& x : state.position) x[1] -= py * std::floor(x[1] / py);
+
+  // 3. Cells, then the half list row by row.
+  bin(state);
+  int stencil_y[3];
+  int nsy = 0;
+  offsets_.assign(n + 1, 0);
+  partners_.clear();
+  std::vector<std::uint32_t> row;
+  for (std::size_t i = 0; i < n; ++i) {
+    const std::uint32_t c = grain_cell_[i];
+    const int cx = static_cast<int>(c % ncell_[0]);
+    const int cy = static_cast<int>((c / ncell_[0]) % ncell_[1]);
+    const int cz = static_cast<int>(c / (ncell_[0] * ncell_[1]));
+    // Distinct neighbour layers in y (with 1 or 2 periodic layers, -1 and +1 coincide).
+    nsy = 0;
+    for (int dy = -1; dy <= 1; ++dy) {
+      int y = cy + dy;
+      if (py > 0.0) y = ((y % ncell_[1]) + ncell_[1]) % ncell_[1];
+      else if (y < 0 || y >= ncell_[1]) continue;
+      if (std::find(stencil_y, stencil_y + nsy, y) == stencil_y + nsy) stencil_y[nsy++] = y;
+    }
+    const Vec3 xi = state.position[i];
+    const double ri = state.radius[i];
+    const bool frozen_i = state.is_frozen(i);
+    row.clear();
+    for (int dz = -1; dz <= 1; ++dz) {
+      const int z = cz + dz;
+      if (z < 0 || z >= ncell_[2]) continue;
+      for (int s = 0; s < nsy; ++s) {
+        for (int dx = -1; dx <= 1; ++dx) {
+          const int x = cx + dx;
+          if (x < 0 || x >= ncell_[0]) continue;
+          const std::uint32_t nc = static_cast<std::uint32_t>((z * ncell_[1] + stencil_y[s]) * ncell_[0] + x);
+          for (std::uint32_t q = cell_start_[nc]; q < cell_start_[nc + 1]; ++q) {
+            const std::uint32_t j = cell_grains_[q];
+            if (j <= i) continue;
+            if (frozen_i && state.is_frozen(j)) continue;
+            Vec3 d = xi - state.position[j];
+            std::uint32_t code = 0;
+            if (py > 0.0) {
+              if (d[1] > 0.5 * py) {
+                d[1] -= py;
+                code = 2;
+              } else if (d[1] < -0.5 * py) {
+                d[1] += py;
+                code = 1;
+              }
+            }
+            const double reach = ri + state.radius[j] + def_.skin;
+            if (d.squaredNorm() < reach * reach) row.push_back(j | (code << 30));
+          }
+        }
+      }
+    }
+    std::sort(row.begin(), row.end(), [](std::uint32_t l, std::uint32_t r) { return index_of(l) < index_of(r); });
+    partners_.insert(partners_.end(), row.begin(), row.end());
+    offsets_[i + 1] = static_cast<std::uint32_t>(partners_.size());
+  }
+
+  // 4. Carry the kept history into the new rows (both sorted by (a, b)).
+  shear_.assign(partners_.size(), Vec3::Zero());
+  std::size_t q = 0;
+  for (std::size_t i = 0; i < n && q < kept.size(); ++i) {
+    for (std::uint32_t k = offsets_[i]; k < offsets_[i + 1] && q < kept.size(); ++k) {
+      const std::uint32_t j = index_of(partners_[k]);
+      while (q < kept.size() && std::tie(kept[q].a, kept[q].b) < std::tie(i, j)) ++q;
+      if (q < kept.size() && kept[q].a == i && kept[q].b == j) shear_[k] = kept[q].shear;
+    }
+    while (q < kept.size() && kept[q].a == i) ++q;
+  }
+
+  position_at_build_.assign(state.position.begin(), state.position.end());
+  valid_ = true;
+  ++builds_;
+}
+
+Vec3 NeighborList::history(std::uint32_t i, std::uint32_t j) const {
+  const bool flip = j < i;
+  if (flip) std::swap(i, j);
+  if (i + 1 >= offsets_.size()) return Vec3::Zero();
+  for (std::uint32_t k = offsets_[i]; k < offsets_[i + 1]; ++k)
+    if (index_of(partners_[k]) == j) return flip ? Vec3(-shear_[k]) : shear_[k];
+  return Vec3::Zero();
+}
+
+void NeighborList::restore(std::vector<std::uint32_t> offsets, std::vector<std::uint32_t> partners,
+                           std::vector<Vec3> shear, std::vector<Vec3> position_at_build, std::uint64_t builds) {
+  if (offsets.empty() || offsets.back() != partners.size() || partners.size() != shear.size() ||
+      position_at_build.size() + 1 != offsets.size())
+    throw InputError("checkpoint neighbour list is inconsistent (sizes do not match)");
+  offsets_ = std::move(offsets);
+  partners_ = std::move(partners);
+  shear_ = std::move(shear);
+  position_at_build_ = std::move(position_at_build);
+  builds_ = builds;
+  valid_ = true;
+}
+
+std::size_t NeighborList::memory_bytes() const {
+  return offsets_.capacity() * sizeof(std::uint32_t) + partners_.capacity() * sizeof(std::uint32_t) +
+         shear_.capacity() * sizeof(Vec3) + position_at_build_.capacity() * sizeof(Vec3) +
+         cell_start_.capacity() * sizeof(std::uint32_t) + cell_grains_.capacity() * sizeof(std::uint32_t) +
+         grain_cell_.capacity() * sizeof(std::uint32_t);
+}
+
+}  // namespace jamix::dem

@@ -1,0 +1,304 @@
+#include "jamix/dem/world.hpp"
+
+#include <fmt/format.h>
+
+#include <algorithm>
+#include <cmath>
+#include <numeric>
+
+#include "jamix/dem/errors.hpp"
+#include "jamix/dem/time_step.hpp"
+
+namespace jamix::dem {
+
+void WorldDef::validate() const {
+  contact.validate();
+  if (!(dt > 0.0) || !std::isfinite(dt))
+    throw InputError(fmt::format("integration.dt = {} tau: must be a positive number or \"auto\"", dt));
+  if (!(max_diameter > 0.0))
+    throw InputError(fmt::format("largest grain diameter = {} d: must be positive", max_diameter));
+  if (dimension == Dimension::Two && period_y != 0.0)
+    throw InputError(fmt::format("2D disks move in the x-z plane: period_y must be 0, not {}", period_y));
+  if (!gravity.allFinite()) throw InputError("gravity must be a finite vector");
+  NeighborListDef nd{skin, domain_lo, domain_hi, period_y, 0.5 * max_diameter};
+  nd.validate();
+}
+
+World::World(const WorldDef& def) : def_(def) {
+  def_.validate();
+  law_ = HookeHistoryLaw::from(def_.contact);
+  neighbors_ = NeighborList(NeighborListDef{def_.skin, def_.domain_lo, def_.domain_hi, def_.period_y,
+                                            0.5 * def_.max_diameter});
+}
+
+std::uint32_t World::add_grain(const GrainDef& g) {
+  if (!(g.diameter > 0.0) || g.diameter > def_.max_diameter * (1.0 + 1e-12))
+    throw InputError(fmt::format("grain diameter {} d: must be positive and at most the declared largest diameter {} d",
+                                 g.diameter, def_.max_diameter));
+  if (!g.position.allFinite() || !g.velocity.allFinite() || !g.angular_velocity.allFinite())
+    throw InputError("grain position and velocities must be finite");
+  const double radius = 0.5 * g.diameter;
+  const double mass = g.mass > 0.0 ? g.mass : grain_mass(g.diameter, def_.dimension);
+  Vec3 x = g.position, v = g.velocity, w = g.angular_velocity;
+  if (def_.dimension == Dimension::Two) {  // disks: motion in x-z, rotation about y
+    x[1] = 0.0;
+    v[1] = 0.0;
+    w[0] = w[2] = 0.0;
+  }
+  if (g.wall) v.setZero(), w.setZero();
+  state_.position.push_back(x);
+  state_.velocity.push_back(v);
+  state_.angular_velocity.push_back(w);
+  state_.force.push_back(g.wall ? Vec3::Zero() : Vec3(mass * def_.gravity));
+  state_.torque.push_back(Vec3::Zero());
+  state_.radius.push_back(radius);
+  state_.mass.push_back(mass);
+  state_.inv_mass.push_back(g.wall ? 0.0 : 1.0 / mass);
+  state_.inv_inertia.push_back(g.wall ? 0.0 : 1.0 / (inertia_factor(def_.dimension) * mass * radius * radius));
+  const std::int64_t id = g.id >= 0 ? g.id : next_id_;
+  next_id_ = std::max(next_id_, id + 1);
+  info_.id.push_back(id);
+  info_.color.push_back(g.color);
+  info_.wall.push_back(g.wall ? 1 : 0);
+  neighbors_.invalidate();
+  needs_setup_ = true;
+  return static_cast<std::uint32_t>(state_.size() - 1);
+}
+
+void World::remove_grains(std::span<const std::uint32_t> slots) {
+  if (slots.empty()) return;
+  const std::size_t n = state_.size();
+  std::vector<std::uint32_t> old_to_new(n, 0);
+  for (std::uint32_t s : slots) {
+    if (s >= n) throw InputError(fmt::format("remove_grains: slot {} out of range (size {})", s, n));
+    old_to_new[s] = NeighborList::kRemoved;
+  }
+  std::uint32_t next = 0;
+  for (std::size_t i = 0; i < n; ++i) {
+    if (old_to_new[i] == NeighborList::kRemoved) continue;
+    old_to_new[i] = next;
+    auto move = [&](auto& vec) { vec[next] = vec[i]; };
+    move(state_.position), move(state_.velocity), move(state_.angular_velocity), move(state_.force);
+    move(state_.torque), move(state_.radius), move(state_.mass), move(state_.inv_mass), move(state_.inv_inertia);
+    move(info_.id), move(info_.color), move(info_.wall);
+    ++next;
+  }
+  auto shrink = [&](auto& vec) { vec.resize(next); };
+  shrink(state_.position), shrink(state_.velocity), shrink(state_.angular_velocity), shrink(state_.force);
+  shrink(state_.torque), shrink(state_.radius), shrink(state_.mass), shrink(state_.inv_mass);
+  shrink(state_.inv_inertia), shrink(info_.id), shrink(info_.color), shrink(info_.wall);
+  // Rebuild now, while the slot map is known, so the history follows the grains.
+  neighbors_.rebuild(state_, old_to_new);
+}
+
+void World::freeze(std::uint32_t slot) {
+  state_.velocity[slot].setZero();
+  state_.angular_velocity[slot].setZero();
+  state_.inv_mass[slot] = 0.0;
+  state_.inv_inertia[slot] = 0.0;
+  neighbors_.invalidate();  // frozen-frozen pairs leave the list
+}
+
+void World::release(std::uint32_t slot) {
+  if (info_.wall[slot]) throw InputError(fmt::format("grain {} is a wall grain and cannot be released", info_.id[slot]));
+  const double m = state_.mass[slot], r = state_.radius[slot];
+  state_.inv_mass[slot] = 1.0 / m;
+  state_.inv_inertia[slot] = 1.0 / (inertia_factor(def_.dimension) * m * r * r);
+  state_.force[slot] += m * def_.gravity;  // its force so far lacked gravity
+  neighbors_.invalidate();                 // pairs with other frozen grains come back
+}
+
+void World::check_time_step() const {
+  if (mobile_count() == 0) return;
+  const double m = lightest_mobile_mass();
+  const double bound = stability_bound(def_.contact, m, inertia_factor(def_.dimension));
+  if (def_.dt > bound)
+    throw InputError(fmt::format(
+        "integration.dt = {} tau exceeds the stability bound {:.4g} tau for k_n = {} and the lightest grain "
+        "(mass {:.4g} m); use dt below the bound, or \"auto\" (t_c/{} = {:.4g} tau)",
+        def_.dt, bound, def_.contact.kn, m, kDefaultStepsPerCollision,
+        collision_time(def_.contact, 0.5 * m) / kDefaultStepsPerCollision));
+}
+
+void World::setup() {
+  check_time_step();
+  if (neighbors_.needs_rebuild(state_.position)) neighbors_.rebuild(state_);
+  stage_contact_forces(/*update_history=*/false);
+  stage_body_forces();
+  needs_setup_ = false;
+}
+
+void World::step() {
+  if (needs_setup_) setup();
+  stage_kick_drift();
+  stage_neighbors();
+  stage_contact_forces(/*update_history=*/true);
+  stage_body_forces();
+  stage_kick();
+  ++step_;
+  time_ += def_.dt;
+}
+
+void World::run(std::uint64_t steps) {
+  for (std::uint64_t s = 0; s < steps; ++s) step();
+}
+
+void World::stage_kick_drift() {
+  const double dtf = 0.5 * def_.dt, dt = def_.dt;
+  const std::size_t n = state_.size();
+  Vec3* x = state_.position.data();
+  Vec3* v = state_.velocity.data();
+  Vec3* w = state_.angular_velocity.data();
+  const Vec3* f = state_.force.data();
+  const Vec3* t = state_.torque.data();
+  const double* im = state_.inv_mass.data();
+  const double* ii = state_.inv_inertia.data();
+  for (std::size_t i = 0; i < n; ++i) {
+    v[i] += (dtf * im[i]) * f[i];
+    x[i] += dt * v[i];
+    w[i] += (dtf * ii[i]) * t[i];
+  }
+}
+
+void World::stage_neighbors() {
+  if (neighbors_.needs_rebuild(state_.position)) neighbors_.rebuild(state_);
+}
+
+void World::stage_contact_forces(bool update_history) {
+  const std::size_t n = state_.size();
+  Vec3* f = state_.force.data();
+  Vec3* t = state_.torque.data();
+  std::fill(f, f + n, Vec3::Zero());
+  std::fill(t, t + n, Vec3::Zero());
+
+  const Vec3* x = state_.position.data();
+  const Vec3* v = state_.velocity.data();
+  const Vec3* w = state_.angular_velocity.data();
+  const double* rad = state_.radius.data();
+  const double* im = state_.inv_mass.data();
+  const std::uint32_t* offsets = neighbors_.offsets().data();
+  const std::uint32_t* partners = neighbors_.partners().data();
+  Vec3* shear = neighbors_.shear().data();
+  const double* shift = neighbors_.image_shifts();
+  const double dt = def_.dt;
+
+  for (std::size_t i = 0; i < n; ++i) {
+    const Vec3 xi = x[i];
+    const double ri = rad[i];
+    Vec3 fi = Vec3::Zero(), ti = Vec3::Zero();
+    for (std::uint32_t k = offsets[i]; k < offsets[i + 1]; ++k) {
+      const std::uint32_t p = partners[k];
+      const std::uint32_t j = NeighborList::index_of(p);
+      Vec3 delta = xi - x[j];
+      delta[1] += shift[NeighborList::image_of(p)];
+      const double rsq = delta.squaredNorm();
+      const double radsum = ri + rad[j];
+      if (rsq >= radsum * radsum) {
+        shear[k].setZero();  // apart: the tangential spring is released
+        continue;
+      }
+      const ContactInput in{delta, rsq, ri, rad[j], v[i] - v[j], w[i], w[j], 1.0 / (im[i] + im[j])};
+      const ContactOutput out = hooke_history(law_, in, shear[k], dt, update_history);
+      fi += out.force;
+      f[j] -= out.force;
+      ti -= ri * out.torque_arm;
+      t[j] -= rad[j] * out.torque_arm;
+    }
+    f[i] += fi;
+    t[i] += ti;
+  }
+}
+
+void World::stage_body_forces() {
+  const std::size_t n = state_.size();
+  for (std::size_t i = 0; i < n; ++i)
+    if (state_.inv_mass[i] != 0.0) state_.force[i] += state_.mass[i] * def_.gravity;
+}
+
+void World::stage_kick() {
+  const double dtf = 0.5 * def_.dt;
+  const std::size_t n = state_.size();
+  Vec3* v = state_.velocity.data();
+  Vec3* w = state_.angular_velocity.data();
+  const Vec3* f = state_.force.data();
+  const Vec3* t = state_.torque.data();
+  const double* im = state_.inv_mass.data();
+  const double* ii = state_.inv_inertia.data();
+  for (std::size_t i = 0; i < n; ++i) {
+    v[i] += (dtf * im[i]) * f[i];
+    w[i] += (dtf * ii[i]) * t[i];
+  }
+}
+
+std::int64_t World::slot_of(std::int64_t id) const {
+  for (std::size_t i = 0; i < info_.size(); ++i)
+    if (info_.id[i] == id) return static_cast<std::int64_t>(i);
+  return -1;
+}
+
+double World::kinetic_energy() const {
+  const double factor = inertia_factor(def_.dimension);
+  double e = 0.0;
+  for (std::size_t i = 0; i < state_.size(); ++i) {
+    if (state_.is_frozen(i)) continue;
+    const double m = state_.mass[i], r = state_.radius[i];
+    e += 0.5 * m * state_.velocity[i].squaredNorm() +
+         0.5 * factor * m * r * r * state_.angular_velocity[i].squaredNorm();
+  }
+  return e;
+}
+
+Vec3 World::momentum() const {
+  Vec3 p = Vec3::Zero();
+  for (std::size_t i = 0; i < state_.size(); ++i)
+    if (!state_.is_frozen(i)) p += state_.mass[i] * state_.velocity[i];
+  return p;
+}
+
+std::size_t World::mobile_count() const {
+  std::size_t c = 0;
+  for (std::size_t i = 0; i < state_.size(); ++i) c += state_.is_frozen(i) ? 0 : 1;
+  return c;
+}
+
+double World::lightest_mobile_mass() const {
+  double m = std::numeric_limits<double>::infinity();
+  for (std::size_t i = 0; i < state_.size(); ++i)
+    if (!state_.is_frozen(i)) m = std::min(m, state_.mass[i]);
+  return m;
+}
+
+Snapshot World::snapshot() const {
+  Snapshot s;
+  s.timestep = static_cast<std::int64_t>(step_);
+  s.time = time_;
+  s.box_lo = def_.domain_lo;
+  s.box_hi = def_.domain_hi;
+  if (def_.period_y > 0.0) {
+    s.box_lo[1] = 0.0;
+    s.box_hi[1] = def_.period_y;
+    s.periodic[1] = true;
+  }
+  const std::size_t n = state_.size();
+  s.id = info_.id;
+  s.type.resize(n);
+  for (std::size_t i = 0; i < n; ++i)
+    s.type[i] = static_cast<int>(info_.wall[i] ? DumpType::Frozen : DumpType::Mobile);
+  s.position = state_.position;
+  s.radius = state_.radius;
+  s.velocity = state_.velocity;
+  s.color.assign(info_.color.begin(), info_.color.end());
+  s.has_velocity = true;
+  s.has_color = true;
+  return s;
+}
+
+std::size_t World::memory_bytes() const {
+  auto bytes = [](const auto& v) { return v.capacity() * sizeof(typename std::decay_t<decltype(v)>::value_type); };
+  return bytes(state_.position) + bytes(state_.velocity) + bytes(state_.angular_velocity) + bytes(state_.force) +
+         bytes(state_.torque) + bytes(state_.radius) + bytes(state_.mass) + bytes(state_.inv_mass) +
+         bytes(state_.inv_inertia) + bytes(info_.id) + bytes(info_.color) + bytes(info_.wall) +
+         neighbors_.memory_bytes();
+}
+
+}  // namespace jamix::dem

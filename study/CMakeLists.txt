@@ -1,0 +1,12 @@
+# jamix_study: scenes, protocols, mixing, sweeps, reports; and the jamix command.
+file(GLOB JAMIX_STUDY_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/src/*.cpp)
+list(FILTER JAMIX_STUDY_SOURCES EXCLUDE REGEX ".*/main\\.cpp$")
+add_library(jamix_study STATIC ${JAMIX_STUDY_SOURCES})
+target_include_directories(jamix_study PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
+target_link_libraries(jamix_study
+  PUBLIC jamix_dem jamix_arches jamix_mapping GSL::gsl tomlplusplus::tomlplusplus
+         nlohmann_json::nlohmann_json fmt::fmt PkgConfig::CAIRO
+  PRIVATE jamix_warnings)
+
+add_executable(jamix src/main.cpp)
+target_link_libraries(jamix PRIVATE jamix_study CLI11::CLI11 jamix_warnings)

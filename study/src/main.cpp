@@ -1,0 +1,7 @@
+// The jamix command: see README.md and `jamix --help`.
+#include <iostream>
+
+int main() {
+  std::cout << "jamix\n";
+  return 0;
+}

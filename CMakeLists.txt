@@ -10,6 +10,8 @@ set(CMAKE_CXX_STANDARD 20)
 set(CMAKE_CXX_STANDARD_REQUIRED ON)
 set(CMAKE_CXX_EXTENSIONS OFF)
 set(CMAKE_EXPORT_COMPILE_COMMANDS ON)
+# Executables (jamix, tests, benchmarks) land in build/bin.
+set(CMAKE_RUNTIME_OUTPUT_DIRECTORY ${PROJECT_BINARY_DIR}/bin)
 
 option(JAMIX_BUILD_TESTS "Build the GoogleTest suite" ON)
 option(JAMIX_BUILD_BENCH "Build the benchmarks in bench/" ON)

@@ -1,0 +1,59 @@
+#pragma once
+// Builds the multi-orifice silo of the paper out of grains: side walls and a
+// floor of frozen grains of the largest diameter with gaps for the orifices,
+// and a dilute, non-overlapping lattice of mobile grains to sediment into it.
+//
+// Walls: frozen grains centred one radius outside the inner faces (x = 0,
+// x = L, z = 0), on a lattice of spacing <= 1 d (no grain of d >= 0.85 d can
+// slip through). Orifice k is a gap in the floor: the floor grains nearest to
+// it have their surfaces exactly D apart. While filling, the gaps are plugged
+// by frozen "plug" grains that opening removes.
+
+#include <cstdint>
+#include <random>
+#include <vector>
+
+#include "jamix/dem/silo_geometry.hpp"
+#include "jamix/dem/world.hpp"
+
+namespace jamix::dem {
+
+struct SiloBuildDef {
+  SiloGeometry geometry{};
+  double polydispersity = 0.15;  ///< [-] diameters uniform in [1 - p, 1 + p] d (paper: 0.15)
+  double fill_height = 160.0;    ///< [d] target height of the settled packing H
+  double wall_spacing = 1.0;     ///< [d] centre spacing of wall and floor grains (<= 1 keeps grains in)
+  double lattice_gap = 0.05;     ///< [d] clearance between neighbouring grains in the initial lattice
+  double packing_fraction = 0.0; ///< [-] settled packing fraction used to size the fill; 0 = 0.58 (spheres) or 0.82 (disks)
+  double wall_height = 0.0;      ///< [d] side-wall height; 0 = the initial column's height plus 2 d
+
+  double largest_diameter() const { return 1.0 + polydispersity; }
+  double smallest_diameter() const { return 1.0 - polydispersity; }
+  /// Throws InputError naming the key (silo.*, particles.*), the value and what is allowed.
+  void validate() const;
+};
+
+/// Which slots of a World the builder made, by role.
+struct SiloLayout {
+  std::vector<std::uint32_t> plug_slots;  ///< frozen grains closing the orifices during the fill
+  std::size_t wall_grains = 0;
+  std::size_t mobile_grains = 0;
+  double column_top = 0.0;  ///< [d] top of the initial (dilute) column
+};
+
+/// The World definition for a silo: cell-grid domain, periodic thickness (or 2D),
+/// largest diameter. The caller sets contact parameters and dt.
+WorldDef silo_world_def(const SiloBuildDef& def, double column_top);
+
+/// Height of the dilute column needed to settle to fill_height.
+double initial_column_height(const SiloBuildDef& def);
+
+/// Colour band of a grain at x: band k-1 is centred over orifice k, bands
+/// meet half-way between orifices, the extreme bands reach the walls.
+int color_band(const SiloGeometry& g, double x);
+
+/// Adds walls, floor, plugs and the dilute lattice of mobile grains (random
+/// diameters and small random offsets from `rng`, coloured by band).
+SiloLayout build_silo(World& world, const SiloBuildDef& def, std::mt19937_64& rng);
+
+}  // namespace jamix::dem

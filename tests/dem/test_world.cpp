@@ -1,0 +1,261 @@
+// Engine-level invariants: momentum conservation and Newton's third law,
+// periodic images, history across rebuilds and removals, frozen grains,
+// the 2D mode, the time-step guard and bad input.
+#include <gtest/gtest.h>
+
+#include <random>
+
+#include "jamix/dem/errors.hpp"
+#include "jamix/dem/time_step.hpp"
+#include "jamix/dem/world.hpp"
+
+namespace {
+
+using jamix::Vec3;
+using jamix::dem::Dimension;
+using jamix::dem::GrainDef;
+using jamix::dem::World;
+using jamix::dem::WorldDef;
+
+// A random overlapping cluster, periodic in y, with no gravity and no walls:
+// nothing external acts on it.
+World random_cluster(std::uint64_t seed, int n, double period_y = 4.0) {
+  WorldDef def;
+  def.gravity = Vec3::Zero();
+  def.period_y = period_y;
+  def.domain_lo = Vec3(0, 0, 0);
+  def.domain_hi = Vec3(8, period_y, 8);
+  def.contact.gamma_t = 10.0;
+  World w(def);
+  std::mt19937_64 rng(seed);
+  std::uniform_real_distribution<double> u(0, 1);
+  for (int i = 0; i < n; ++i) {
+    GrainDef g;
+    g.diameter = 0.85 + 0.3 * u(rng);
+    g.position = Vec3(2 + 4 * u(rng), period_y * u(rng), 2 + 4 * u(rng));
+    g.velocity = Vec3(u(rng) - 0.5, u(rng) - 0.5, u(rng) - 0.5);
+    g.angular_velocity = Vec3(u(rng) - 0.5, u(rng) - 0.5, u(rng) - 0.5) * 4.0;
+    w.add_grain(g);
+  }
+  return w;
+}
+
+TEST(World, MomentumIsConservedAndForcesBalance) {
+  World w = random_cluster(7, 120);  // dense enough to have many overlaps
+  w.setup();
+  const Vec3 p0 = w.momentum();
+  double force_scale = 0.0;
+  for (int s = 0; s < 2000; ++s) {
+    w.step();
+    Vec3 total = Vec3::Zero();
+    double sum_abs = 0.0;
+    for (const Vec3& f : w.state().force) total += f, sum_abs += f.norm();
+    force_scale = std::max(force_scale, sum_abs);
+    // Every pair force enters twice with opposite signs: the total is zero up to rounding.
+    ASSERT_LT(total.norm(), 1e-12 * std::max(1.0, sum_abs)) << "step " << s;
+  }
+  EXPECT_GT(force_scale, 100.0);  // contacts really acted
+  const double p_scale = 120 * 0.5;  // ~ n m |v|
+  EXPECT_LT((w.momentum() - p0).norm(), 1e-12 * p_scale);
+}
+
+TEST(World, ForcesDoNotDependOnWhereThePeriodicSeamLies) {
+  // Shifting every grain in y by a fraction of the period changes which pairs
+  // touch through the seam, not the physics.
+  World a = random_cluster(11, 80);
+  World b = random_cluster(11, 80);
+  for (auto& x : b.mutable_state().position) x[1] += 1.7;
+  a.setup(), b.setup();
+  for (int s = 0; s < 200; ++s) a.step(), b.step();
+  for (std::size_t i = 0; i < a.size(); ++i) {
+    EXPECT_LT((a.state().force[i] - b.state().force[i]).norm(), 1e-8 * (1 + a.state().force[i].norm()));
+    EXPECT_LT((a.state().velocity[i] - b.state().velocity[i]).norm(), 1e-10);
+  }
+}
+
+TEST(World, ListIsCompleteAgainstBruteForce) {
+  World w = random_cluster(3, 150);
+  w.setup();
+  w.run(20);  // the list was built at step 0 and is still in use
+  const auto& s = w.state();
+  const double skin = w.def().skin, py = w.def().period_y;
+  int expected = 0, found = 0;
+  for (std::size_t i = 0; i < s.size(); ++i)
+    for (std::size_t j = i + 1; j < s.size(); ++j) {
+      Vec3 d = s.position[i] - s.position[j];
+      d[1] -= py * std::round(d[1] / py);
+      if (d.norm() < s.radius[i] + s.radius[j]) {  // touching now: must be listed
+        ++expected;
+        const auto& nl = w.neighbors();
+        for (auto k = nl.offsets()[i]; k < nl.offsets()[i + 1]; ++k)
+          if (jamix::dem::NeighborList::index_of(nl.partners()[k]) == j) ++found;
+      }
+    }
+  EXPECT_GT(expected, 50);
+  EXPECT_EQ(found, expected);
+  (void)skin;
+}
+
+TEST(World, HistorySurvivesRebuildAndRemoval) {
+  World w = random_cluster(5, 100);
+  w.setup();
+  w.run(200);
+  // Pick a touching pair with history.
+  const auto& nl = w.neighbors();
+  std::uint32_t a = 0, b = 0;
+  Vec3 h = Vec3::Zero();
+  for (std::uint32_t i = 0; i + 1 < nl.offsets().size() && h.isZero(0.0); ++i)
+    for (auto k = nl.offsets()[i]; k < nl.offsets()[i + 1]; ++k)
+      if (!nl.shear()[k].isZero(0.0)) {
+        a = i, b = jamix::dem::NeighborList::index_of(nl.partners()[k]), h = nl.shear()[k];
+        break;
+      }
+  ASSERT_FALSE(h.isZero(0.0));
+  const auto id_a = w.info().id[a], id_b = w.info().id[b];
+  // A forced rebuild keeps it.
+  w.mutable_neighbors().rebuild(w.mutable_state());
+  EXPECT_EQ(w.neighbors().history(a, b), h);
+  // Removing a grain before both shifts their slots; the history follows the ids.
+  w.remove_grains(std::vector<std::uint32_t>{0});
+  const auto na = static_cast<std::uint32_t>(w.slot_of(id_a)), nb = static_cast<std::uint32_t>(w.slot_of(id_b));
+  if (a != 0 && b != 0) {
+    EXPECT_EQ(w.neighbors().history(na, nb), h);
+    EXPECT_EQ(w.neighbors().history(nb, na), Vec3(-h));  // seen from the other grain
+  }
+  EXPECT_EQ(w.size(), 99u);
+}
+
+TEST(World, FrozenGrainsNeverMoveAndReleaseFalls) {
+  WorldDef def;
+  def.domain_hi = Vec3(4, 4, 4);
+  World w(def);
+  GrainDef wall;
+  wall.wall = true;
+  wall.position = Vec3(1, 0, 1);
+  wall.velocity = Vec3(1, 1, 1);  // ignored for walls
+  GrainDef g;
+  g.position = Vec3(3, 0, 3);
+  const auto iw = w.add_grain(wall);
+  const auto ig = w.add_grain(g);
+  w.freeze(ig);
+  w.run(1000);
+  EXPECT_EQ(w.state().position[iw], Vec3(1, 0, 1));
+  EXPECT_EQ(w.state().position[ig], Vec3(3, 0, 3));  // held by a "valve"
+  w.release(ig);
+  w.run(1000);  // 0.1 tau of free fall: z drops by g t^2 / 2 = 0.005
+  EXPECT_NEAR(w.state().position[ig][2], 3.0 - 0.5 * 0.1 * 0.1, 1e-9);
+  EXPECT_THROW(w.release(iw), jamix::InputError);
+}
+
+TEST(World, DisksStayInTheirPlane) {
+  WorldDef def;
+  def.dimension = Dimension::Two;
+  def.domain_hi = Vec3(10, 0, 10);
+  World w(def);
+  std::mt19937_64 rng(9);
+  std::uniform_real_distribution<double> u(0, 1);
+  for (int i = 0; i < 60; ++i) {
+    GrainDef g;
+    g.diameter = 0.85 + 0.3 * u(rng);
+    g.position = Vec3(1 + 8 * u(rng), 0.3, 1 + 8 * u(rng));  // y is dropped for disks
+    g.velocity = Vec3(u(rng) - 0.5, 5.0, u(rng) - 0.5);
+    g.angular_velocity = Vec3(1, u(rng), 1);
+    w.add_grain(g);
+  }
+  EXPECT_DOUBLE_EQ(w.state().mass[0], std::pow(2 * w.state().radius[0], 2));  // area density 4/pi
+  w.run(2000);
+  for (std::size_t i = 0; i < w.size(); ++i) {
+    EXPECT_EQ(w.state().position[i][1], 0.0);
+    EXPECT_EQ(w.state().velocity[i][1], 0.0);
+    EXPECT_EQ(w.state().angular_velocity[i][0], 0.0);
+    EXPECT_EQ(w.state().angular_velocity[i][2], 0.0);
+  }
+}
+
+TEST(World, StepAboveTheStabilityBoundIsRefused) {
+  WorldDef def;
+  def.contact.kn = 2e6;
+  def.dt = 1e-3;  // bound for the lightest grain (d = 0.85) is ~6e-4
+  World w(def);
+  GrainDef g;
+  g.diameter = 0.85;
+  w.add_grain(g);
+  try {
+    w.step();
+    FAIL() << "a step above the bound was accepted";
+  } catch (const jamix::InputError& e) {
+    const std::string msg = e.what();
+    EXPECT_NE(msg.find("integration.dt = 0.001"), std::string::npos) << msg;
+    EXPECT_NE(msg.find("k_n = 2000000"), std::string::npos) << msg;
+    EXPECT_NE(msg.find("lightest grain (mass 0.6141"), std::string::npos) << msg;
+  }
+}
+
+TEST(TimeStep, StabilityBoundIsTheVerletLimit) {
+  // Undamped: dt_max = 2 / omega. Damped: the root of omega^2 dt^2 + 2 gamma dt = 4.
+  EXPECT_DOUBLE_EQ(jamix::dem::oscillator_stability_bound(100.0, 0.0), 0.02);
+  const double dt = jamix::dem::oscillator_stability_bound(100.0, 50.0);
+  EXPECT_NEAR(1e4 * dt * dt + 100.0 * dt, 4.0, 1e-12);
+}
+
+TEST(TimeStep, BoundIsSharp) {
+  // A grain squeezed between two frozen grains is a single oscillator with
+  // omega^2 = 2 k_n / m, the normal mode the bound is computed for (a pair of
+  // equal grains, m_eff = m/2). Undamped, just under the bound it oscillates
+  // with its initial amplitude; just over, the amplitude grows by ~1.5x per
+  // step until the grain is thrown out. (The integrator is tested, not the
+  // guard, so the guard is skipped.)
+  for (double factor : {0.98, 1.02}) {
+    jamix::dem::ContactParams c;
+    c.gamma_n = 0.0;
+    c.mu = 0.0;
+    const double omega = std::sqrt(2.0 * c.kn / 1.0);
+    WorldDef def;
+    def.contact = c;
+    def.gravity = Vec3::Zero();
+    def.dt = factor * jamix::dem::oscillator_stability_bound(omega, 0.0);
+    World w(def);
+    GrainDef left, right, middle;
+    left.wall = right.wall = true;
+    left.position = Vec3(4.0, 0, 4.0);
+    right.position = Vec3(5.8, 0, 4.0);     // both overlaps 0.1 d
+    middle.position = Vec3(4.901, 0, 4.0);  // 0.001 d off centre
+    w.add_grain(left);
+    w.add_grain(right);
+    const auto m = w.add_grain(middle);
+    w.set_needs_setup(false);
+    w.mutable_neighbors().rebuild(w.mutable_state());
+    double max_speed = 0.0;
+    for (int s = 0; s < 400; ++s) {
+      w.step();
+      max_speed = std::max(max_speed, w.state().velocity[m].norm());
+    }
+    // Stable: max speed = omega x 0.001 ~ 0.63 d/tau. Unstable: thrown out at tens of d/tau.
+    if (factor < 1.0) EXPECT_LT(max_speed, 1.0) << "dt = 0.98 x bound";
+    else EXPECT_GT(max_speed, 10.0) << "dt = 1.02 x bound";
+  }
+}
+
+TEST(WorldDef, BadInputNamesTheField) {
+  WorldDef def;
+  def.dt = -1.0;
+  EXPECT_THROW(World{def}, jamix::InputError);
+  def = WorldDef{};
+  def.dimension = Dimension::Two;
+  def.period_y = 3.0;
+  EXPECT_THROW(World{def}, jamix::InputError);
+  def = WorldDef{};
+  def.period_y = 2.0;  // below 2 x (1.15 + 0.1)
+  try {
+    World w(def);
+    FAIL();
+  } catch (const jamix::InputError& e) {
+    EXPECT_NE(std::string(e.what()).find("periodic thickness 2 d"), std::string::npos) << e.what();
+  }
+  World w{WorldDef{}};
+  GrainDef g;
+  g.diameter = 1.3;  // larger than max_diameter = 1.15
+  EXPECT_THROW(w.add_grain(g), jamix::InputError);
+}
+
+}  // namespace

@@ -48,7 +48,7 @@ int run_command(const RunOptions& options, std::ostream& log) {
   dem::WorldDef wdef = dem::silo_world_def(silo, dem::initial_column_height(silo));
   wdef.contact = contact;
   const double m_light = dem::grain_mass(silo.smallest_diameter(), wdef.dimension);
-  wdef.dt = dem::collision_time(contact, 0.5 * m_light) / dem::kDefaultStepsPerCollision;
+  wdef.dt = dem::auto_time_step(contact, m_light);
   dem::World world(wdef);
   const dem::SiloLayout layout = dem::build_silo(world, silo, rng);
   log << fmt::format("jamix: silo of {} orifices, L = {} d, thickness {} d: {} mobile grains, {} wall grains, dt = {:.3g} tau\n",

@@ -6,6 +6,7 @@
 #include <cmath>
 #include <cstdio>
 #include <numbers>
+#include <ostream>
 
 #include "jamix/dem/time_step.hpp"
 #include "jamix/dem/world.hpp"
@@ -77,6 +78,10 @@ struct HeadOnCase {
   double kn;
   bool frozen_partner;
 };
+
+void PrintTo(const HeadOnCase& c, std::ostream* os) {
+  *os << "k_n " << c.kn << (c.frozen_partner ? ", frozen partner" : ", mobile pair");
+}
 
 class HeadOn : public ::testing::TestWithParam<HeadOnCase> {};
 

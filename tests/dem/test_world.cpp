@@ -78,7 +78,7 @@ TEST(World, ListIsCompleteAgainstBruteForce) {
   w.setup();
   w.run(20);  // the list was built at step 0 and is still in use
   const auto& s = w.state();
-  const double skin = w.def().skin, py = w.def().period_y;
+  const double py = w.def().period_y;
   int expected = 0, found = 0;
   for (std::size_t i = 0; i < s.size(); ++i)
     for (std::size_t j = i + 1; j < s.size(); ++j) {
@@ -93,7 +93,6 @@ TEST(World, ListIsCompleteAgainstBruteForce) {
     }
   EXPECT_GT(expected, 50);
   EXPECT_EQ(found, expected);
-  (void)skin;
 }
 
 TEST(World, HistorySurvivesRebuildAndRemoval) {

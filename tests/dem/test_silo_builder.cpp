@@ -1,0 +1,133 @@
+// The silo built out of grains: orifice gaps of the right width, no overlaps
+// in the initial lattice, colour bands centred over the orifices, bad geometry
+// refused by name.
+#include <gtest/gtest.h>
+
+#include <random>
+
+#include "jamix/dem/errors.hpp"
+#include "jamix/dem/silo_builder.hpp"
+
+namespace {
+
+using jamix::Vec3;
+using jamix::dem::SiloBuildDef;
+using jamix::dem::World;
+
+SiloBuildDef small_silo(double thickness) {
+  SiloBuildDef s;
+  s.geometry.orifices = 3;
+  s.geometry.orifice_width = 3.0;
+  s.geometry.spacing = 8.0;
+  s.geometry.edge = 5.0;
+  s.geometry.thickness = thickness;
+  s.fill_height = 8.0;
+  return s;
+}
+
+struct Built {
+  std::unique_ptr<World> world;
+  jamix::dem::SiloLayout layout;
+};
+
+Built build(const SiloBuildDef& s, std::uint64_t seed = 1) {
+  Built b;
+  b.world = std::make_unique<World>(jamix::dem::silo_world_def(s, jamix::dem::initial_column_height(s)));
+  std::mt19937_64 rng(seed);
+  b.layout = jamix::dem::build_silo(*b.world, s, rng);
+  return b;
+}
+
+class SiloBuilder : public ::testing::TestWithParam<double> {};  // thickness: 3 (quasi-3D) or 0 (2D)
+
+TEST_P(SiloBuilder, InitialLatticeHasNoOverlaps) {
+  SiloBuildDef s = small_silo(GetParam());
+  s.polydispersity = 0.3;  // the widest spread the issue asks about
+  const Built b = build(s);
+  const auto& st = b.world->state();
+  const double py = b.world->def().period_y;
+  for (std::size_t i = 0; i < st.size(); ++i) {
+    if (b.world->info().wall[i]) continue;
+    for (std::size_t j = 0; j < st.size(); ++j) {
+      if (j == i) continue;
+      Vec3 d = st.position[i] - st.position[j];
+      if (py > 0) d[1] -= py * std::round(d[1] / py);
+      ASSERT_GE(d.norm(), st.radius[i] + st.radius[j] - 1e-12) << "grains " << i << " and " << j;
+    }
+  }
+  EXPECT_GT(b.layout.mobile_grains, 50u);
+}
+
+TEST_P(SiloBuilder, OrificeGapsAreExactlyD) {
+  SiloBuildDef s = small_silo(GetParam());
+  const Built b = build(s);
+  const auto& st = b.world->state();
+  std::vector<bool> plug(st.size(), false);
+  for (auto p : b.layout.plug_slots) plug[p] = true;
+  for (int k = 1; k <= s.geometry.orifices; ++k) {
+    const double xc = s.geometry.orifice_center(k);
+    double left_face = -1e9, right_face = 1e9;  // nearest floor-grain surfaces either side
+    for (std::size_t i = 0; i < st.size(); ++i) {
+      if (!b.world->info().wall[i] || plug[i] || st.position[i][2] > 0.0) continue;
+      const double x = st.position[i][0], r = st.radius[i];
+      if (x < xc) left_face = std::max(left_face, x + r);
+      else right_face = std::min(right_face, x - r);
+    }
+    EXPECT_NEAR(right_face - left_face, s.geometry.orifice_width, 1e-9) << "orifice " << k;
+    EXPECT_NEAR(0.5 * (right_face + left_face), xc, 1e-9) << "orifice " << k;
+  }
+}
+
+TEST_P(SiloBuilder, ColourBandsAreCentredOverOrifices) {
+  const SiloBuildDef s = small_silo(GetParam());
+  for (int k = 1; k <= s.geometry.orifices; ++k)
+    EXPECT_EQ(jamix::dem::color_band(s.geometry, s.geometry.orifice_center(k)), k - 1);
+  // Boundaries half-way between orifices: 5 + 4 = 9 separates bands 0 and 1.
+  EXPECT_EQ(jamix::dem::color_band(s.geometry, 8.99), 0);
+  EXPECT_EQ(jamix::dem::color_band(s.geometry, 9.01), 1);
+  EXPECT_EQ(jamix::dem::color_band(s.geometry, 0.0), 0);
+  EXPECT_EQ(jamix::dem::color_band(s.geometry, s.geometry.width()), s.geometry.orifices - 1);
+}
+
+INSTANTIATE_TEST_SUITE_P(Thickness, SiloBuilder, ::testing::Values(3.0, 0.0),
+                         [](const auto& info) { return info.param > 0 ? "quasi3D" : "disks2D"; });
+
+TEST(SiloBuilder, SameSeedSameSilo) {
+  const Built a = build(small_silo(3.0), 42), b = build(small_silo(3.0), 42), c = build(small_silo(3.0), 43);
+  EXPECT_EQ(a.world->state().position, b.world->state().position);
+  EXPECT_EQ(a.world->state().radius, b.world->state().radius);
+  EXPECT_NE(a.world->state().radius, c.world->state().radius);
+}
+
+std::string error_of(const SiloBuildDef& s) {
+  try {
+    s.validate();
+  } catch (const jamix::InputError& e) {
+    return e.what();
+  }
+  return "";
+}
+
+TEST(SiloBuilder, BadGeometryIsRefusedByName) {
+  SiloBuildDef s = small_silo(3.0);
+  EXPECT_EQ(error_of(s), "");
+  s.polydispersity = 0.6;  // grains up to 1.6 d in a lattice made for 1 d: refused, never clamped
+  EXPECT_NE(error_of(s).find("particles.polydispersity = 0.6"), std::string::npos) << error_of(s);
+  s = small_silo(3.0);
+  s.geometry.spacing = 3.5;  // orifices of width 3 overlap
+  EXPECT_NE(error_of(s).find("silo.spacing = 3.5"), std::string::npos) << error_of(s);
+  s = small_silo(3.0);
+  s.geometry.orifice_width = 1.0;  // narrower than a grain
+  EXPECT_NE(error_of(s).find("silo.orifice_width = 1"), std::string::npos) << error_of(s);
+  s = small_silo(3.0);
+  s.geometry.edge = 1.0;  // extreme orifice cuts into the wall
+  EXPECT_NE(error_of(s).find("silo.edge = 1"), std::string::npos) << error_of(s);
+  s = small_silo(3.0);
+  s.geometry.thickness = 1.0;  // thinner than the largest grain
+  EXPECT_NE(error_of(s).find("silo.thickness = 1"), std::string::npos) << error_of(s);
+  s = small_silo(3.0);
+  s.fill_height = 2.0;
+  EXPECT_NE(error_of(s).find("silo.fill_height = 2"), std::string::npos) << error_of(s);
+}
+
+}  // namespace

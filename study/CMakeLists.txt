@@ -8,5 +8,13 @@ target_link_libraries(jamix_study
          nlohmann_json::nlohmann_json fmt::fmt PkgConfig::CAIRO
   PRIVATE jamix_warnings)
 
+# The README's default scene is scenes/quickstart.toml, compiled in so that
+# `jamix run` needs no file and the two can never differ.
+file(READ ${PROJECT_SOURCE_DIR}/scenes/quickstart.toml JAMIX_QUICKSTART_TOML)
+file(CONFIGURE OUTPUT ${CMAKE_CURRENT_BINARY_DIR}/generated/quickstart_scene.inc
+     CONTENT "constexpr const char* kQuickstartToml = R\"jamixscene(@JAMIX_QUICKSTART_TOML@)jamixscene\";\n" @ONLY)
+set_property(DIRECTORY APPEND PROPERTY CMAKE_CONFIGURE_DEPENDS ${PROJECT_SOURCE_DIR}/scenes/quickstart.toml)
+target_include_directories(jamix_study PRIVATE ${CMAKE_CURRENT_BINARY_DIR}/generated)
+
 add_executable(jamix src/main.cpp)
 target_link_libraries(jamix PRIVATE jamix_study CLI11::CLI11 jamix_warnings)

@@ -91,6 +91,23 @@ void World::remove_grains(std::span<const std::uint32_t> slots) {
   neighbors_.rebuild(state_, old_to_new);
 }
 
+void World::place(std::uint32_t slot, const Vec3& position, const Vec3& velocity) {
+  Vec3 x = position, v = velocity;
+  if (def_.dimension == Dimension::Two) x[1] = v[1] = 0.0;
+  state_.position[slot] = x;
+  state_.velocity[slot] = v;
+  state_.angular_velocity[slot].setZero();
+  state_.torque[slot].setZero();
+  state_.force[slot] = state_.is_frozen(slot) ? Vec3::Zero() : Vec3(state_.mass[slot] * def_.gravity);
+  neighbors_.invalidate();
+}
+
+void World::renew(std::uint32_t slot, std::int64_t new_id, std::int32_t color) {
+  info_.id[slot] = new_id;
+  info_.color[slot] = color;
+  next_id_ = std::max(next_id_, new_id + 1);
+}
+
 void World::freeze(std::uint32_t slot) {
   state_.velocity[slot].setZero();
   state_.angular_velocity[slot].setZero();

@@ -35,11 +35,12 @@ double free_surface_height(const dem::World& world, double x_lo, double x_hi, do
   return used ? sum / used : 0.0;
 }
 
-FillResult settle(dem::World& world, const FillDef& def, Progress* progress) {
+FillResult settle(dem::World& world, const FillDef& def, Progress* progress,
+                  const std::function<void(const FillResult&)>& after_check, double t_start) {
   def.validate();
   const auto start = std::chrono::steady_clock::now();
   const std::uint64_t first_step = world.step_count();
-  const double t0 = world.time();
+  const double t0 = t_start >= 0.0 ? t_start : world.time();
   const auto steps_per_check = static_cast<std::uint64_t>(std::max(1.0, std::round(def.check_every / world.dt())));
   const double n_mobile = static_cast<double>(std::max<std::size_t>(1, world.mobile_count()));
   FillResult r;
@@ -57,11 +58,14 @@ FillResult settle(dem::World& world, const FillDef& def, Progress* progress) {
       const double done = std::clamp(std::log(ke_first / std::max(r.ke_per_grain, 1e-300)) / span, 0.0, 1.0);
       progress->update(done, fmt::format("t {:.1f} tau, KE/grain {:.2e}", world.time() - t0, r.ke_per_grain));
     }
+    r.time = world.time() - t0;
+    r.steps = world.step_count() - first_step;
     if (r.ke_per_grain < def.ke_threshold) {
       r.settled = true;
       break;
     }
     if (world.time() - t0 >= def.max_time) break;
+    if (after_check) after_check(r);
   }
   r.time = world.time() - t0;
   r.steps = world.step_count() - first_step;

@@ -19,6 +19,8 @@ int main(int argc, char** argv) {
   run_cmd->add_option("--out", run.out, "Output directory")->required();
   run_cmd->add_option("--threads", run.threads, "Worker threads")->check(CLI::Range(1, 256));
   run_cmd->add_flag("--resume", run.resume, "Continue from the last checkpoint in --out");
+  run_cmd->add_option("--fill-cache", run.fill_cache, "Folder of saved fills: reuse a matching one, save new ones");
+  run_cmd->add_flag("--quiet", run.quiet, "No progress lines");
 
   try {
     app.parse(argc, argv);

@@ -55,6 +55,17 @@ class World {
   /// contact history of the remaining pairs is kept.
   void remove_grains(std::span<const std::uint32_t> slots);
 
+  /// Moves a grain to a new place with a new velocity and no spin (feed:
+  /// re-insertion at the free surface). Its contacts are all new.
+  void place(std::uint32_t slot, const Vec3& position, const Vec3& velocity);
+
+  /// Gives slot `slot` a new identity (single-pass feed reuses the slot of a
+  /// grain that left for the new grain that replaces it).
+  void renew(std::uint32_t slot, std::int64_t new_id, std::int32_t color);
+  std::int64_t next_id() const { return next_id_; }
+  std::int64_t take_next_id() { return next_id_++; }
+  void set_next_id(std::int64_t id) { next_id_ = id; }
+
   /// Valve API: freeze holds a grain at rest (v = w = 0, infinite mass for its
   /// partners); release gives it back its mass and inertia. Wall grains cannot
   /// be released.
@@ -99,6 +110,7 @@ class World {
 
   /// Direct write access for engine tests and checkpoint restore only.
   ParticleState& mutable_state() { return state_; }
+  ParticleInfo& mutable_info() { return info_; }
   NeighborList& mutable_neighbors() { return neighbors_; }
   void restore_clock(std::uint64_t step, double time) { step_ = step; time_ = time; }
   void set_needs_setup(bool v) { needs_setup_ = v; }

@@ -4,6 +4,7 @@
 // energy per grain drops below a threshold (paper: 1e-8 m g d).
 
 #include <cstdint>
+#include <functional>
 
 #include "jamix/dem/world.hpp"
 #include "jamix/study/progress.hpp"
@@ -28,9 +29,13 @@ struct FillResult {
   double surface_height = 0.0;  ///< [d] mean height of the free surface
 };
 
-/// Runs the world until settled. Progress (if given) is reported on a log
-/// scale of kinetic energy between the first check and the threshold.
-FillResult settle(dem::World& world, const FillDef& def, Progress* progress = nullptr);
+/// Runs the world until settled, or until world.time() - t_start reaches
+/// max_time. Progress (if given) is reported on a log scale of kinetic energy
+/// between the first check and the threshold. `after_check` (if given) runs
+/// after every check, e.g. to write a checkpoint; a resumed fill passes the
+/// original `t_start` so max_time keeps its meaning.
+FillResult settle(dem::World& world, const FillDef& def, Progress* progress = nullptr,
+                  const std::function<void(const FillResult&)>& after_check = {}, double t_start = -1.0);
 
 /// [d] Mean over x-bins of width `bin` of the top of the highest mobile grain
 /// in the bin: the free-surface height of a packing.

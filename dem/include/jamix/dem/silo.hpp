@@ -1,0 +1,146 @@
+#pragma once
+// The silo at run time: a World with the orifice geometry, exit detection,
+// the feed (single-pass, multipass, none) and valves. It publishes events to
+// observers and knows nothing about arches, colours' meaning or maps.
+//
+// Each Silo::step() is World::step() followed by the silo stages:
+//   stage_exits   grains whose centre fell `exit_depth` below the floor top
+//                 leave through the nearest orifice (efflux event)
+//   stage_feed    single-pass: a new grain of the leaver's colour at the free
+//                 surface of that colour's band; multipass: the same grain
+//                 back at the free surface at its exit x; none: gone
+// Valves (controllers' only handle on the engine): close_orifice(k) freezes
+// the grains in a valve region just above orifice k; open_orifice(k) releases them.
+
+#include <cstdint>
+#include <random>
+#include <string>
+#include <vector>
+
+#include "jamix/dem/silo_builder.hpp"
+#include "jamix/dem/world.hpp"
+
+namespace jamix::dem {
+
+enum class FeedMode { SinglePass, Multipass, None };
+
+/// Scene spelling of a feed mode: "single-pass", "multipass", "none".
+const char* feed_mode_name(FeedMode f);
+
+struct ValveDef {
+  double width = 0.0;   ///< [d] width of the frozen region centred over the orifice; 0 = the orifice width (paper: 3 d)
+  double height = 5.0;  ///< [d] height of the frozen region above the floor top (paper: 5 d)
+};
+
+struct SiloRunDef {
+  FeedMode feed = FeedMode::SinglePass;  ///< how leavers are replaced
+  ValveDef valve{};                      ///< region frozen by a closed valve
+  double exit_depth = 2.0;               ///< [d] a grain whose centre is this far below the floor top has left
+  double insert_clearance = 0.05;        ///< [d] gap left above the pile when a grain is (re)inserted
+  double max_overlap = 0.25;             ///< [-] blow-up guard: largest overlap allowed, as a fraction of r_i + r_j
+  int exit_check_every = 10;             ///< [steps] how often exits are looked for
+
+  void validate() const;
+};
+
+/// A grain left through an orifice.
+struct EffluxEvent {
+  double t;            ///< [tau]
+  std::int64_t id;     ///< grain id
+  int orifice;         ///< counted from 1
+  int color;           ///< colour band (0-based), -1 for none
+  double x_exit;       ///< [d] x when it was found below the floor
+};
+
+/// A grain was put at the free surface (a new grain in single-pass, the same
+/// grain again in multipass).
+struct InsertEvent {
+  double t;          ///< [tau]
+  std::int64_t id;   ///< grain id
+  int color;         ///< colour band
+  Vec3 position;     ///< [d] where it was placed
+  bool reinserted;   ///< true in multipass: same grain, next pass
+};
+
+struct ValveEvent {
+  double t;      ///< [tau]
+  int orifice;   ///< counted from 1
+  bool open;     ///< true: opened; false: closed
+  int grains;    ///< grains frozen (closing) or released (opening)
+};
+
+/// Observers read events; they must not change the silo.
+class SiloObserver {
+ public:
+  virtual ~SiloObserver() = default;
+  virtual void on_efflux(const EffluxEvent&) {}
+  virtual void on_insert(const InsertEvent&) {}
+  virtual void on_valve(const ValveEvent&) {}
+};
+
+class Silo {
+ public:
+  /// Takes a World that build_silo filled (plugs still in) and the layout.
+  Silo(World world, const SiloBuildDef& build, const SiloRunDef& run, SiloLayout layout, std::uint64_t seed);
+
+  /// Removes the plug grains: the orifices open and discharge starts.
+  void remove_plugs();
+  bool plugged() const { return !layout_.plug_slots.empty(); }
+
+  void step();
+  void run(std::uint64_t steps);
+
+  // Valve API.
+  void close_orifice(int k);
+  void open_orifice(int k);
+  bool is_closed(int k) const { return closed_.at(k - 1); }
+
+  void subscribe(SiloObserver* o) { observers_.push_back(o); }
+  void unsubscribe_all() { observers_.clear(); }
+
+  const World& world() const { return world_; }
+  World& mutable_world() { return world_; }
+  const SiloBuildDef& build_def() const { return build_; }
+  const SiloRunDef& run_def() const { return run_; }
+  const SiloGeometry& geometry() const { return build_.geometry; }
+  /// Orifice (1-based) nearest to x.
+  int orifice_at(double x) const;
+  /// Total grains that have left, per orifice (index k-1).
+  const std::vector<std::uint64_t>& exits() const { return exits_; }
+
+  /// Throws SimulationError naming the step, the grain, its position and the
+  /// likely cause when a position or velocity is not finite or two grains
+  /// overlap by more than max_overlap of their radii sum.
+  void check_health() const;
+
+  // Checkpoint support: everything beyond the World that the next step reads.
+  struct State {
+    std::vector<std::uint8_t> closed;                    ///< per orifice
+    std::vector<std::vector<std::int64_t>> valve_grains; ///< ids frozen by each closed valve
+    std::vector<std::uint64_t> exits;                    ///< per orifice
+    std::string rng;                                     ///< std::mt19937_64 state, text
+    std::int64_t next_id;
+    std::uint64_t plugs;                                 ///< plug grains still in place
+  };
+  State save_state() const;
+  void restore_state(const State& s);
+
+ private:
+  void stage_exits();
+  void insert_at_surface(std::uint32_t slot, double x, double y);
+  /// Height at which a grain of radius r centred at (x, y) rests on the pile
+  /// without overlapping any grain (plus the clearance).
+  double resting_height(double x, double y, double r, std::int64_t skip_slot) const;
+
+  World world_;
+  SiloBuildDef build_;
+  SiloRunDef run_;
+  SiloLayout layout_;
+  std::mt19937_64 rng_;
+  std::vector<std::uint8_t> closed_;
+  std::vector<std::vector<std::int64_t>> valve_grains_;
+  std::vector<std::uint64_t> exits_;
+  std::vector<SiloObserver*> observers_;
+};
+
+}  // namespace jamix::dem

@@ -1,0 +1,237 @@
+#include "jamix/dem/silo.hpp"
+
+#include <fmt/format.h>
+
+#include <algorithm>
+#include <cmath>
+#include <sstream>
+#include <unordered_map>
+
+#include "jamix/dem/errors.hpp"
+
+namespace jamix::dem {
+
+const char* feed_mode_name(FeedMode f) {
+  switch (f) {
+    case FeedMode::SinglePass: return "single-pass";
+    case FeedMode::Multipass: return "multipass";
+    case FeedMode::None: return "none";
+  }
+  return "?";
+}
+
+void SiloRunDef::validate() const {
+  if (!(valve.width >= 0.0))
+    throw InputError(fmt::format("valve.width = {} d: must be >= 0 (0 means the orifice width)", valve.width));
+  if (!(valve.height > 0.0))
+    throw InputError(fmt::format("valve.height = {} d: must be positive (the paper freezes 5 d)", valve.height));
+  if (!(exit_depth >= 1.0))
+    throw InputError(fmt::format("exit depth = {} d: must be >= 1 d so a grain has cleared the floor", exit_depth));
+  if (!(max_overlap > 0.0 && max_overlap < 1.0))
+    throw InputError(fmt::format("max_overlap = {}: must lie in (0, 1)", max_overlap));
+  if (exit_check_every < 1) throw InputError(fmt::format("exit_check_every = {}: must be >= 1", exit_check_every));
+}
+
+Silo::Silo(World world, const SiloBuildDef& build, const SiloRunDef& run, SiloLayout layout, std::uint64_t seed)
+    : world_(std::move(world)), build_(build), run_(run), layout_(std::move(layout)), rng_(seed) {
+  build_.validate();
+  run_.validate();
+  const int n = build_.geometry.orifices;
+  closed_.assign(n, 0);
+  valve_grains_.assign(n, {});
+  exits_.assign(n, 0);
+}
+
+int Silo::orifice_at(double x) const {
+  const SiloGeometry& g = build_.geometry;
+  const double k = std::round((x - g.edge) / g.spacing) + 1.0;
+  return static_cast<int>(std::clamp(k, 1.0, static_cast<double>(g.orifices)));
+}
+
+void Silo::remove_plugs() {
+  if (layout_.plug_slots.empty()) return;
+  world_.remove_grains(layout_.plug_slots);
+  layout_.plug_slots.clear();
+}
+
+void Silo::step() {
+  world_.step();
+  if (world_.step_count() % static_cast<std::uint64_t>(run_.exit_check_every) == 0) stage_exits();
+}
+
+void Silo::run(std::uint64_t steps) {
+  for (std::uint64_t s = 0; s < steps; ++s) step();
+}
+
+void Silo::stage_exits() {
+  const ParticleState& s = world_.state();
+  const double z_exit = -run_.exit_depth;
+  std::vector<std::uint32_t> leavers;
+  for (std::uint32_t i = 0; i < s.size(); ++i)
+    if (s.position[i][2] < z_exit && !world_.info().wall[i]) leavers.push_back(i);
+  if (leavers.empty()) return;
+
+  const double t = world_.time();
+  std::vector<std::uint32_t> removed;
+  for (std::uint32_t i : leavers) {
+    const Vec3 x = s.position[i];
+    const EffluxEvent e{t, world_.info().id[i], orifice_at(x[0]), world_.info().color[i], x[0]};
+    ++exits_[e.orifice - 1];
+    for (SiloObserver* o : observers_) o->on_efflux(e);
+    switch (run_.feed) {
+      case FeedMode::None:
+        removed.push_back(i);
+        break;
+      case FeedMode::Multipass:
+        // The same grain, back at the free surface at the x where it left.
+        insert_at_surface(i, x[0], x[1]);
+        break;
+      case FeedMode::SinglePass: {
+        // A new grain of the same colour (and size, keeping the size
+        // distribution) at the free surface of its colour's band.
+        const SiloGeometry& g = build_.geometry;
+        const int c = std::clamp(e.color, 0, g.orifices - 1);
+        const double lo = c == 0 ? 0.0 : g.orifice_center(c) + 0.5 * g.spacing;
+        const double hi = c == g.orifices - 1 ? g.width() : g.orifice_center(c + 1) + 0.5 * g.spacing;
+        const double r = s.radius[i];
+        std::uniform_real_distribution<double> ux(lo + r, hi - r), uy(0.0, g.is_2d() ? 0.0 : g.thickness);
+        const double nx = ux(rng_), ny = uy(rng_);
+        world_.renew(i, world_.take_next_id(), e.color);
+        insert_at_surface(i, nx, ny);
+        break;
+      }
+    }
+  }
+  if (!removed.empty()) world_.remove_grains(removed);
+}
+
+double Silo::resting_height(double x, double y, double r, std::int64_t skip_slot) const {
+  const ParticleState& s = world_.state();
+  const double py = world_.def().period_y;
+  double z = r;  // at least on the floor
+  for (std::size_t j = 0; j < s.size(); ++j) {
+    if (static_cast<std::int64_t>(j) == skip_slot) continue;
+    const double reach = r + s.radius[j];
+    const double dx = x - s.position[j][0];
+    if (std::fabs(dx) >= reach) continue;
+    double dy = y - s.position[j][1];
+    if (py > 0.0) dy -= py * std::round(dy / py);
+    const double h2 = dx * dx + dy * dy;
+    if (h2 >= reach * reach) continue;
+    // Resting on j: centre distance exactly r + r_j.
+    z = std::max(z, s.position[j][2] + std::sqrt(reach * reach - h2));
+  }
+  return z + run_.insert_clearance;
+}
+
+void Silo::insert_at_surface(std::uint32_t slot, double x, double y) {
+  const double r = world_.state().radius[slot];
+  const SiloGeometry& g = build_.geometry;
+  x = std::clamp(x, r, g.width() - r);  // keep clear of the walls
+  const double z = resting_height(x, y, r, slot);
+  world_.place(slot, Vec3(x, y, z), Vec3::Zero());
+  const InsertEvent e{world_.time(), world_.info().id[slot], world_.info().color[slot], world_.state().position[slot],
+                      run_.feed == FeedMode::Multipass};
+  for (SiloObserver* o : observers_) o->on_insert(e);
+}
+
+void Silo::close_orifice(int k) {
+  if (k < 1 || k > build_.geometry.orifices)
+    throw InputError(fmt::format("valve: orifice {} does not exist (the silo has {})", k, build_.geometry.orifices));
+  if (closed_[k - 1]) return;
+  const double xc = build_.geometry.orifice_center(k);
+  const double half = 0.5 * (run_.valve.width > 0.0 ? run_.valve.width : build_.geometry.orifice_width);
+  const ParticleState& s = world_.state();
+  std::vector<std::int64_t>& ids = valve_grains_[k - 1];
+  ids.clear();
+  for (std::uint32_t i = 0; i < s.size(); ++i) {
+    if (world_.info().wall[i] || s.is_frozen(i)) continue;
+    const Vec3& x = s.position[i];
+    if (std::fabs(x[0] - xc) < half && x[2] > 0.0 && x[2] < run_.valve.height) {
+      world_.freeze(i);
+      ids.push_back(world_.info().id[i]);
+    }
+  }
+  closed_[k - 1] = 1;
+  const ValveEvent e{world_.time(), k, false, static_cast<int>(ids.size())};
+  for (SiloObserver* o : observers_) o->on_valve(e);
+}
+
+void Silo::open_orifice(int k) {
+  if (k < 1 || k > build_.geometry.orifices)
+    throw InputError(fmt::format("valve: orifice {} does not exist (the silo has {})", k, build_.geometry.orifices));
+  if (!closed_[k - 1]) return;
+  std::unordered_map<std::int64_t, std::uint32_t> slot;
+  for (std::uint32_t i = 0; i < world_.size(); ++i) slot[world_.info().id[i]] = i;
+  int released = 0;
+  for (std::int64_t id : valve_grains_[k - 1])
+    if (auto it = slot.find(id); it != slot.end()) {
+      world_.release(it->second);
+      ++released;
+    }
+  valve_grains_[k - 1].clear();
+  closed_[k - 1] = 0;
+  const ValveEvent e{world_.time(), k, true, released};
+  for (SiloObserver* o : observers_) o->on_valve(e);
+}
+
+void Silo::check_health() const {
+  const ParticleState& s = world_.state();
+  const auto& info = world_.info();
+  for (std::size_t i = 0; i < s.size(); ++i) {
+    if (!s.position[i].allFinite() || !s.velocity[i].allFinite() || !s.angular_velocity[i].allFinite())
+      throw SimulationError(fmt::format(
+          "step {} (t = {:.6g} tau): grain {} has a non-finite state (position {:.4g} {:.4g} {:.4g}); likely cause: "
+          "the time step is too large for the contact stiffness (k_n = {}, dt = {})",
+          world_.step_count(), world_.time(), info.id[i], s.position[i][0], s.position[i][1], s.position[i][2],
+          world_.def().contact.kn, world_.dt()));
+  }
+  // Largest overlap among the listed pairs.
+  const NeighborList& nl = world_.neighbors();
+  double worst = 0.0;
+  std::size_t wi = 0, wj = 0;
+  for (std::size_t i = 0; i + 1 < nl.offsets().size() && i < s.size(); ++i)
+    for (auto k = nl.offsets()[i]; k < nl.offsets()[i + 1]; ++k) {
+      const auto j = NeighborList::index_of(nl.partners()[k]);
+      if (j >= s.size()) continue;
+      Vec3 d = s.position[i] - s.position[j];
+      d[1] += nl.image_shifts()[NeighborList::image_of(nl.partners()[k])];
+      const double radsum = s.radius[i] + s.radius[j];
+      const double overlap = (radsum - d.norm()) / radsum;
+      if (overlap > worst) worst = overlap, wi = i, wj = j;
+    }
+  if (worst > run_.max_overlap)
+    throw SimulationError(fmt::format(
+        "step {} (t = {:.6g} tau): grains {} and {} overlap by {:.1f} % of their radii sum (guard: {:.0f} %) at "
+        "({:.3f}, {:.3f}, {:.3f}); likely cause: the time step is too large for k_n = {} (dt = {}), or the "
+        "grains are too soft for the load (raise contact.kn)",
+        world_.step_count(), world_.time(), info.id[wi], info.id[wj], 100.0 * worst, 100.0 * run_.max_overlap,
+        s.position[wi][0], s.position[wi][1], s.position[wi][2], world_.def().contact.kn, world_.dt()));
+}
+
+Silo::State Silo::save_state() const {
+  State st;
+  st.closed = closed_;
+  st.valve_grains = valve_grains_;
+  st.exits = exits_;
+  std::ostringstream rng;
+  rng << rng_;
+  st.rng = rng.str();
+  st.next_id = world_.next_id();
+  st.plugs = layout_.plug_slots.size();
+  return st;
+}
+
+void Silo::restore_state(const State& st) {
+  if (st.closed.size() != closed_.size() || st.exits.size() != exits_.size())
+    throw InputError("checkpoint does not match the scene: a different number of orifices");
+  closed_ = st.closed;
+  valve_grains_ = st.valve_grains;
+  exits_ = st.exits;
+  std::istringstream rng(st.rng);
+  rng >> rng_;
+  world_.set_next_id(st.next_id);
+  if (st.plugs == 0) layout_.plug_slots.clear();
+}
+
+}  // namespace jamix::dem

@@ -1,0 +1,44 @@
+#pragma once
+// Valve controllers: they react to the clock and the mean drop and act on the
+// silo only through its valve API (close_orifice / open_orifice).
+//   open        nothing to do (T = 0 in the paper)
+//   controlled  switch_orifices[0] closed first; each time the mean drop since
+//               the last switch reaches T, the closed one opens and the other
+//               closes; the run's natural end is switches x T of drop (paper:
+//               14 periods, each orifice closed and opened 7 times)
+//   random      nothing to do: the orifices jam and unjam by themselves
+//   schedule    the listed actions at their time or drop
+
+#include <vector>
+
+#include <nlohmann/json.hpp>
+
+#include "jamix/dem/silo.hpp"
+#include "jamix/study/scene.hpp"
+
+namespace jamix::study {
+
+class Controller {
+ public:
+  explicit Controller(const ProtocolDef& def);
+
+  /// Valve actions at the start of the discharge (t = 0, drop = 0).
+  void start(dem::Silo& silo);
+  /// Called at every sample; acts when the protocol says so.
+  void update(dem::Silo& silo, double t, double drop);
+  /// The protocol's own end (controlled: all periods done); others never end by themselves.
+  bool finished(double drop) const;
+  /// Periods begun so far (controlled).
+  int period() const { return period_; }
+
+  nlohmann::json save() const;
+  void restore(const nlohmann::json& j);
+
+ private:
+  void set_period(dem::Silo& silo, int p);
+  ProtocolDef def_;
+  int period_ = 0;
+  std::vector<bool> done_;  // schedule entries executed
+};
+
+}  // namespace jamix::study

@@ -1,0 +1,58 @@
+#include "jamix/study/protocol.hpp"
+
+namespace jamix::study {
+
+Controller::Controller(const ProtocolDef& def) : def_(def), done_(def.schedule.size(), false) {}
+
+void Controller::set_period(dem::Silo& silo, int p) {
+  // Even periods close the first orifice, odd ones the second: open first so
+  // that both are never closed together.
+  const int closed = def_.switch_orifices[p % 2], opened = def_.switch_orifices[(p + 1) % 2];
+  silo.open_orifice(opened);
+  silo.close_orifice(closed);
+  period_ = p;
+}
+
+void Controller::start(dem::Silo& silo) {
+  if (def_.kind == ProtocolKind::Controlled) set_period(silo, 0);
+  update(silo, 0.0, 0.0);
+}
+
+void Controller::update(dem::Silo& silo, double t, double drop) {
+  switch (def_.kind) {
+    case ProtocolKind::Open:
+    case ProtocolKind::Random:
+      return;
+    case ProtocolKind::Controlled: {
+      if (def_.T <= 0.0) return;
+      // Period p lasts from drop p T to (p + 1) T; at most one switch per sample.
+      const int p = static_cast<int>(drop / def_.T);
+      if (p > period_ && p < def_.switches) set_period(silo, period_ + 1);
+      return;
+    }
+    case ProtocolKind::Schedule:
+      for (std::size_t i = 0; i < def_.schedule.size(); ++i) {
+        if (done_[i]) continue;
+        const ScheduleEntry& e = def_.schedule[i];
+        const bool due = e.time ? t >= *e.time : drop >= *e.drop;
+        if (!due) continue;
+        if (e.open) silo.open_orifice(e.orifice);
+        else silo.close_orifice(e.orifice);
+        done_[i] = true;
+      }
+      return;
+  }
+}
+
+bool Controller::finished(double drop) const {
+  return def_.kind == ProtocolKind::Controlled && def_.T > 0.0 && drop >= def_.switches * def_.T;
+}
+
+nlohmann::json Controller::save() const { return {{"period", period_}, {"done", done_}}; }
+
+void Controller::restore(const nlohmann::json& j) {
+  period_ = j.at("period").get<int>();
+  done_ = j.at("done").get<std::vector<bool>>();
+}
+
+}  // namespace jamix::study

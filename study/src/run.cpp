@@ -1,0 +1,641 @@
+#include "jamix/study/run.hpp"
+
+#include <fmt/format.h>
+
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+#include <filesystem>
+#include <fstream>
+#include <map>
+#include <numeric>
+#include <nlohmann/json.hpp>
+#include <ostream>
+#include <random>
+#include <sstream>
+
+#include "jamix/arches/events.hpp"
+#include "jamix/dem/checkpoint.hpp"
+#include "jamix/dem/errors.hpp"
+#include "jamix/dem/silo.hpp"
+#include "jamix/study/mixing.hpp"
+#include "jamix/study/plot.hpp"
+#include "jamix/study/progress.hpp"
+#include "jamix/study/protocol.hpp"
+#include "jamix/study/record_file.hpp"
+
+namespace jamix::study {
+
+namespace {
+
+namespace fs = std::filesystem;
+using Clock = std::chrono::steady_clock;
+constexpr int kCheckpointVersion = 1;
+
+double seconds_since(Clock::time_point t0) { return std::chrono::duration<double>(Clock::now() - t0).count(); }
+
+/// Flow rate over a window with its standard error from block means: silo
+/// discharge is not a Poisson process (it is more regular), so the error is
+/// taken from the scatter of the rate over `blocks` equal sub-windows.
+struct Rate {
+  double rate = 0.0, error = 0.0;
+  std::size_t count = 0;
+};
+
+Rate flow_rate(const std::vector<double>& times, double t0, double t1, int blocks = 10) {
+  Rate r;
+  if (!(t1 > t0)) return r;
+  std::vector<double> per_block(blocks, 0.0);
+  const double width = (t1 - t0) / blocks;
+  for (double t : times) {
+    if (t < t0 || t >= t1) continue;
+    ++r.count;
+    per_block[std::min(blocks - 1, static_cast<int>((t - t0) / width))] += 1.0;
+  }
+  r.rate = r.count / (t1 - t0);
+  double ss = 0.0;
+  for (double& b : per_block) {
+    b /= width;
+    ss += (b - r.rate) * (b - r.rate);
+  }
+  r.error = std::sqrt(ss / (blocks - 1) / blocks);
+  return r;
+}
+
+/// Records what the silo publishes: efflux rows, valve events, multipass passes.
+class Recorder : public dem::SiloObserver {
+ public:
+  Recorder(int orifices, bool multipass) : exit_times(orifices), open_since(orifices, -1.0), multipass_(multipass) {}
+
+  void on_efflux(const dem::EffluxEvent& e) override {
+    efflux.write(fmt::format("{:.10g},{},{},{},{:.10g}\n", e.t, e.id, e.orifice, e.color, e.x_exit));
+    exit_times[e.orifice - 1].push_back(e.t);
+    if (!multipass_) return;
+    auto it = entries.find(e.id);
+    if (it == entries.end()) return;
+    passes.write(fmt::format("{},{},{:.10g},{:.10g},{:.10g},{:.10g},{},{}\n", e.id, e.color, it->second.t, e.t,
+                             it->second.x, e.x_exit, state_during(it->second.t, e.t), it->second.first ? 1 : 0));
+    entries.erase(it);
+  }
+  void on_insert(const dem::InsertEvent& e) override {
+    if (multipass_) entries[e.id] = {e.position[0], e.t, false};
+  }
+  void on_valve(const dem::ValveEvent& e) override {
+    arches::Event ev;
+    ev.t = e.t;
+    ev.kind = e.open ? arches::EventKind::ValveOpen : arches::EventKind::ValveClose;
+    ev.orifice = e.orifice;
+    ev.extra = {{"grains", e.grains}};
+    std::ostringstream line;
+    arches::write_event_line(line, ev);
+    events.write(line.str());
+    if (!e.open) {
+      open_since[e.orifice - 1] = e.t;
+    } else if (open_since[e.orifice - 1] >= 0.0) {
+      closures.push_back({e.orifice, open_since[e.orifice - 1], e.t});
+      open_since[e.orifice - 1] = -1.0;
+    }
+  }
+
+  /// Bit k-1 set when orifice k was closed at some time during [t0, t1].
+  std::uint32_t state_during(double t0, double t1) const {
+    std::uint32_t s = 0;
+    for (const Closure& c : closures)
+      if (c.from < t1 && c.to > t0) s |= 1u << (c.orifice - 1);
+    for (std::size_t k = 0; k < open_since.size(); ++k)
+      if (open_since[k] >= 0.0 && open_since[k] < t1) s |= 1u << k;
+    return s;
+  }
+
+  struct Entry {
+    double x, t;
+    bool first;
+  };
+  struct Closure {
+    int orifice;
+    double from, to;
+  };
+
+  RecordFile efflux, events, passes;
+  std::vector<std::vector<double>> exit_times;
+  std::map<std::int64_t, Entry> entries;
+  std::vector<Closure> closures;
+  std::vector<double> open_since;
+
+ private:
+  bool multipass_;
+};
+
+class Runner {
+ public:
+  Runner(const Scene& scene, const RunConfig& config, std::ostream& log)
+      : scene_(scene), config_(config), log_(log), out_(config.out) {}
+
+  int run();
+
+ private:
+  dem::WorldDef world_def() const;
+  void build_fresh();
+  bool load_fill_from_cache();
+  void fill_phase();
+  void begin_discharge();
+  void discharge_phase();
+  void finish();
+  void sample();
+  bool done() const;
+  double mean_down_velocity() const;
+  void write_mixing_row();
+  void write_snapshot(const std::string& tag);
+  void write_picture(const std::string& path);
+  void checkpoint();
+  void resume();
+  std::string path(const std::string& name) const { return (fs::path(out_) / name).string(); }
+  nlohmann::json scene_key() const {
+    nlohmann::json j = scene_.to_json();
+    j.erase("output");
+    j.erase("source");
+    return j;
+  }
+
+  const Scene& scene_;
+  RunConfig config_;
+  std::ostream& log_;
+  std::string out_;
+
+  std::unique_ptr<dem::Silo> silo_;
+  dem::SiloLayout layout_;
+  std::unique_ptr<Recorder> recorder_;
+  std::unique_ptr<Controller> controller_;
+  std::unique_ptr<MixingMeter> mixer_;
+  RecordFile mixing_file_;
+  std::vector<Vec3> mixing_initial_pos_;
+  std::vector<int> mixing_initial_color_;
+  std::vector<std::uint8_t> mixing_initial_mobile_;
+
+  std::string phase_ = "fill";
+  FillResult fill_result_;
+  double fill_wall_s_ = 0.0;
+  double drop_ = 0.0;
+  double vz_integral_ = 0.0;  // integral of <-v_z> dt
+  double last_sample_t_ = 0.0;
+  long samples_ = 0;
+  long next_mixing_k_ = 0, next_snapshot_k_ = 1, next_picture_k_ = 1;
+  double discharge_wall_s_ = 0.0;
+  double discharge_grain_steps_ = 0.0;
+  Clock::time_point segment_start_ = Clock::now(), last_checkpoint_ = Clock::now();
+  std::unique_ptr<Progress> progress_;
+};
+
+dem::WorldDef Runner::world_def() const {
+  dem::WorldDef w = dem::silo_world_def(scene_.silo, dem::initial_column_height(scene_.silo));
+  w.contact = scene_.contact;
+  w.dt = scene_.time_step();
+  w.skin = scene_.skin;
+  return w;
+}
+
+void Runner::build_fresh() {
+  dem::World world(world_def());
+  std::mt19937_64 rng(scene_.seed);
+  layout_ = dem::build_silo(world, scene_.silo, rng);
+  silo_ = std::make_unique<dem::Silo>(std::move(world), scene_.silo, scene_.run, layout_, scene_.seed + 1);
+  log_ << fmt::format("jamix: {}: {} orifices (D = {} d, w = {} d), L = {} d, thickness {} d; {} grains, {} wall "
+                      "grains; k_n = {}, dt = {:.3g} tau\n",
+                      scene_.name, scene_.silo.geometry.orifices, scene_.silo.geometry.orifice_width,
+                      scene_.silo.geometry.spacing, scene_.silo.geometry.width(), scene_.silo.geometry.thickness,
+                      layout_.mobile_grains, layout_.wall_grains, scene_.contact.kn, scene_.time_step());
+}
+
+bool Runner::load_fill_from_cache() {
+  if (config_.fill_cache.empty()) return false;
+  const std::string file = (fs::path(config_.fill_cache) / ("fill-" + scene_.fill_hash() + ".jck")).string();
+  if (!fs::exists(file)) return false;
+  const dem::Checkpoint c = dem::Checkpoint::read(file);
+  dem::restore_world(silo_->mutable_world(), c.at("world"));
+  dem::ByteReader layout(c.at("layout"), "layout");
+  layout_.plug_slots = layout.get_vector<std::uint32_t>();
+  silo_ = std::make_unique<dem::Silo>(std::move(silo_->mutable_world()), scene_.silo, scene_.run, layout_,
+                                      scene_.seed + 1);
+  const auto meta = nlohmann::json::parse(std::string(c.at("meta").begin(), c.at("meta").end()));
+  fill_result_.settled = meta.at("settled");
+  fill_result_.time = meta.at("time");
+  fill_result_.steps = meta.at("steps");
+  fill_result_.ke_per_grain = meta.at("ke_per_grain");
+  fill_result_.surface_height = meta.at("surface_height");
+  log_ << fmt::format("jamix: reusing the saved fill {}\n", file);
+  return true;
+}
+
+void Runner::fill_phase() {
+  Progress progress("fill", 1.0, "");
+  const auto t0 = Clock::now();
+  dem::World& world = silo_->mutable_world();
+  auto after_check = [&](const FillResult&) {
+    if (seconds_since(last_checkpoint_) >= scene_.output.checkpoint_every) {
+      fill_wall_s_ += seconds_since(t0);
+      checkpoint();
+      fill_wall_s_ -= seconds_since(t0);
+    }
+  };
+  fill_result_ = settle(world, scene_.fill, config_.quiet ? nullptr : &progress, after_check, 0.0);
+  fill_result_.steps = world.step_count();
+  fill_wall_s_ += seconds_since(t0);
+  fill_result_.wall_s = fill_wall_s_;
+  fill_result_.surface_height = free_surface_height(world, 0.0, scene_.silo.geometry.width());
+  if (!fill_result_.settled)
+    log_ << fmt::format("jamix: warning: the fill did not settle within fill.max_time = {} tau (KE per grain {:.2e} > "
+                        "{:.1e}); continuing\n",
+                        scene_.fill.max_time, fill_result_.ke_per_grain, scene_.fill.ke_threshold);
+  log_ << fmt::format("jamix: filled in {:.1f} tau ({} steps, {:.1f} s); free surface at {:.2f} d (target {} d)\n",
+                      fill_result_.time, fill_result_.steps, fill_result_.wall_s, fill_result_.surface_height,
+                      scene_.silo.fill_height);
+  // Save the fill for reuse (sweeps), keyed by what determines it.
+  dem::Checkpoint c;
+  c.sections["world"] = dem::save_world(world);
+  dem::ByteWriter layout;
+  layout.put_vector(layout_.plug_slots);
+  c.sections["layout"] = layout.bytes();
+  const nlohmann::json meta = {{"settled", fill_result_.settled}, {"time", fill_result_.time},
+                               {"steps", fill_result_.steps}, {"ke_per_grain", fill_result_.ke_per_grain},
+                               {"surface_height", fill_result_.surface_height}, {"hash", scene_.fill_hash()}};
+  const std::string m = meta.dump();
+  c.sections["meta"] = std::vector<std::uint8_t>(m.begin(), m.end());
+  if (!config_.fill_cache.empty()) {
+    fs::create_directories(config_.fill_cache);
+    c.write_atomic((fs::path(config_.fill_cache) / ("fill-" + scene_.fill_hash() + ".jck")).string());
+  }
+}
+
+void Runner::begin_discharge() {
+  silo_->remove_plugs();
+  dem::World& world = silo_->mutable_world();
+  world.restore_clock(0, 0.0);  // times from here on are since the start of the discharge
+  world.set_needs_setup(true);
+  phase_ = "discharge";
+
+  const int n = scene_.silo.geometry.orifices;
+  recorder_ = std::make_unique<Recorder>(n, scene_.run.feed == dem::FeedMode::Multipass);
+  recorder_->efflux.create(path("efflux.csv"), "t,id,orifice,color,x_exit\n");
+  recorder_->events.create(path("events.jsonl"), "");
+  if (scene_.run.feed == dem::FeedMode::Multipass) {
+    recorder_->passes.create(path("passes.csv"), "id,color,t_entry,t_exit,x_entry,x_exit,state,first\n");
+    const auto& s = world.state();
+    for (std::size_t i = 0; i < s.size(); ++i)
+      if (!world.info().wall[i]) recorder_->entries[world.info().id[i]] = {s.position[i][0], 0.0, true};
+  }
+  silo_->subscribe(recorder_.get());
+
+  if (scene_.mixing.enabled) {
+    const auto& s = world.state();
+    mixing_initial_pos_ = s.position;
+    mixing_initial_color_.assign(world.info().color.begin(), world.info().color.end());
+    mixing_initial_mobile_.resize(s.size());
+    for (std::size_t i = 0; i < s.size(); ++i) mixing_initial_mobile_[i] = world.info().wall[i] ? 0 : 1;
+    mixer_ = std::make_unique<MixingMeter>(
+        MixingMeterDef{scene_.mixing.heights, scene_.mixing.box_height, scene_.mixing.box_width},
+        scene_.silo.geometry, mixing_initial_pos_, mixing_initial_color_, mixing_initial_mobile_);
+    std::string header = "t,drop,M";
+    for (double h : scene_.mixing.heights) header += fmt::format(",M_z{:g}", h);
+    mixing_file_.create(path("mixing.csv"), header + "\n");
+  }
+  controller_ = std::make_unique<Controller>(scene_.protocol);
+  controller_->start(*silo_);
+  write_snapshot("initial");
+  write_picture(path("pictures/silo_initial.png"));
+  if (mixer_) write_mixing_row();
+}
+
+double Runner::mean_down_velocity() const {
+  const auto& w = silo_->world();
+  const auto& s = w.state();
+  double sum = 0.0;
+  std::size_t n = 0;
+  for (std::size_t i = 0; i < s.size(); ++i) {
+    if (w.info().wall[i] || s.position[i][2] <= 0.0) continue;
+    sum -= s.velocity[i][2];
+    ++n;
+  }
+  return n ? sum / static_cast<double>(n) : 0.0;
+}
+
+void Runner::write_mixing_row() {
+  const auto& w = silo_->world();
+  std::vector<std::uint8_t> mobile(w.size());
+  for (std::size_t i = 0; i < w.size(); ++i) mobile[i] = w.info().wall[i] ? 0 : 1;
+  const std::vector<double> M = mixer_->measure(w.state().position, w.info().color, mobile);
+  std::string row = fmt::format("{:.8g},{:.8g},{:.8g}", w.time(), drop_, M.at(0));
+  for (double m : M) row += fmt::format(",{:.8g}", m);
+  mixing_file_.write(row + "\n");
+  ++next_mixing_k_;
+}
+
+void Runner::write_snapshot(const std::string& tag) {
+  fs::create_directories(path("snapshots"));
+  std::ofstream f(path("snapshots/silo_" + tag + ".dump"));
+  dem::write_lammps_dump(f, silo_->world().snapshot());
+}
+
+void Runner::write_picture(const std::string& file) {
+  fs::create_directories(fs::path(file).parent_path());
+  SiloRenderDef def;
+  def.width_px = scene_.output.picture_width;
+  const auto& g = scene_.silo.geometry;
+  const double top = std::max(scene_.silo.fill_height, fill_result_.surface_height) + 6.0;
+  def.view = std::array<double, 4>{-1.5, g.width() + 1.5, -scene_.run.exit_depth - 1.0, top};
+  if (mixer_) def.overlays = overlays_for(mixer_->boxes());
+  render_silo_png(file, silo_->world().snapshot(), def);
+}
+
+void Runner::sample() {
+  dem::World& world = silo_->mutable_world();
+  const double t = world.time();
+  const double vz = mean_down_velocity();
+  drop_ += vz * (t - last_sample_t_);
+  vz_integral_ += vz * (t - last_sample_t_);
+  last_sample_t_ = t;
+  ++samples_;
+  controller_->update(*silo_, t, drop_);
+  if (mixer_ && t + 1e-9 >= next_mixing_k_ * scene_.mixing.every) write_mixing_row();
+  if (scene_.output.snapshot_every > 0.0 && t + 1e-9 >= next_snapshot_k_ * scene_.output.snapshot_every) {
+    write_snapshot(fmt::format("t{:08.2f}", t));
+    ++next_snapshot_k_;
+  }
+  if (scene_.output.picture_every > 0.0 && t + 1e-9 >= next_picture_k_ * scene_.output.picture_every) {
+    write_picture(path(fmt::format("pictures/silo_t{:08.2f}.png", t)));
+    ++next_picture_k_;
+  }
+  const long health_every = std::max<long>(1, std::lround(1000.0 * world.dt() / scene_.output.sample_every));
+  if (samples_ % health_every == 0) silo_->check_health();
+}
+
+bool Runner::done() const {
+  const double t = silo_->world().time();
+  if (scene_.duration) return t + 1e-9 >= *scene_.duration;
+  if (scene_.drop) return drop_ >= *scene_.drop;
+  return controller_->finished(drop_);
+}
+
+void Runner::discharge_phase() {
+  dem::World& world = silo_->mutable_world();
+  const auto sample_steps = static_cast<std::uint64_t>(std::max(1.0, std::round(scene_.output.sample_every / world.dt())));
+  const bool by_drop = !scene_.duration && (scene_.drop || scene_.protocol.kind == ProtocolKind::Controlled);
+  const double total = scene_.duration ? *scene_.duration
+                       : scene_.drop   ? *scene_.drop
+                                       : scene_.protocol.switches * scene_.protocol.T;
+  Progress progress("discharge", total, by_drop ? "d of drop" : "tau");
+  segment_start_ = Clock::now();
+  const std::uint64_t steps_at_start = world.step_count();
+  auto account = [&] {
+    discharge_wall_s_ += seconds_since(segment_start_);
+    discharge_grain_steps_ += static_cast<double>(world.step_count() - steps_at_start) * world.mobile_count();
+    segment_start_ = Clock::now();
+  };
+  std::uint64_t last_steps = steps_at_start;
+  while (!done()) {
+    silo_->run(sample_steps);
+    sample();
+    if (!config_.quiet) {
+      const auto& ex = silo_->exits();
+      std::string flows;
+      for (auto e : ex) flows += fmt::format("{} ", e);
+      progress.update(by_drop ? drop_ : world.time(),
+                      fmt::format("t {:.1f} tau, drop {:.2f} d, exits {}", world.time(), drop_, flows));
+    }
+    if (seconds_since(last_checkpoint_) >= scene_.output.checkpoint_every) {
+      discharge_grain_steps_ += static_cast<double>(world.step_count() - last_steps) * world.mobile_count();
+      discharge_wall_s_ += seconds_since(segment_start_);
+      segment_start_ = Clock::now();
+      last_steps = world.step_count();
+      checkpoint();
+    }
+  }
+  discharge_grain_steps_ += static_cast<double>(world.step_count() - last_steps) * world.mobile_count();
+  discharge_wall_s_ += seconds_since(segment_start_);
+  (void)account;
+  if (!config_.quiet) progress.finish(fmt::format("t {:.1f} tau, drop {:.2f} d", world.time(), drop_));
+}
+
+void Runner::finish() {
+  phase_ = "done";
+  const dem::World& world = silo_->world();
+  if (mixer_ && std::fabs(world.time() - (next_mixing_k_ - 1) * scene_.mixing.every) > 1e-9) write_mixing_row();
+  write_snapshot("final");
+  write_picture(path("pictures/silo_final.png"));
+  silo_->check_health();
+
+  const double t_end = world.time();
+  const double t_skip = 0.1 * t_end;  // leave out the start-up transient
+  nlohmann::json rates = nlohmann::json::array(), errors = nlohmann::json::array(), counts = nlohmann::json::array();
+  double total_rate = 0.0;
+  for (const auto& times : recorder_->exit_times) {
+    const Rate r = flow_rate(times, t_skip, t_end);
+    rates.push_back(r.rate);
+    errors.push_back(r.error);
+    counts.push_back(times.size());
+    total_rate += r.rate;
+  }
+  nlohmann::json summary = {
+      {"jamix_version", "0.1.0"},
+      {"scene", scene_.to_json()},
+      {"grains", world.mobile_count()},
+      {"wall_grains", world.size() - world.mobile_count()},
+      {"steps", world.step_count()},
+      {"dt", world.dt()},
+      {"time", t_end},
+      {"drop", drop_},
+      {"mean_vz", t_end > 0 ? vz_integral_ / t_end : 0.0},
+      {"flow_rate", rates},
+      {"flow_rate_err", errors},
+      {"flow_rate_total", total_rate},
+      {"flow_window", {t_skip, t_end}},
+      {"exits", counts},
+      {"wall_s", discharge_wall_s_},
+      {"grain_steps_per_s", discharge_wall_s_ > 0 ? discharge_grain_steps_ / discharge_wall_s_ : 0.0},
+      {"threads", config_.threads},
+      {"periods", scene_.protocol.kind == ProtocolKind::Controlled ? controller_->period() + 1 : 0},
+      {"fill",
+       {{"settled", fill_result_.settled}, {"time", fill_result_.time}, {"steps", fill_result_.steps},
+        {"ke_per_grain", fill_result_.ke_per_grain}, {"surface_height", fill_result_.surface_height},
+        {"wall_s", fill_result_.wall_s}}},
+      {"notes",
+       {{"mean_vz", "time average of <-v_z> over non-wall grains with z > 0, sampled every output.sample_every"},
+        {"flow_rate", "grains per tau per orifice over flow_window (first 10 % left out); error from 10 block means"}}},
+  };
+  recorder_->efflux.flush();
+  recorder_->events.flush();
+  if (recorder_->passes.is_open()) recorder_->passes.flush();
+  if (mixing_file_.is_open()) mixing_file_.flush();
+  std::ofstream(path("summary.json")) << summary.dump(2) << "\n";
+  checkpoint();  // phase "done": a --resume of a finished run only rewrites the summary
+  log_ << fmt::format("jamix: discharged {:.1f} tau, mean drop {:.1f} d, {} grains left; {:.3g} grain-steps/s\n",
+                      t_end, drop_, std::accumulate(silo_->exits().begin(), silo_->exits().end(), std::uint64_t{0}),
+                      summary["grain_steps_per_s"].get<double>());
+  std::string flows;
+  for (std::size_t k = 0; k < rates.size(); ++k)
+    flows += fmt::format(" {}: {:.3f} +- {:.3f}", k + 1, rates[k].get<double>(), errors[k].get<double>());
+  log_ << "jamix: flow rate per orifice [grains/tau]" << flows << "\n";
+  log_ << fmt::format("jamix: wrote {}/summary.json, efflux.csv, events.jsonl{}, snapshots/, pictures/\n", out_,
+                      mixer_ ? ", mixing.csv" : "");
+}
+
+void Runner::checkpoint() {
+  dem::Checkpoint c;
+  c.sections["world"] = dem::save_world(silo_->world());
+  c.sections["silo"] = dem::save_silo_state(silo_->save_state());
+  dem::ByteWriter layout;
+  layout.put_vector(layout_.plug_slots);
+  c.sections["layout"] = layout.bytes();
+  nlohmann::json meta = {{"version", kCheckpointVersion},
+                         {"phase", phase_},
+                         {"scene", scene_key()},
+                         {"fill",
+                          {{"settled", fill_result_.settled}, {"time", fill_result_.time},
+                           {"steps", fill_result_.steps}, {"ke_per_grain", fill_result_.ke_per_grain},
+                           {"surface_height", fill_result_.surface_height}, {"wall_s", fill_wall_s_}}}};
+  if (phase_ != "fill") {
+    dem::ByteWriter mix;
+    mix.put_vector(mixing_initial_pos_);
+    mix.put_vector(std::vector<std::int32_t>(mixing_initial_color_.begin(), mixing_initial_color_.end()));
+    mix.put_vector(mixing_initial_mobile_);
+    c.sections["mixing_initial"] = mix.bytes();
+    nlohmann::json entries = nlohmann::json::array();
+    for (const auto& [id, e] : recorder_->entries) entries.push_back({id, e.x, e.t, e.first});
+    nlohmann::json closures = nlohmann::json::array();
+    for (const auto& cl : recorder_->closures) closures.push_back({cl.orifice, cl.from, cl.to});
+    meta["runner"] = {{"drop", drop_},
+                      {"vz_integral", vz_integral_},
+                      {"last_sample_t", last_sample_t_},
+                      {"samples", samples_},
+                      {"next_mixing_k", next_mixing_k_},
+                      {"next_snapshot_k", next_snapshot_k_},
+                      {"next_picture_k", next_picture_k_},
+                      {"wall_s", discharge_wall_s_},
+                      {"grain_steps", discharge_grain_steps_},
+                      {"controller", controller_->save()},
+                      {"entries", entries},
+                      {"closures", closures},
+                      {"open_since", recorder_->open_since},
+                      {"files",
+                       {{"efflux", recorder_->efflux.flush()},
+                        {"events", recorder_->events.flush()},
+                        {"passes", recorder_->passes.is_open() ? recorder_->passes.flush() : 0},
+                        {"mixing", mixing_file_.is_open() ? mixing_file_.flush() : 0}}}};
+  }
+  const std::string m = meta.dump();
+  c.sections["meta"] = std::vector<std::uint8_t>(m.begin(), m.end());
+  c.write_atomic(path("checkpoint.jck"));
+  last_checkpoint_ = Clock::now();
+}
+
+void Runner::resume() {
+  const dem::Checkpoint c = dem::Checkpoint::read(path("checkpoint.jck"));
+  const auto meta = nlohmann::json::parse(std::string(c.at("meta").begin(), c.at("meta").end()));
+  if (meta.at("version") != kCheckpointVersion)
+    throw InputError(fmt::format("{}: checkpoint version {} is not supported (expected {})", path("checkpoint.jck"),
+                                 meta.at("version").dump(), kCheckpointVersion));
+  if (meta.at("scene") != scene_key())
+    throw InputError(fmt::format("cannot resume: the scene differs from the one the checkpoint in {} was made with "
+                                 "(only [output] may change); checkpoint scene: {}",
+                                 out_, meta.at("scene").dump()));
+  dem::World world(world_def());
+  dem::restore_world(world, c.at("world"));
+  dem::ByteReader layout(c.at("layout"), "layout");
+  layout_.plug_slots = layout.get_vector<std::uint32_t>();
+  silo_ = std::make_unique<dem::Silo>(std::move(world), scene_.silo, scene_.run, layout_, scene_.seed + 1);
+  silo_->restore_state(dem::restore_silo_state(c.at("silo")));
+  phase_ = meta.at("phase");
+  const auto& f = meta.at("fill");
+  fill_result_.settled = f.at("settled");
+  fill_result_.time = f.at("time");
+  fill_result_.steps = f.at("steps");
+  fill_result_.ke_per_grain = f.at("ke_per_grain");
+  fill_result_.surface_height = f.at("surface_height");
+  fill_wall_s_ = f.at("wall_s");
+  fill_result_.wall_s = fill_wall_s_;
+  log_ << fmt::format("jamix: resuming {} from its checkpoint at t = {:.2f} tau ({} phase)\n", out_,
+                      silo_->world().time(), phase_);
+  if (phase_ == "fill") return;
+
+  const auto& r = meta.at("runner");
+  drop_ = r.at("drop");
+  vz_integral_ = r.at("vz_integral");
+  last_sample_t_ = r.at("last_sample_t");
+  samples_ = r.at("samples");
+  next_mixing_k_ = r.at("next_mixing_k");
+  next_snapshot_k_ = r.at("next_snapshot_k");
+  next_picture_k_ = r.at("next_picture_k");
+  discharge_wall_s_ = r.at("wall_s");
+  discharge_grain_steps_ = r.at("grain_steps");
+
+  const int n = scene_.silo.geometry.orifices;
+  recorder_ = std::make_unique<Recorder>(n, scene_.run.feed == dem::FeedMode::Multipass);
+  const auto& files = r.at("files");
+  recorder_->efflux.reopen(path("efflux.csv"), files.at("efflux"));
+  recorder_->events.reopen(path("events.jsonl"), files.at("events"));
+  if (scene_.run.feed == dem::FeedMode::Multipass) recorder_->passes.reopen(path("passes.csv"), files.at("passes"));
+  for (const auto& e : r.at("entries")) recorder_->entries[e[0].get<std::int64_t>()] = {e[1], e[2], e[3]};
+  for (const auto& cl : r.at("closures")) recorder_->closures.push_back({cl[0], cl[1], cl[2]});
+  recorder_->open_since = r.at("open_since").get<std::vector<double>>();
+  {  // exit times back from the (truncated) efflux file
+    std::ifstream in(path("efflux.csv"));
+    std::string line;
+    std::getline(in, line);
+    while (std::getline(in, line)) {
+      double t;
+      long long id;
+      int orifice;
+      if (std::sscanf(line.c_str(), "%lf,%lld,%d", &t, &id, &orifice) == 3 && orifice >= 1 && orifice <= n)
+        recorder_->exit_times[orifice - 1].push_back(t);
+    }
+  }
+  silo_->subscribe(recorder_.get());
+  controller_ = std::make_unique<Controller>(scene_.protocol);
+  controller_->restore(r.at("controller"));
+  if (scene_.mixing.enabled) {
+    dem::ByteReader mix(c.at("mixing_initial"), "mixing_initial");
+    mixing_initial_pos_ = mix.get_vector<Vec3>();
+    const auto colors = mix.get_vector<std::int32_t>();
+    mixing_initial_color_.assign(colors.begin(), colors.end());
+    mixing_initial_mobile_ = mix.get_vector<std::uint8_t>();
+    mixer_ = std::make_unique<MixingMeter>(
+        MixingMeterDef{scene_.mixing.heights, scene_.mixing.box_height, scene_.mixing.box_width},
+        scene_.silo.geometry, mixing_initial_pos_, mixing_initial_color_, mixing_initial_mobile_);
+    mixing_file_.reopen(path("mixing.csv"), files.at("mixing"));
+  }
+}
+
+int Runner::run() {
+  if (out_.empty()) throw InputError("--out DIR is required");
+  fs::create_directories(out_);
+  if (config_.threads != 1)
+    log_ << fmt::format("jamix: note: --threads {} requested; this build steps the engine on one thread\n",
+                        config_.threads);
+  if (config_.resume) {
+    if (!fs::exists(path("checkpoint.jck")))
+      throw InputError(fmt::format("--resume: no checkpoint in {} (start without --resume)", out_));
+    resume();
+  } else {
+    build_fresh();
+    if (load_fill_from_cache()) phase_ = "filled";
+  }
+  if (phase_ == "fill") {
+    fill_phase();
+    phase_ = "filled";
+  }
+  if (phase_ == "filled") {
+    begin_discharge();
+    checkpoint();
+  }
+  if (phase_ == "discharge") discharge_phase();
+  finish();
+  return 0;
+}
+
+}  // namespace
+
+int run_scene(const Scene& scene, const RunConfig& config, std::ostream& log) {
+  Runner runner(scene, config, log);
+  return runner.run();
+}
+
+}  // namespace jamix::study

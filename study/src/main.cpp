@@ -1,12 +1,16 @@
 // The jamix command. Subcommands are thin: parse options, call the function
-// in jamix/study/commands.hpp, turn InputError into a message and status 2.
+// in jamix/study/commands.hpp (or the module's command function), turn
+// InputError into a message and status 2.
 #include <CLI/CLI.hpp>
 #include <fmt/format.h>
 
 #include <iostream>
 
+#include "jamix/arches/jamstats.hpp"
 #include "jamix/dem/errors.hpp"
+#include "jamix/mapping/command.hpp"
 #include "jamix/study/commands.hpp"
+#include "jamix/study/steady_state.hpp"
 
 int main(int argc, char** argv) {
   CLI::App app{"jamix: jamming and mixing of granular matter in silos with several exit orifices"};
@@ -15,12 +19,46 @@ int main(int argc, char** argv) {
 
   jamix::study::RunOptions run;
   CLI::App* run_cmd = app.add_subcommand("run", "Run a scene (default: the built-in quickstart scene)");
-  run_cmd->add_option("scene", run.scene, "Scene file (TOML)");
+  run_cmd->add_option("scene", run.scene, "Scene file (TOML); see scenes/ and docs/scenes.md");
   run_cmd->add_option("--out", run.out, "Output directory")->required();
   run_cmd->add_option("--threads", run.threads, "Worker threads")->check(CLI::Range(1, 256));
   run_cmd->add_flag("--resume", run.resume, "Continue from the last checkpoint in --out");
   run_cmd->add_option("--fill-cache", run.fill_cache, "Folder of saved fills: reuse a matching one, save new ones");
   run_cmd->add_flag("--quiet", run.quiet, "No progress lines");
+
+  std::string scene, dir, fill_cache, dump, colors, out, csv, a, b;
+  double max_relative = 0.05;
+  std::vector<std::string> run_dirs;
+
+  CLI::App* export_cmd = app.add_subcommand("export-lammps", "Write a LAMMPS data file and input deck for a scene");
+  export_cmd->add_option("scene", scene, "Scene file (TOML)")->required();
+  export_cmd->add_option("dir", dir, "Output folder")->required();
+  export_cmd->add_option("--fill-cache", fill_cache, "Folder of saved fills");
+
+  CLI::App* import_cmd = app.add_subcommand("lammps-efflux", "Turn the exported deck's efflux dump into efflux.csv and flow rates");
+  import_cmd->add_option("dump", dump, "efflux.dump written by the deck")->required();
+  import_cmd->add_option("--scene", scene, "The scene that was exported")->required();
+  import_cmd->add_option("--colors", colors, "colors.csv written by export-lammps");
+  import_cmd->add_option("--out", out, "Output folder")->required();
+
+  CLI::App* compare_cmd = app.add_subcommand("compare-flow", "Compare the flow rates of two runs (summary.json or run folders)");
+  compare_cmd->add_option("a", a, "First run")->required();
+  compare_cmd->add_option("b", b, "Second run")->required();
+  compare_cmd->add_option("--max-relative", max_relative, "Largest relative difference accepted (default 0.05)");
+
+  CLI::App* arches_cmd = app.add_subcommand("arches", "Detect blocking arches over each orifice in a dump");
+  arches_cmd->add_option("--dump", dump, "LAMMPS-style text dump (ITEM: ATOMS id type x y z radius ...)")->required();
+  arches_cmd->add_option("--scene", scene, "Scene giving the orifice geometry")->required();
+
+  CLI::App* steady_cmd = app.add_subcommand("steady", "Steady-state M_s of a mixing curve (tenth-degree Chebyshev fit)");
+  steady_cmd->add_option("--csv", csv, "CSV with columns drop,M")->required();
+
+  CLI::App* jamstats_cmd = app.add_subcommand("jamstats", "Jamming statistics over one or more run folders");
+  jamstats_cmd->add_option("dirs", run_dirs, "Run folders (events.jsonl, efflux.csv)")->required();
+  jamstats_cmd->add_option("--out", out, "Output folder (default: the first run folder)");
+
+  CLI::App* lyapunov_cmd = app.add_subcommand("lyapunov", "Lyapunov exponent of a 1D map learned from samples");
+  lyapunov_cmd->add_option("--samples", csv, "CSV with columns x,x_next (optional state)")->required();
 
   try {
     app.parse(argc, argv);
@@ -28,7 +66,15 @@ int main(int argc, char** argv) {
     return app.exit(e);
   }
   try {
-    if (*run_cmd) return jamix::study::run_command(run, std::cerr);
+    namespace st = jamix::study;
+    if (*run_cmd) return st::run_command(run, std::cerr);
+    if (*export_cmd) return st::export_lammps_command(scene, dir, fill_cache, std::cerr);
+    if (*import_cmd) return st::lammps_efflux_command(dump, scene, colors, out, std::cerr);
+    if (*compare_cmd) return st::compare_flow_command(a, b, max_relative, std::cout);
+    if (*arches_cmd) return st::arches_command(dump, scene, std::cout);
+    if (*steady_cmd) return st::steady_command(csv, std::cout);
+    if (*lyapunov_cmd) return jamix::mapping::lyapunov_command(csv, std::cout);
+    if (*jamstats_cmd) return jamix::arches::jamstats_command(run_dirs, out.empty() ? run_dirs.front() : out, std::cout);
   } catch (const jamix::InputError& e) {
     std::cerr << "jamix: error: " << e.what() << "\n";
     return 2;

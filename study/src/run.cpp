@@ -18,6 +18,7 @@
 #include "jamix/dem/checkpoint.hpp"
 #include "jamix/dem/errors.hpp"
 #include "jamix/dem/silo.hpp"
+#include "jamix/study/flow.hpp"
 #include "jamix/study/mixing.hpp"
 #include "jamix/study/plot.hpp"
 #include "jamix/study/progress.hpp"
@@ -33,34 +34,6 @@ using Clock = std::chrono::steady_clock;
 constexpr int kCheckpointVersion = 1;
 
 double seconds_since(Clock::time_point t0) { return std::chrono::duration<double>(Clock::now() - t0).count(); }
-
-/// Flow rate over a window with its standard error from block means: silo
-/// discharge is not a Poisson process (it is more regular), so the error is
-/// taken from the scatter of the rate over `blocks` equal sub-windows.
-struct Rate {
-  double rate = 0.0, error = 0.0;
-  std::size_t count = 0;
-};
-
-Rate flow_rate(const std::vector<double>& times, double t0, double t1, int blocks = 10) {
-  Rate r;
-  if (!(t1 > t0)) return r;
-  std::vector<double> per_block(blocks, 0.0);
-  const double width = (t1 - t0) / blocks;
-  for (double t : times) {
-    if (t < t0 || t >= t1) continue;
-    ++r.count;
-    per_block[std::min(blocks - 1, static_cast<int>((t - t0) / width))] += 1.0;
-  }
-  r.rate = r.count / (t1 - t0);
-  double ss = 0.0;
-  for (double& b : per_block) {
-    b /= width;
-    ss += (b - r.rate) * (b - r.rate);
-  }
-  r.error = std::sqrt(ss / (blocks - 1) / blocks);
-  return r;
-}
 
 /// Records what the silo publishes: efflux rows, valve events, multipass passes.
 class Recorder : public dem::SiloObserver {
@@ -132,6 +105,8 @@ class Runner {
       : scene_(scene), config_(config), log_(log), out_(config.out) {}
 
   int run();
+  /// Fill only (or load the cached fill); returns the silo, plugs in.
+  dem::Silo fill();
 
  private:
   dem::WorldDef world_def() const;
@@ -424,16 +399,7 @@ void Runner::finish() {
   silo_->check_health();
 
   const double t_end = world.time();
-  const double t_skip = 0.1 * t_end;  // leave out the start-up transient
-  nlohmann::json rates = nlohmann::json::array(), errors = nlohmann::json::array(), counts = nlohmann::json::array();
-  double total_rate = 0.0;
-  for (const auto& times : recorder_->exit_times) {
-    const Rate r = flow_rate(times, t_skip, t_end);
-    rates.push_back(r.rate);
-    errors.push_back(r.error);
-    counts.push_back(times.size());
-    total_rate += r.rate;
-  }
+  const nlohmann::json flow = flow_summary(recorder_->exit_times, t_end);
   nlohmann::json summary = {
       {"jamix_version", "0.1.0"},
       {"scene", scene_.to_json()},
@@ -444,11 +410,6 @@ void Runner::finish() {
       {"time", t_end},
       {"drop", drop_},
       {"mean_vz", t_end > 0 ? vz_integral_ / t_end : 0.0},
-      {"flow_rate", rates},
-      {"flow_rate_err", errors},
-      {"flow_rate_total", total_rate},
-      {"flow_window", {t_skip, t_end}},
-      {"exits", counts},
       {"wall_s", discharge_wall_s_},
       {"grain_steps_per_s", discharge_wall_s_ > 0 ? discharge_grain_steps_ / discharge_wall_s_ : 0.0},
       {"threads", config_.threads},
@@ -461,6 +422,7 @@ void Runner::finish() {
        {{"mean_vz", "time average of <-v_z> over non-wall grains with z > 0, sampled every output.sample_every"},
         {"flow_rate", "grains per tau per orifice over flow_window (first 10 % left out); error from 10 block means"}}},
   };
+  summary.update(flow);
   recorder_->efflux.flush();
   recorder_->events.flush();
   if (recorder_->passes.is_open()) recorder_->passes.flush();
@@ -471,8 +433,9 @@ void Runner::finish() {
                       t_end, drop_, std::accumulate(silo_->exits().begin(), silo_->exits().end(), std::uint64_t{0}),
                       summary["grain_steps_per_s"].get<double>());
   std::string flows;
-  for (std::size_t k = 0; k < rates.size(); ++k)
-    flows += fmt::format(" {}: {:.3f} +- {:.3f}", k + 1, rates[k].get<double>(), errors[k].get<double>());
+  for (std::size_t k = 0; k < flow["flow_rate"].size(); ++k)
+    flows += fmt::format(" {}: {:.3f} +- {:.3f}", k + 1, flow["flow_rate"][k].get<double>(),
+                         flow["flow_rate_err"][k].get<double>());
   log_ << "jamix: flow rate per orifice [grains/tau]" << flows << "\n";
   log_ << fmt::format("jamix: wrote {}/summary.json, efflux.csv, events.jsonl{}, snapshots/, pictures/\n", out_,
                       mixer_ ? ", mixing.csv" : "");
@@ -604,6 +567,12 @@ void Runner::resume() {
   }
 }
 
+dem::Silo Runner::fill() {
+  build_fresh();
+  if (!load_fill_from_cache()) fill_phase();
+  return std::move(*silo_);
+}
+
 int Runner::run() {
   if (out_.empty()) throw InputError("--out DIR is required");
   fs::create_directories(out_);
@@ -636,6 +605,13 @@ int Runner::run() {
 int run_scene(const Scene& scene, const RunConfig& config, std::ostream& log) {
   Runner runner(scene, config, log);
   return runner.run();
+}
+
+dem::Silo filled_silo(const Scene& scene, const RunConfig& config, std::ostream& log) {
+  RunConfig c = config;
+  if (c.out.empty()) c.out = ".";
+  Runner runner(scene, c, log);
+  return runner.fill();
 }
 
 }  // namespace jamix::study

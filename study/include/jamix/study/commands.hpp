@@ -18,4 +18,17 @@ struct RunOptions {
 
 int run_command(const RunOptions& options, std::ostream& log);
 
+/// `jamix export-lammps SCENE DIR`: fill (or reuse a saved fill) and write the LAMMPS deck.
+int export_lammps_command(const std::string& scene, const std::string& dir, const std::string& fill_cache,
+                          std::ostream& log);
+/// `jamix lammps-efflux DUMP --scene S --out DIR [--colors colors.csv]`.
+int lammps_efflux_command(const std::string& dump, const std::string& scene, const std::string& colors,
+                          const std::string& out, std::ostream& log);
+/// `jamix compare-flow A B`: flow rates per orifice of two runs (summary.json),
+/// their difference against the combined error, as JSON. Returns 0 when every
+/// orifice agrees within 2 combined standard errors and `max_relative`, else 1.
+int compare_flow_command(const std::string& a, const std::string& b, double max_relative, std::ostream& out);
+/// `jamix arches --dump FILE --scene SCENE`: blocked or not per orifice, with the arch's ids, as JSON.
+int arches_command(const std::string& dump, const std::string& scene, std::ostream& out);
+
 }  // namespace jamix::study

@@ -16,6 +16,7 @@
 #include <iosfwd>
 #include <string>
 
+#include "jamix/dem/silo.hpp"
 #include "jamix/study/scene.hpp"
 
 namespace jamix::study {
@@ -30,5 +31,9 @@ struct RunConfig {
 
 /// Returns 0 on success. Throws InputError for bad input, SimulationError for a blow-up.
 int run_scene(const Scene& scene, const RunConfig& config, std::ostream& log);
+
+/// The silo after the fill, plugs still in: from config.fill_cache when a
+/// matching fill is saved there, else filled now (and saved there if set).
+dem::Silo filled_silo(const Scene& scene, const RunConfig& config, std::ostream& log);
 
 }  // namespace jamix::study

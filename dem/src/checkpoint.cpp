@@ -96,6 +96,7 @@ std::vector<std::uint8_t> save_world(const World& w) {
   out.put_vector(std::vector<Vec3>(nl.shear().begin(), nl.shear().end()));
   out.put_vector(std::vector<Vec3>(nl.position_at_build().begin(), nl.position_at_build().end()));
   out.put<std::uint64_t>(nl.builds());
+  out.put<std::uint8_t>(w.needs_setup() ? 1 : 0);
   return std::move(out.bytes());
 }
 
@@ -116,6 +117,7 @@ void restore_world(World& w, const std::vector<std::uint8_t>& bytes) {
   auto shear = in.get_vector<Vec3>();
   auto at_build = in.get_vector<Vec3>();
   const auto builds = in.get<std::uint64_t>();
+  const bool needs_setup = in.get<std::uint8_t>() != 0;
   const std::size_t n = s.position.size();
   for (const auto* v : {&s.velocity, &s.angular_velocity, &s.force, &s.torque})
     if (v->size() != n) throw InputError("checkpoint world section is inconsistent (array sizes differ)");
@@ -124,7 +126,7 @@ void restore_world(World& w, const std::vector<std::uint8_t>& bytes) {
   if (!list_valid) w.mutable_neighbors().invalidate();
   w.restore_clock(step, time);
   w.set_next_id(next_id);
-  w.set_needs_setup(false);  // forces and torques are those of the saved step
+  w.set_needs_setup(needs_setup);  // otherwise forces and torques are those of the saved step
 }
 
 std::vector<std::uint8_t> save_silo_state(const Silo::State& st) {

@@ -114,7 +114,7 @@ class Runner {
   bool load_fill_from_cache();
   void fill_phase();
   void begin_discharge();
-  void discharge_phase();
+  bool discharge_phase();  // false: stopped early (RunConfig::stop_after_samples)
   void finish();
   void sample();
   bool done() const;
@@ -350,7 +350,7 @@ bool Runner::done() const {
   return controller_->finished(drop_);
 }
 
-void Runner::discharge_phase() {
+bool Runner::discharge_phase() {
   dem::World& world = silo_->mutable_world();
   const auto sample_steps = static_cast<std::uint64_t>(std::max(1.0, std::round(scene_.output.sample_every / world.dt())));
   const bool by_drop = !scene_.duration && (scene_.drop || scene_.protocol.kind == ProtocolKind::Controlled);
@@ -360,11 +360,6 @@ void Runner::discharge_phase() {
   Progress progress("discharge", total, by_drop ? "d of drop" : "tau");
   segment_start_ = Clock::now();
   const std::uint64_t steps_at_start = world.step_count();
-  auto account = [&] {
-    discharge_wall_s_ += seconds_since(segment_start_);
-    discharge_grain_steps_ += static_cast<double>(world.step_count() - steps_at_start) * world.mobile_count();
-    segment_start_ = Clock::now();
-  };
   std::uint64_t last_steps = steps_at_start;
   while (!done()) {
     silo_->run(sample_steps);
@@ -383,11 +378,17 @@ void Runner::discharge_phase() {
       last_steps = world.step_count();
       checkpoint();
     }
+    if (config_.stop_after_samples >= 0 && samples_ >= config_.stop_after_samples) {
+      discharge_grain_steps_ += static_cast<double>(world.step_count() - last_steps) * world.mobile_count();
+      discharge_wall_s_ += seconds_since(segment_start_);
+      checkpoint();
+      return false;
+    }
   }
   discharge_grain_steps_ += static_cast<double>(world.step_count() - last_steps) * world.mobile_count();
   discharge_wall_s_ += seconds_since(segment_start_);
-  (void)account;
   if (!config_.quiet) progress.finish(fmt::format("t {:.1f} tau, drop {:.2f} d", world.time(), drop_));
+  return true;
 }
 
 void Runner::finish() {
@@ -595,7 +596,7 @@ int Runner::run() {
     begin_discharge();
     checkpoint();
   }
-  if (phase_ == "discharge") discharge_phase();
+  if (phase_ == "discharge" && !discharge_phase()) return 4;
   finish();
   return 0;
 }

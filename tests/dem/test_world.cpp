@@ -230,8 +230,11 @@ TEST(TimeStep, BoundIsSharp) {
       max_speed = std::max(max_speed, w.state().velocity[m].norm());
     }
     // Stable: max speed = omega x 0.001 ~ 0.63 d/tau. Unstable: thrown out at tens of d/tau.
-    if (factor < 1.0) EXPECT_LT(max_speed, 1.0) << "dt = 0.98 x bound";
-    else EXPECT_GT(max_speed, 10.0) << "dt = 1.02 x bound";
+    if (factor < 1.0) {
+      EXPECT_LT(max_speed, 1.0) << "dt = 0.98 x bound";
+    } else {
+      EXPECT_GT(max_speed, 10.0) << "dt = 1.02 x bound";
+    }
   }
 }
 

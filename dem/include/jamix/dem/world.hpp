@@ -114,6 +114,7 @@ class World {
   NeighborList& mutable_neighbors() { return neighbors_; }
   void restore_clock(std::uint64_t step, double time) { step_ = step; time_ = time; }
   void set_needs_setup(bool v) { needs_setup_ = v; }
+  bool needs_setup() const { return needs_setup_; }
 
  private:
   void stage_kick_drift();

@@ -27,6 +27,7 @@ struct RunConfig {
   int threads = 1;         ///< engine threads
   std::string fill_cache;  ///< folder of saved fills keyed by Scene::fill_hash(); empty = none
   bool quiet = false;      ///< no progress lines
+  long stop_after_samples = -1;  ///< tests: checkpoint and return 4 after this many discharge samples, as if killed
 };
 
 /// Returns 0 on success. Throws InputError for bad input, SimulationError for a blow-up.

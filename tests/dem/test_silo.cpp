@@ -1,0 +1,194 @@
+// The silo at run time: exits through the right orifice, the three feed
+// modes, valves that freeze exactly their region, events, the blow-up guard.
+#include <gtest/gtest.h>
+
+#include <map>
+#include <random>
+#include <set>
+
+#include "jamix/dem/errors.hpp"
+#include "jamix/dem/silo.hpp"
+
+namespace {
+
+using jamix::Vec3;
+using namespace jamix::dem;
+
+// A small 2D silo (fast): 3 orifices of width 5 d (disks clog easily below
+// ~5 d), ~250 disks, soft grains.
+SiloBuildDef small_build() {
+  SiloBuildDef b;
+  b.geometry.orifices = 3;
+  b.geometry.orifice_width = 5.0;
+  b.geometry.spacing = 8.0;
+  b.geometry.edge = 5.0;
+  b.geometry.thickness = 0.0;
+  b.fill_height = 8.0;
+  return b;
+}
+
+Silo settled_silo(FeedMode feed, std::uint64_t seed = 5) {
+  const SiloBuildDef b = small_build();
+  WorldDef wd = silo_world_def(b, initial_column_height(b));
+  wd.contact.kn = 2e4;
+  wd.dt = 2e-4;
+  World w(wd);
+  std::mt19937_64 rng(seed);
+  SiloLayout layout = build_silo(w, b, rng);
+  w.run(40000);  // 8 tau of sedimentation onto the plugged floor
+  SiloRunDef run;
+  run.feed = feed;
+  Silo silo(std::move(w), b, run, layout, seed);
+  silo.remove_plugs();
+  return silo;
+}
+
+struct Log : SiloObserver {
+  std::vector<EffluxEvent> efflux;
+  std::vector<InsertEvent> inserts;
+  std::vector<ValveEvent> valves;
+  void on_efflux(const EffluxEvent& e) override { efflux.push_back(e); }
+  void on_insert(const InsertEvent& e) override { inserts.push_back(e); }
+  void on_valve(const ValveEvent& e) override { valves.push_back(e); }
+};
+
+std::map<int, int> color_counts(const World& w) {
+  std::map<int, int> c;
+  for (std::size_t i = 0; i < w.size(); ++i)
+    if (!w.info().wall[i]) ++c[w.info().color[i]];
+  return c;
+}
+
+TEST(Silo, GrainsLeaveThroughTheNearestOrifice) {
+  Silo silo = settled_silo(FeedMode::None);
+  Log log;
+  silo.subscribe(&log);
+  const std::size_t before = silo.world().mobile_count();
+  silo.run(30000);  // 6 tau (the first leavers need ~2 tau to fall from rest to the exit depth)
+  ASSERT_GT(log.efflux.size(), 20u);
+  EXPECT_EQ(silo.world().mobile_count() + log.efflux.size(), before);  // feed none: gone for good
+  const auto& g = silo.geometry();
+  for (const auto& e : log.efflux) {
+    // A grain can only have fallen through the gap: |x - x_k| < D/2 + its radius.
+    EXPECT_LT(std::fabs(e.x_exit - g.orifice_center(e.orifice)), 0.5 * g.orifice_width + 0.6) << "id " << e.id;
+    EXPECT_GE(e.color, 0);
+  }
+  std::uint64_t total = 0;
+  for (auto n : silo.exits()) total += n;
+  EXPECT_EQ(total, log.efflux.size());
+}
+
+TEST(Silo, SinglePassKeepsEveryColourAndNeverOverlaps) {
+  Silo silo = settled_silo(FeedMode::SinglePass);
+  const auto counts0 = color_counts(silo.world());
+  struct Check : SiloObserver {
+    const Silo* silo;
+    double worst = 1.0;  // smallest centre distance / radii sum at insertion
+    void on_insert(const InsertEvent& e) override {
+      const auto& s = silo->world().state();
+      const auto slot = silo->world().slot_of(e.id);
+      for (std::size_t j = 0; j < s.size(); ++j)
+        if (static_cast<std::int64_t>(j) != slot)
+          worst = std::min(worst, (s.position[j] - e.position).norm() / (s.radius[j] + s.radius[slot]));
+    }
+  } check;
+  check.silo = &silo;
+  Log log;
+  silo.subscribe(&log);
+  silo.subscribe(&check);
+  silo.run(30000);
+  ASSERT_GT(log.inserts.size(), 20u);
+  EXPECT_EQ(log.inserts.size(), log.efflux.size());
+  EXPECT_EQ(color_counts(silo.world()), counts0);
+  EXPECT_GE(check.worst, 1.0);  // inserted grains touch nothing
+  // New grains get new ids, placed within their colour's band.
+  std::set<std::int64_t> exited;
+  for (const auto& e : log.efflux) exited.insert(e.id);
+  for (const auto& e : log.inserts) {
+    EXPECT_FALSE(exited.count(e.id)) << "a new grain reused the id of a leaver";
+    EXPECT_EQ(color_band(silo.geometry(), e.position[0]), e.color);
+  }
+}
+
+TEST(Silo, MultipassPutsTheSameGrainBackWhereItLeft) {
+  Silo silo = settled_silo(FeedMode::Multipass);
+  std::set<std::int64_t> ids0(silo.world().info().id.begin(), silo.world().info().id.end());
+  Log log;
+  silo.subscribe(&log);
+  silo.run(30000);
+  ASSERT_GT(log.inserts.size(), 20u);
+  std::set<std::int64_t> ids1(silo.world().info().id.begin(), silo.world().info().id.end());
+  EXPECT_EQ(ids0, ids1);
+  for (std::size_t k = 0; k < log.inserts.size(); ++k) {
+    EXPECT_EQ(log.inserts[k].id, log.efflux[k].id);
+    EXPECT_TRUE(log.inserts[k].reinserted);
+    EXPECT_NEAR(log.inserts[k].position[0], log.efflux[k].x_exit, 1e-12);
+    EXPECT_GT(log.inserts[k].position[2], 3.0);  // at the free surface, not at the floor
+  }
+}
+
+TEST(Silo, ValveFreezesItsRegionAndStopsTheFlow) {
+  Silo silo = settled_silo(FeedMode::SinglePass);
+  Log log;
+  silo.subscribe(&log);
+  silo.run(15000);  // flowing
+  silo.close_orifice(2);
+  ASSERT_EQ(log.valves.size(), 1u);
+  EXPECT_FALSE(log.valves[0].open);
+  const auto& g = silo.geometry();
+  const auto& s = silo.world().state();
+  std::vector<std::int64_t> frozen;
+  for (std::size_t i = 0; i < s.size(); ++i) {
+    if (silo.world().info().wall[i]) continue;
+    const bool in_region = std::fabs(s.position[i][0] - g.orifice_center(2)) < 0.5 * g.orifice_width &&
+                           s.position[i][2] > 0.0 && s.position[i][2] < 5.0;
+    EXPECT_EQ(s.is_frozen(i), in_region) << "grain " << silo.world().info().id[i];
+    if (in_region) frozen.push_back(silo.world().info().id[i]);
+  }
+  EXPECT_EQ(static_cast<int>(frozen.size()), log.valves[0].grains);
+  EXPECT_GT(frozen.size(), 3u);
+  std::map<std::int64_t, Vec3> held;
+  for (auto id : frozen) held[id] = s.position[silo.world().slot_of(id)];
+  const double t_close = silo.world().time();
+  silo.run(10000);
+  for (const auto& e : log.efflux) {
+    if (e.orifice == 2) {
+      EXPECT_LT(e.t, t_close + 1.0) << "orifice 2 let a grain through long after closing";
+    }
+  }
+  for (auto& [id, x] : held) EXPECT_EQ(silo.world().state().position[silo.world().slot_of(id)], x);
+  silo.open_orifice(2);
+  EXPECT_EQ(log.valves.back().grains, static_cast<int>(frozen.size()));
+  const std::size_t n = log.efflux.size();
+  silo.run(20000);
+  int through_2 = 0;
+  for (std::size_t k = n; k < log.efflux.size(); ++k) through_2 += log.efflux[k].orifice == 2;
+  EXPECT_GT(through_2, 5);  // flows again
+  EXPECT_THROW(silo.close_orifice(4), jamix::InputError);
+}
+
+TEST(Silo, GuardStopsOnABlowUpAndSaysWhere) {
+  Silo silo = settled_silo(FeedMode::None);
+  silo.check_health();  // a settled silo is healthy
+  auto& st = silo.mutable_world().mutable_state();
+  // Push one mobile grain halfway into another.
+  std::uint32_t a = 0;
+  while (silo.world().info().wall[a]) ++a;
+  std::uint32_t b = a + 1;
+  while (silo.world().info().wall[b]) ++b;
+  st.position[b] = st.position[a] + Vec3(0.5 * (st.radius[a] + st.radius[b]), 0, 0);
+  silo.mutable_world().mutable_neighbors().rebuild(silo.mutable_world().mutable_state());
+  try {
+    silo.check_health();
+    FAIL() << "a 50 % overlap passed the guard";
+  } catch (const jamix::SimulationError& e) {
+    const std::string m = e.what();
+    EXPECT_NE(m.find("overlap by 50.0 %"), std::string::npos) << m;
+    EXPECT_NE(m.find(std::to_string(silo.world().info().id[a])), std::string::npos) << m;
+    EXPECT_NE(m.find("step"), std::string::npos) << m;
+  }
+  st.velocity[a] = Vec3(std::nan(""), 0, 0);
+  EXPECT_THROW(silo.check_health(), jamix::SimulationError);
+}
+
+}  // namespace

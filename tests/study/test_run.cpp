@@ -1,0 +1,257 @@
+// Running scenes end to end: outputs exist and agree with each other, a run
+// stopped (or killed with SIGKILL) and resumed reproduces the uninterrupted
+// run byte for byte, and bad input ends with a clear message and status 2.
+#include <gtest/gtest.h>
+#include <signal.h>
+#include <sys/wait.h>
+#include <unistd.h>
+
+#include <chrono>
+#include <cstdio>
+#include <filesystem>
+#include <fstream>
+#include <nlohmann/json.hpp>
+#include <sstream>
+#include <thread>
+
+#include "jamix/study/run.hpp"
+#include "jamix/study/scene.hpp"
+
+namespace {
+
+namespace fs = std::filesystem;
+
+// A tiny 2D silo: three orifices of 5 d (disks clog below ~5 d), ~200 grains,
+// soft grains, single-pass feed, a valve schedule and mixing boxes.
+std::string tiny_scene(double duration, double checkpoint_every_s, const std::string& feed = "single-pass") {
+  return "name = \"tiny\"\nseed = 3\n"
+         "[silo]\norifices = 3\norifice_width = 5.0\nspacing = 8.0\nedge = 5.0\nthickness = 0.0\n"
+         "fill_height = 8.0\nfeed = \"" + feed + "\"\n"
+         "[contact]\nkn = 2e4\n"
+         "[integration]\nduration = " + std::to_string(duration) + "\n"
+         "[protocol]\nkind = \"schedule\"\nschedule = [{time = 3.0, orifice = 2, action = \"close\"},"
+         " {time = 6.0, orifice = 2, action = \"open\"}]\n"
+         "[fill]\nke_threshold = 1e-4\n"
+         "[mixing]\nheights = [3.0]\nbox_width = 8.0\n"
+         "[output]\ncheckpoint_every = " + std::to_string(checkpoint_every_s) + "\npicture_width = 300\n";
+}
+
+// Long enough (about 1.5 s here) for a kill to land in the middle of the discharge.
+constexpr double kDuration = 30.0;
+
+fs::path scratch(const std::string& name) {
+  const fs::path p = fs::temp_directory_path() / ("jamix_test_" + std::to_string(::getpid()) + "_" + name);
+  fs::remove_all(p);
+  fs::create_directories(p);
+  return p;
+}
+
+std::string slurp(const fs::path& p) {
+  std::ifstream in(p, std::ios::binary);
+  std::stringstream s;
+  s << in.rdbuf();
+  return s.str();
+}
+
+int run_in_process(const std::string& toml, const fs::path& out, bool resume = false, long stop_after = -1) {
+  const auto scene = jamix::study::parse_scene(toml, (out / "scene.toml").string());
+  jamix::study::RunConfig c;
+  c.out = out.string();
+  c.resume = resume;
+  c.quiet = true;
+  c.stop_after_samples = stop_after;
+  std::ostringstream log;
+  return jamix::study::run_scene(scene, c, log);
+}
+
+// The outputs whose every byte must repeat (summary.json holds wall times).
+void expect_same_outputs(const fs::path& a, const fs::path& b) {
+  for (const char* f : {"efflux.csv", "events.jsonl", "mixing.csv", "snapshots/silo_final.dump"}) {
+    ASSERT_TRUE(fs::exists(a / f)) << a / f;
+    ASSERT_TRUE(fs::exists(b / f)) << b / f;
+    EXPECT_TRUE(slurp(a / f) == slurp(b / f)) << f << " differs between " << a << " and " << b;
+  }
+  const auto sa = nlohmann::json::parse(slurp(a / "summary.json")), sb = nlohmann::json::parse(slurp(b / "summary.json"));
+  for (const char* k : {"flow_rate", "flow_rate_err", "exits", "drop", "mean_vz", "steps", "grains"})
+    EXPECT_EQ(sa[k], sb[k]) << k;
+}
+
+class RunOutputs : public ::testing::Test {
+ protected:
+  static void SetUpTestSuite() {
+    dir_ = new fs::path(scratch("uninterrupted"));
+    ASSERT_EQ(run_in_process(tiny_scene(kDuration, 1e9), *dir_), 0);
+  }
+  static void TearDownTestSuite() {
+    fs::remove_all(*dir_);
+    delete dir_;
+  }
+  static fs::path* dir_;
+};
+fs::path* RunOutputs::dir_ = nullptr;
+
+TEST_F(RunOutputs, WritesWhatUsersLookAt) {
+  const fs::path& d = *dir_;
+  for (const char* f : {"summary.json", "efflux.csv", "events.jsonl", "mixing.csv", "checkpoint.jck",
+                        "snapshots/silo_initial.dump", "snapshots/silo_final.dump", "pictures/silo_initial.png",
+                        "pictures/silo_final.png"})
+    EXPECT_TRUE(fs::exists(d / f)) << f;
+  const auto summary = nlohmann::json::parse(slurp(d / "summary.json"));
+  for (const char* k : {"grains", "steps", "wall_s", "grain_steps_per_s", "flow_rate", "flow_rate_err", "mean_vz"})
+    EXPECT_TRUE(summary.contains(k)) << k;
+  // efflux.csv agrees with the summary's exit counts, row by row.
+  std::ifstream efflux(d / "efflux.csv");
+  std::string line;
+  std::getline(efflux, line);
+  EXPECT_EQ(line, "t,id,orifice,color,x_exit");
+  std::vector<int> count(3, 0);
+  double t_prev = 0.0;
+  while (std::getline(efflux, line)) {
+    double t, x;
+    long long id;
+    int k, c;
+    ASSERT_EQ(std::sscanf(line.c_str(), "%lf,%lld,%d,%d,%lf", &t, &id, &k, &c, &x), 5) << line;
+    EXPECT_GE(t, t_prev);
+    t_prev = t;
+    ++count.at(k - 1);
+  }
+  EXPECT_EQ(summary["exits"], nlohmann::json(count));
+  EXPECT_GT(count[0], 20);
+  // The schedule closed orifice 2 at t = 3 and opened it at t = 6: two events.
+  const std::string events = slurp(d / "events.jsonl");
+  EXPECT_NE(events.find("\"event\":\"valve_close\",\"grains\""), std::string::npos) << events;
+  EXPECT_NE(events.find("\"event\":\"valve_open\""), std::string::npos) << events;
+  // Flow through orifice 2 is slower than through 1 and 3 (closed 3 of 30 tau).
+  const auto rates = summary["flow_rate"];
+  EXPECT_LT(rates[1].get<double>(), rates[0].get<double>());
+  // mixing.csv starts unmixed.
+  std::ifstream mixing(d / "mixing.csv");
+  std::getline(mixing, line);
+  EXPECT_EQ(line, "t,drop,M,M_z3");
+  std::getline(mixing, line);
+  EXPECT_EQ(line.substr(0, 6), "0,0,0,");
+}
+
+TEST_F(RunOutputs, StoppedAndResumedRunRepeatsTheUninterruptedOne) {
+  const fs::path d = scratch("stopped");
+  EXPECT_EQ(run_in_process(tiny_scene(kDuration, 1e9), d, false, 150), 4);  // "killed" after 150 samples (3 tau)
+  EXPECT_FALSE(fs::exists(d / "summary.json"));
+  EXPECT_EQ(run_in_process(tiny_scene(kDuration, 1e9), d, true), 0);
+  expect_same_outputs(*dir_, d);
+  fs::remove_all(d);
+}
+
+#ifdef JAMIX_BINARY
+// Starts `jamix run`, waits until `marker` exists in its output folder (plus
+// `after`), kills it with SIGKILL and resumes it with `--resume`. It
+// checkpoints every 0.05 s of wall time; the uninterrupted run never
+// checkpointed, so this also shows that checkpoints do not disturb the run.
+bool wait_for(const fs::path& p, pid_t pid) {
+  for (int i = 0; i < 3000; ++i) {  // up to 30 s on a loaded machine
+    if (fs::exists(p)) return true;
+    int status;
+    if (waitpid(pid, &status, WNOHANG) != 0) return false;
+    std::this_thread::sleep_for(std::chrono::milliseconds(10));
+  }
+  return false;
+}
+
+void kill_and_resume(const fs::path& reference, const std::string& marker, std::chrono::milliseconds after,
+                     const std::string& name) {
+  const fs::path d = scratch(name);
+  {
+    std::ofstream(d / "scene.toml") << tiny_scene(kDuration, 0.05);
+  }
+  const pid_t pid = fork();
+  ASSERT_GE(pid, 0);
+  if (pid == 0) {
+    std::freopen("/dev/null", "w", stderr);
+    execl(JAMIX_BINARY, JAMIX_BINARY, "run", (d / "scene.toml").c_str(), "--out", (d / "out").c_str(), "--quiet",
+          static_cast<char*>(nullptr));
+    _exit(127);
+  }
+  ASSERT_TRUE(wait_for(d / "out" / marker, pid)) << "the run never wrote " << marker;
+  std::this_thread::sleep_for(after);
+  int status = 0;
+  ASSERT_EQ(waitpid(pid, &status, WNOHANG), 0) << "the run ended before it could be killed; lengthen it";
+  kill(pid, SIGKILL);
+  waitpid(pid, &status, 0);
+  ASSERT_TRUE(WIFSIGNALED(status));
+  ASSERT_TRUE(fs::exists(d / "out" / "checkpoint.jck")) << "killed before the first checkpoint";
+  const std::string resume = std::string(JAMIX_BINARY) + " run " + (d / "scene.toml").string() + " --out " +
+                             (d / "out").string() + " --resume --quiet 2>/dev/null";
+  ASSERT_EQ(std::system(resume.c_str()), 0);
+  expect_same_outputs(reference, d / "out");
+  fs::remove_all(d);
+}
+
+// efflux.csv appears when the discharge begins; the first checkpoint.jck during the fill.
+TEST_F(RunOutputs, KilledDuringTheDischargeAndResumed) {
+  kill_and_resume(*dir_, "efflux.csv", std::chrono::milliseconds(400), "kill_late");
+}
+TEST_F(RunOutputs, KilledDuringTheFillAndResumed) {
+  kill_and_resume(*dir_, "checkpoint.jck", std::chrono::milliseconds(0), "kill_early");
+}
+
+std::pair<int, std::string> jamix(const std::string& args) {
+  const std::string cmd = std::string(JAMIX_BINARY) + " " + args + " 2>&1";
+  FILE* p = popen(cmd.c_str(), "r");
+  std::string out;
+  char buf[512];
+  while (std::fgets(buf, sizeof buf, p)) out += buf;
+  const int status = pclose(p);
+  return {WIFEXITED(status) ? WEXITSTATUS(status) : -1, out};
+}
+
+TEST(Cli, BadSceneGivesAMessageAndStatus2) {
+  const fs::path d = scratch("cli");
+  std::ofstream(d / "bad.toml") << "[integration]\nduration = 1\n[contact]\nkn = -5\n";
+  auto [status, out] = jamix("run " + (d / "bad.toml").string() + " --out " + (d / "o").string());
+  EXPECT_EQ(status, 2);
+  EXPECT_NE(out.find("jamix: error: "), std::string::npos) << out;
+  EXPECT_NE(out.find("contact.kn = -5"), std::string::npos) << out;
+  std::ofstream(d / "typo.toml") << "[integration]\nduration = 1\n[silo]\norifice_widht = 3\n";
+  std::tie(status, out) = jamix("run " + (d / "typo.toml").string() + " --out " + (d / "o").string());
+  EXPECT_EQ(status, 2);
+  EXPECT_NE(out.find("did you mean 'silo.orifice_width'"), std::string::npos) << out;
+  std::tie(status, out) = jamix("run " + (d / "missing.toml").string() + " --out " + (d / "o").string());
+  EXPECT_EQ(status, 2);
+  EXPECT_NE(out.find("cannot open scene file"), std::string::npos) << out;
+  std::tie(status, out) = jamix("run --out " + (d / "o").string() + " --resume");
+  EXPECT_EQ(status, 2);
+  EXPECT_NE(out.find("no checkpoint"), std::string::npos) << out;
+  std::tie(status, out) = jamix("run");
+  EXPECT_NE(status, 0);
+  EXPECT_NE(out.find("--out"), std::string::npos) << out;
+  fs::remove_all(d);
+}
+#endif
+
+TEST(Run, MultipassWritesOnePassPerExit) {
+  const fs::path d = scratch("multipass");
+  ASSERT_EQ(run_in_process(tiny_scene(8.0, 1e9, "multipass"), d), 0);
+  std::ifstream passes(d / "passes.csv");
+  std::string line;
+  std::getline(passes, line);
+  EXPECT_EQ(line, "id,color,t_entry,t_exit,x_entry,x_exit,state,first");
+  int rows = 0, closed_during = 0;
+  while (std::getline(passes, line)) {
+    long long id;
+    int color, state, first;
+    double t0, t1, x0, x1;
+    ASSERT_EQ(std::sscanf(line.c_str(), "%lld,%d,%lf,%lf,%lf,%lf,%d,%d", &id, &color, &t0, &t1, &x0, &x1, &state, &first), 8);
+    EXPECT_LE(t0, t1);
+    // Orifice 2 was closed from t = 3 to 6: bit 1 is set exactly for passes overlapping it.
+    EXPECT_EQ((state & 2) != 0, t0 < 6.0 && t1 > 3.0) << line;
+    closed_during += (state & 2) != 0;
+    ++rows;
+  }
+  const auto summary = nlohmann::json::parse(slurp(d / "summary.json"));
+  int exits = 0;
+  for (const auto& e : summary["exits"]) exits += e.get<int>();
+  EXPECT_EQ(rows, exits);
+  EXPECT_GT(closed_during, 0);
+  fs::remove_all(d);
+}
+
+}  // namespace

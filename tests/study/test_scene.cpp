@@ -1,0 +1,132 @@
+// Scenes: defaults, the shipped files, and errors that name the key, the value
+// and what is allowed (with a suggestion for a misspelt key).
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <filesystem>
+
+#include "jamix/dem/errors.hpp"
+#include "jamix/study/scene.hpp"
+
+namespace {
+
+using jamix::study::parse_scene;
+using jamix::study::Scene;
+
+const std::string kMinimal = "[integration]\nduration = 5.0\n";
+
+std::string error_of(const std::string& toml) {
+  try {
+    parse_scene(toml, "test.toml");
+  } catch (const jamix::InputError& e) {
+    return e.what();
+  }
+  return "";
+}
+
+TEST(Scene, EveryKeyHasADefault) {
+  const Scene s = parse_scene(kMinimal, "test.toml");
+  EXPECT_EQ(s.silo.geometry.orifices, 5);
+  EXPECT_EQ(s.silo.geometry.orifice_width, 3.0);
+  EXPECT_EQ(s.silo.geometry.spacing, 15.0);
+  EXPECT_EQ(s.silo.geometry.width(), 105.0);  // the paper's controlled silo
+  EXPECT_EQ(s.contact.mu, 0.5);
+  EXPECT_EQ(s.run.feed, jamix::dem::FeedMode::SinglePass);
+  EXPECT_FALSE(s.dt.has_value());  // "auto"
+  // "auto": t_c / 50 for two of the lightest grains (d = 0.85, m = 0.85^3, m_eff = m/2) at k_n = 2e5.
+  const double meff = 0.5 * 0.85 * 0.85 * 0.85;
+  EXPECT_NEAR(s.time_step(), M_PI / std::sqrt(2e5 / meff - 0.25 * 50.0 * 50.0) / 50.0, 1e-15);
+}
+
+TEST(Scene, UnknownKeyIsNamedWithTheNearestValidOne) {
+  const std::string e = error_of(kMinimal + "[contact]\nkn_ = 2e5\n");
+  EXPECT_NE(e.find("test.toml:4"), std::string::npos) << e;
+  EXPECT_NE(e.find("unknown key 'contact.kn_'"), std::string::npos) << e;
+  EXPECT_NE(e.find("did you mean 'contact.kn'"), std::string::npos) << e;
+  const std::string s = error_of(kMinimal + "[contcat]\nkn = 2e5\n");
+  EXPECT_NE(s.find("unknown section [contcat] (did you mean [contact]?)"), std::string::npos) << s;
+  const std::string far = error_of(kMinimal + "[silo]\nzebra = 1\n");
+  EXPECT_NE(far.find("unknown key 'silo.zebra'"), std::string::npos) << far;
+  EXPECT_EQ(far.find("did you mean"), std::string::npos) << far;  // nothing close: no suggestion
+}
+
+TEST(Scene, WrongTypeOrValueNamesKeyValueAndAllowed) {
+  std::string e = error_of(kMinimal + "[contact]\nkn = \"soft\"\n");
+  EXPECT_NE(e.find("contact.kn = \"soft\": must be a number"), std::string::npos) << e;
+  e = error_of(kMinimal + "[silo]\nfeed = \"multi-pass\"\n");
+  EXPECT_NE(e.find("silo.feed = \"multi-pass\": must be one of \"single-pass\", \"multipass\", \"none\""),
+            std::string::npos) << e;
+  EXPECT_NE(e.find("did you mean \"multipass\""), std::string::npos) << e;
+  e = error_of(kMinimal + "[contact]\nkn = -5\n");
+  EXPECT_NE(e.find("contact.kn = -5"), std::string::npos) << e;
+  e = error_of(kMinimal + "[contact]\nmu = -0.2\n");
+  EXPECT_NE(e.find("contact.mu = -0.2"), std::string::npos) << e;
+  e = error_of(kMinimal + "[silo]\norifices = 2.5\n");
+  EXPECT_NE(e.find("silo.orifices = 2.5: must be a whole number"), std::string::npos) << e;
+  e = error_of("[integration]\nduration = 5.0\ndt = 0.01\n");
+  EXPECT_NE(e.find("integration.dt = 0.01 tau exceeds the stability bound"), std::string::npos) << e;
+  EXPECT_NE(e.find("k_n = 200000"), std::string::npos) << e;
+  e = error_of("[integration]\nduration = 5.0\ndrop = 10\n");
+  EXPECT_NE(e.find("both set"), std::string::npos) << e;
+  e = error_of("[silo]\nfill_height = 20\n");
+  EXPECT_NE(e.find("give duration (tau) or drop (d)"), std::string::npos) << e;
+  e = error_of("not = [valid");
+  EXPECT_NE(e.find("not valid TOML"), std::string::npos) << e;
+}
+
+TEST(Scene, GeometryAndProtocolAreCheckedBeforeAnythingRuns) {
+  std::string e = error_of(kMinimal + "[silo]\nspacing = 3.5\n");
+  EXPECT_NE(e.find("silo.spacing = 3.5"), std::string::npos) << e;
+  e = error_of(kMinimal + "[silo]\norifice_width = 0.9\n");
+  EXPECT_NE(e.find("silo.orifice_width = 0.9"), std::string::npos) << e;
+  e = error_of(kMinimal + "[silo]\nthickness = 1.0\n");
+  EXPECT_NE(e.find("silo.thickness = 1"), std::string::npos) << e;
+  e = error_of(kMinimal + "[silo]\nfill_height = 2.0\n[mixing]\nenabled = false\n");
+  EXPECT_NE(e.find("silo.fill_height = 2"), std::string::npos) << e;
+  e = error_of("[silo]\norifices = 3\n[protocol]\nkind = \"controlled\"\nT = 5\n");
+  EXPECT_NE(e.find("names orifice 4: the silo has orifices 1 to 3"), std::string::npos) << e;
+  e = error_of(kMinimal + "[mixing]\nheights = [4, 200]\n");
+  EXPECT_NE(e.find("mixing.heights contains 200 d"), std::string::npos) << e;
+  e = error_of(kMinimal + "[protocol]\nkind = \"schedule\"\nschedule = [{time = 1, orifice = 2, action = \"shut\"}]\n");
+  EXPECT_NE(e.find("protocol.schedule.action = \"shut\""), std::string::npos) << e;
+}
+
+TEST(Scene, ShippedScenesParse) {
+  const std::filesystem::path dir = std::filesystem::path(JAMIX_SOURCE_DIR) / "scenes";
+  int n = 0;
+  for (const auto& f : std::filesystem::directory_iterator(dir)) {
+    if (f.path().extension() != ".toml") continue;
+    EXPECT_NO_THROW(jamix::study::read_scene_file(f.path().string())) << f.path();
+    ++n;
+  }
+  EXPECT_GE(n, 4);  // quickstart, controlled, random, multipass at least
+  const Scene random = jamix::study::read_scene_file((dir / "random.toml").string());
+  EXPECT_DOUBLE_EQ(random.silo.geometry.width(), 74.5);  // the paper's L for the random mechanism
+  EXPECT_EQ(random.silo.geometry.orifice_width, 2.0);
+}
+
+TEST(Scene, BuiltInQuickstartIsTheShippedFile) {
+  Scene file = jamix::study::read_scene_file(std::string(JAMIX_SOURCE_DIR) + "/scenes/quickstart.toml");
+  Scene builtin = jamix::study::quickstart_scene();
+  auto a = file.to_json(), b = builtin.to_json();
+  a.erase("source"), b.erase("source");
+  EXPECT_EQ(a, b);
+}
+
+TEST(Scene, FillHashFollowsOnlyWhatDeterminesTheFill) {
+  const Scene base = parse_scene(kMinimal, "a.toml");
+  const Scene other_feed = parse_scene(kMinimal + "[silo]\nfeed = \"none\"\n[protocol]\nkind = \"random\"\n", "b.toml");
+  const Scene other_kn = parse_scene(kMinimal + "[contact]\nkn = 2e4\n", "c.toml");
+  const Scene other_seed = parse_scene("seed = 2\n" + kMinimal, "d.toml");
+  EXPECT_EQ(base.fill_hash(), other_feed.fill_hash());
+  EXPECT_NE(base.fill_hash(), other_kn.fill_hash());
+  EXPECT_NE(base.fill_hash(), other_seed.fill_hash());
+}
+
+TEST(Scene, EditDistance) {
+  EXPECT_EQ(jamix::study::edit_distance("kn", "kn"), 0);
+  EXPECT_EQ(jamix::study::edit_distance("kn_", "kn"), 1);
+  EXPECT_EQ(jamix::study::edit_distance("contcat", "contact"), 2);
+}
+
+}  // namespace

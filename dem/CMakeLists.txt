@@ -3,4 +3,4 @@ file(GLOB JAMIX_DEM_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/src/*.
 add_library(jamix_dem STATIC ${JAMIX_DEM_SOURCES})
 target_include_directories(jamix_dem PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
 target_link_libraries(jamix_dem PRIVATE jamix_warnings)
-target_link_libraries(jamix_dem PUBLIC Eigen3::Eigen fmt::fmt Threads::Threads)
+target_link_libraries(jamix_dem PUBLIC Eigen3::Eigen fmt::fmt Threads::Threads OpenMP::OpenMP_CXX)

@@ -195,6 +195,11 @@ void NeighborList::rebuild(ParticleState& state, std::span<const std::uint32_t> 
   ++builds_;
 }
 
+std::vector<std::uint32_t> NeighborList::cell_order(const ParticleState& state) {
+  bin(state);
+  return cell_grains_;  // counting sort by cell: grains of cell 0, then cell 1, ...
+}
+
 Vec3 NeighborList::history(std::uint32_t i, std::uint32_t j) const {
   const bool flip = j < i;
   if (flip) std::swap(i, j);

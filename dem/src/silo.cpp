@@ -49,9 +49,15 @@ int Silo::orifice_at(double x) const {
 }
 
 void Silo::remove_plugs() {
-  if (layout_.plug_slots.empty()) return;
-  world_.remove_grains(layout_.plug_slots);
-  layout_.plug_slots.clear();
+  if (layout_.plug_ids.empty()) return;
+  // Slots may have been reordered since the build: find the plugs by id.
+  std::unordered_map<std::int64_t, std::uint32_t> slot;
+  for (std::uint32_t i = 0; i < world_.size(); ++i) slot[world_.info().id[i]] = i;
+  std::vector<std::uint32_t> plugs;
+  for (std::int64_t id : layout_.plug_ids)
+    if (auto it = slot.find(id); it != slot.end()) plugs.push_back(it->second);
+  world_.remove_grains(plugs);
+  layout_.plug_ids.clear();
 }
 
 void Silo::step() {
@@ -218,7 +224,7 @@ Silo::State Silo::save_state() const {
   rng << rng_;
   st.rng = rng.str();
   st.next_id = world_.next_id();
-  st.plugs = layout_.plug_slots.size();
+  st.plugs = layout_.plug_ids.size();
   return st;
 }
 
@@ -231,7 +237,7 @@ void Silo::restore_state(const State& st) {
   std::istringstream rng(st.rng);
   rng >> rng_;
   world_.set_next_id(st.next_id);
-  if (st.plugs == 0) layout_.plug_slots.clear();
+  if (st.plugs == 0) layout_.plug_ids.clear();
 }
 
 }  // namespace jamix::dem

@@ -91,6 +91,7 @@ WorldDef silo_world_def(const SiloBuildDef& def, double column_top) {
   WorldDef w;
   w.dimension = def.geometry.is_2d() ? Dimension::Two : Dimension::Three;
   w.max_diameter = def.largest_diameter();
+  w.sort_every = 20;  // grains flow: keep slots in cell order for memory locality
   w.period_y = def.geometry.is_2d() ? 0.0 : def.geometry.thickness;
   const double margin = 2.0 * def.largest_diameter();
   w.domain_lo = Vec3(-margin, 0.0, -margin);
@@ -153,7 +154,7 @@ SiloLayout build_silo(World& world, const SiloBuildDef& def, std::mt19937_64& rn
         p.wall = true;
         p.diameter = dw;
         p.position = Vec3(xs[q], y, -rw);
-        layout.plug_slots.push_back(world.add_grain(p));
+        layout.plug_ids.push_back(world.info().id[world.add_grain(p)]);
       }
   }
 

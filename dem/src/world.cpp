@@ -1,6 +1,9 @@
 #include "jamix/dem/world.hpp"
 
 #include <fmt/format.h>
+#ifdef _OPENMP
+#include <omp.h>
+#endif
 
 #include <algorithm>
 #include <cmath>
@@ -170,6 +173,7 @@ void World::stage_kick_drift() {
   const Vec3* t = state_.torque.data();
   const double* im = state_.inv_mass.data();
   const double* ii = state_.inv_inertia.data();
+#pragma omp parallel for schedule(static) num_threads(threads_) if (threads_ > 1)
   for (std::size_t i = 0; i < n; ++i) {
     v[i] += (dtf * im[i]) * f[i];
     x[i] += dt * v[i];
@@ -177,17 +181,84 @@ void World::stage_kick_drift() {
   }
 }
 
+void World::set_threads(int threads) {
+  if (threads < 1) throw InputError(fmt::format("threads = {}: must be at least 1", threads));
+  threads_ = threads;
+  thread_force_.assign(threads - 1, {});
+  thread_torque_.assign(threads - 1, {});
+}
+
 void World::stage_neighbors() {
-  if (neighbors_.needs_rebuild(state_.position)) neighbors_.rebuild(state_);
+  if (!neighbors_.needs_rebuild(state_.position)) return;
+  if (def_.sort_every > 0 && neighbors_.builds() % static_cast<std::uint64_t>(def_.sort_every) == 0) reorder_by_cell();
+  else neighbors_.rebuild(state_);
+}
+
+void World::reorder_by_cell() {
+  const std::vector<std::uint32_t> order = neighbors_.cell_order(state_);  // order[k] = old slot now at k
+  const std::size_t n = order.size();
+  std::vector<std::uint32_t> old_to_new(n);
+  for (std::size_t k = 0; k < n; ++k) old_to_new[order[k]] = static_cast<std::uint32_t>(k);
+  auto permute = [&](auto& v) {
+    std::remove_reference_t<decltype(v)> out(n);
+    for (std::size_t k = 0; k < n; ++k) out[k] = v[order[k]];
+    v.swap(out);
+  };
+  permute(state_.position), permute(state_.velocity), permute(state_.angular_velocity), permute(state_.force);
+  permute(state_.torque), permute(state_.radius), permute(state_.mass), permute(state_.inv_mass);
+  permute(state_.inv_inertia), permute(info_.id), permute(info_.color), permute(info_.wall);
+  neighbors_.rebuild(state_, old_to_new);
 }
 
 void World::stage_contact_forces(bool update_history) {
   const std::size_t n = state_.size();
   Vec3* f = state_.force.data();
   Vec3* t = state_.torque.data();
-  std::fill(f, f + n, Vec3::Zero());
-  std::fill(t, t + n, Vec3::Zero());
+  if (threads_ == 1 || n < 2) {
+    std::fill(f, f + n, Vec3::Zero());
+    std::fill(t, t + n, Vec3::Zero());
+    contact_rows(0, n, f, t, update_history);
+    return;
+  }
+  // Threads take contiguous row ranges holding equal numbers of list entries.
+  // Thread 0 accumulates into the force arrays themselves, thread k > 0 into
+  // buffers of its own (its rows' partners j may belong to any range), which
+  // are summed in at the end: no two threads ever write the same memory.
+  const int nt = threads_;
+  const auto offsets = neighbors_.offsets();
+  std::vector<std::size_t> bounds(nt + 1, n);
+  bounds[0] = 0;
+  for (int k = 1; k < nt; ++k) {
+    const std::uint32_t target = static_cast<std::uint32_t>(static_cast<double>(offsets[n]) * k / nt);
+    bounds[k] = static_cast<std::size_t>(std::lower_bound(offsets.begin(), offsets.begin() + n, target) - offsets.begin());
+  }
+  for (int k = 0; k + 1 < nt; ++k) {
+    thread_force_[k].resize(n);
+    thread_torque_[k].resize(n);
+  }
+#pragma omp parallel num_threads(nt)
+  {
+#ifdef _OPENMP
+    const int id = omp_get_thread_num();
+#else
+    const int id = 0;
+#endif
+    Vec3* ff = id == 0 ? f : thread_force_[id - 1].data();
+    Vec3* tt = id == 0 ? t : thread_torque_[id - 1].data();
+    std::fill(ff, ff + n, Vec3::Zero());
+    std::fill(tt, tt + n, Vec3::Zero());
+    contact_rows(bounds[id], bounds[id + 1], ff, tt, update_history);
+#pragma omp barrier
+#pragma omp for schedule(static)
+    for (std::size_t i = 0; i < n; ++i)
+      for (int k = 0; k + 1 < nt; ++k) {
+        f[i] += thread_force_[k][i];
+        t[i] += thread_torque_[k][i];
+      }
+  }
+}
 
+void World::contact_rows(std::size_t row_begin, std::size_t row_end, Vec3* f, Vec3* t, bool update_history) {
   const Vec3* x = state_.position.data();
   const Vec3* v = state_.velocity.data();
   const Vec3* w = state_.angular_velocity.data();
@@ -199,7 +270,7 @@ void World::stage_contact_forces(bool update_history) {
   const double* shift = neighbors_.image_shifts();
   const double dt = def_.dt;
 
-  for (std::size_t i = 0; i < n; ++i) {
+  for (std::size_t i = row_begin; i < row_end; ++i) {
     const Vec3 xi = x[i];
     const double ri = rad[i];
     Vec3 fi = Vec3::Zero(), ti = Vec3::Zero();
@@ -211,7 +282,9 @@ void World::stage_contact_forces(bool update_history) {
       const double rsq = delta.squaredNorm();
       const double radsum = ri + rad[j];
       if (rsq >= radsum * radsum) {
-        shear[k].setZero();  // apart: the tangential spring is released
+        // Apart: the tangential spring is released (read first: most entries
+        // are already zero, and a read leaves the cache line clean).
+        if (!shear[k].isZero(0.0)) shear[k].setZero();
         continue;
       }
       const ContactInput in{delta, rsq, ri, rad[j], v[i] - v[j], w[i], w[j], 1.0 / (im[i] + im[j])};
@@ -241,6 +314,7 @@ void World::stage_kick() {
   const Vec3* t = state_.torque.data();
   const double* im = state_.inv_mass.data();
   const double* ii = state_.inv_inertia.data();
+#pragma omp parallel for schedule(static) num_threads(threads_) if (threads_ > 1)
   for (std::size_t i = 0; i < n; ++i) {
     v[i] += (dtf * im[i]) * f[i];
     w[i] += (dtf * ii[i]) * t[i];

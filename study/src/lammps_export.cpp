@@ -28,7 +28,7 @@ void export_lammps(const Scene& scene, dem::Silo silo, const std::string& dir, c
   if (!scene.duration)
     throw InputError("export-lammps: give integration.duration (tau): LAMMPS runs a fixed number of steps");
   fs::create_directories(dir);
-  silo.remove_plugs();
+  if (def.open_orifices) silo.remove_plugs();
   const dem::World& w = silo.world();
   const auto& s = w.state();
   const auto& g = scene.silo.geometry;
@@ -94,8 +94,10 @@ void export_lammps(const Scene& scene, dem::Silo silo, const std::string& dir, c
     f << "group           mobile type 1\ngroup           wall type 2\n";
     f << "fix             integrate mobile nve/sphere\nfix             hold wall freeze\n";
     f << "fix             fall mobile gravity 1.0 vector 0 0 -1\n";
-    f << fmt::format("dump            efflux mobile custom {} efflux.dump id x y z\n", dump_steps);
-    f << fmt::format("dump_modify     efflux thresh z < {:.17g}\n", -scene.run.exit_depth);
+    if (def.dump_every > 0.0) {
+      f << fmt::format("dump            efflux mobile custom {} efflux.dump id x y z\n", dump_steps);
+      f << fmt::format("dump_modify     efflux thresh z < {:.17g}\n", -scene.run.exit_depth);
+    }
     if (!periodic_z) f << "thermo_modify   lost ignore\n";
     f << "thermo          10000\n";
     f << fmt::format("variable        steps index {}\n", steps);

@@ -174,6 +174,7 @@ void Runner::build_fresh() {
   std::mt19937_64 rng(scene_.seed);
   layout_ = dem::build_silo(world, scene_.silo, rng);
   silo_ = std::make_unique<dem::Silo>(std::move(world), scene_.silo, scene_.run, layout_, scene_.seed + 1);
+  silo_->mutable_world().set_threads(config_.threads);
   log_ << fmt::format("jamix: {}: {} orifices (D = {} d, w = {} d), L = {} d, thickness {} d; {} grains, {} wall "
                       "grains; k_n = {}, dt = {:.3g} tau\n",
                       scene_.name, scene_.silo.geometry.orifices, scene_.silo.geometry.orifice_width,
@@ -188,9 +189,10 @@ bool Runner::load_fill_from_cache() {
   const dem::Checkpoint c = dem::Checkpoint::read(file);
   dem::restore_world(silo_->mutable_world(), c.at("world"));
   dem::ByteReader layout(c.at("layout"), "layout");
-  layout_.plug_slots = layout.get_vector<std::uint32_t>();
+  layout_.plug_ids = layout.get_vector<std::int64_t>();
   silo_ = std::make_unique<dem::Silo>(std::move(silo_->mutable_world()), scene_.silo, scene_.run, layout_,
                                       scene_.seed + 1);
+  silo_->mutable_world().set_threads(config_.threads);
   const auto meta = nlohmann::json::parse(std::string(c.at("meta").begin(), c.at("meta").end()));
   fill_result_.settled = meta.at("settled");
   fill_result_.time = meta.at("time");
@@ -228,7 +230,7 @@ void Runner::fill_phase() {
   dem::Checkpoint c;
   c.sections["world"] = dem::save_world(world);
   dem::ByteWriter layout;
-  layout.put_vector(layout_.plug_slots);
+  layout.put_vector(silo_->plug_ids());
   c.sections["layout"] = layout.bytes();
   const nlohmann::json meta = {{"settled", fill_result_.settled}, {"time", fill_result_.time},
                                {"steps", fill_result_.steps}, {"ke_per_grain", fill_result_.ke_per_grain},
@@ -447,7 +449,7 @@ void Runner::checkpoint() {
   c.sections["world"] = dem::save_world(silo_->world());
   c.sections["silo"] = dem::save_silo_state(silo_->save_state());
   dem::ByteWriter layout;
-  layout.put_vector(layout_.plug_slots);
+  layout.put_vector(silo_->plug_ids());
   c.sections["layout"] = layout.bytes();
   nlohmann::json meta = {{"version", kCheckpointVersion},
                          {"phase", phase_},
@@ -504,9 +506,10 @@ void Runner::resume() {
   dem::World world(world_def());
   dem::restore_world(world, c.at("world"));
   dem::ByteReader layout(c.at("layout"), "layout");
-  layout_.plug_slots = layout.get_vector<std::uint32_t>();
+  layout_.plug_ids = layout.get_vector<std::int64_t>();
   silo_ = std::make_unique<dem::Silo>(std::move(world), scene_.silo, scene_.run, layout_, scene_.seed + 1);
   silo_->restore_state(dem::restore_silo_state(c.at("silo")));
+  silo_->mutable_world().set_threads(config_.threads);
   phase_ = meta.at("phase");
   const auto& f = meta.at("fill");
   fill_result_.settled = f.at("settled");
@@ -577,9 +580,6 @@ dem::Silo Runner::fill() {
 int Runner::run() {
   if (out_.empty()) throw InputError("--out DIR is required");
   fs::create_directories(out_);
-  if (config_.threads != 1)
-    log_ << fmt::format("jamix: note: --threads {} requested; this build steps the engine on one thread\n",
-                        config_.threads);
   if (config_.resume) {
     if (!fs::exists(path("checkpoint.jck")))
       throw InputError(fmt::format("--resume: no checkpoint in {} (start without --resume)", out_));

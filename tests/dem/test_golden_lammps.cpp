@@ -7,6 +7,7 @@
 // jamix starts from LAMMPS's step-0 frame and must reproduce every later frame.
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cstdio>
 #include <string>
 
@@ -143,6 +144,21 @@ ContactCensus census(const World& w) {
     }
   }
   return c;
+}
+
+TEST_P(GoldenLammps, TwoThreadsMatchToo) {
+  // Threads change only the order of floating-point sums (world.hpp): the
+  // same tolerance against LAMMPS holds with two threads.
+  GoldenRun g = start_from_frame0(GetParam());
+  g.world->set_threads(2);
+  g.world->setup();
+  const double period_y = g.world->def().period_y;
+  for (const DumpFrame& frame : g.frames) {
+    g.world->run(static_cast<std::uint64_t>(frame.step) - g.world->step_count());
+    const FrameErrors e = compare(*g.world, frame, period_y);
+    SCOPED_TRACE("step " + std::to_string(frame.step));
+    EXPECT_LT(std::max({e.position, e.velocity, e.omega, e.force, e.torque}), kGoldenTolerance);
+  }
 }
 
 TEST_P(GoldenLammps, ExercisesHistoryAndTheCoulombCap) {

@@ -63,7 +63,7 @@ TEST_P(SiloBuilder, OrificeGapsAreExactlyD) {
   const Built b = build(s);
   const auto& st = b.world->state();
   std::vector<bool> plug(st.size(), false);
-  for (auto p : b.layout.plug_slots) plug[p] = true;
+  for (auto id : b.layout.plug_ids) plug[b.world->slot_of(id)] = true;
   for (int k = 1; k <= s.geometry.orifices; ++k) {
     const double xc = s.geometry.orifice_center(k);
     double left_face = -1e9, right_face = 1e9;  // nearest floor-grain surfaces either side

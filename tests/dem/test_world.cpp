@@ -124,6 +124,53 @@ TEST(World, HistorySurvivesRebuildAndRemoval) {
   EXPECT_EQ(w.size(), 99u);
 }
 
+TEST(World, ThreadCountChangesOnlyRounding) {
+  // Same cluster on one and two threads: the force sums are added in a
+  // different order, nothing else differs. Over 100 steps the trajectories
+  // stay within rounding (1e-10 relative), far from the chaotic divergence
+  // a real difference in the physics would cause.
+  World one = random_cluster(21, 150), two = random_cluster(21, 150);
+  two.set_threads(2);
+  one.run(100), two.run(100);
+  double worst = 0.0, scale = 0.0;
+  for (std::size_t i = 0; i < one.size(); ++i) {
+    worst = std::max(worst, (one.state().force[i] - two.state().force[i]).norm());
+    scale = std::max(scale, one.state().force[i].norm());
+  }
+  EXPECT_GT(scale, 10.0);
+  EXPECT_LT(worst, 1e-10 * scale);
+  EXPECT_NE(worst, -1.0);
+}
+
+TEST(World, CellOrderingKeepsIdsAndHistory) {
+  // A world that reorders its slots on every rebuild evolves exactly like one
+  // that never does, grain by grain (compared by id).
+  World plain = random_cluster(4, 120);
+  WorldDef def = plain.def();
+  def.sort_every = 1;
+  World sorted(def);
+  for (std::size_t i = 0; i < plain.size(); ++i) {
+    GrainDef g;
+    g.id = plain.info().id[i];
+    g.diameter = 2 * plain.state().radius[i];
+    g.position = plain.state().position[i];
+    g.velocity = plain.state().velocity[i];
+    g.angular_velocity = plain.state().angular_velocity[i];
+    sorted.add_grain(g);
+  }
+  plain.run(300), sorted.run(300);
+  EXPECT_GT(sorted.neighbors().builds(), 2u);
+  double worst = 0.0;
+  for (std::size_t i = 0; i < plain.size(); ++i) {
+    const auto j = sorted.slot_of(plain.info().id[i]);
+    ASSERT_GE(j, 0);
+    Vec3 d = plain.state().position[i] - sorted.state().position[j];
+    d[1] -= 4.0 * std::round(d[1] / 4.0);
+    worst = std::max(worst, d.norm());
+  }
+  EXPECT_LT(worst, 1e-10);
+}
+
 TEST(World, FrozenGrainsNeverMoveAndReleaseFalls) {
   WorldDef def;
   def.domain_hi = Vec3(4, 4, 4);

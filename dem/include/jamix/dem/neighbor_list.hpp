@@ -72,6 +72,10 @@ class NeighborList {
                std::vector<Vec3> position_at_build, std::uint64_t builds);
   std::span<const Vec3> position_at_build() const { return position_at_build_; }
 
+  /// The grains' slots in cell order (the order a spatial sort gives them):
+  /// element k is the slot that should move to position k.
+  std::vector<std::uint32_t> cell_order(const ParticleState& state);
+
   /// Bytes held by the list (capacity, not size), for the memory budget.
   std::size_t memory_bytes() const;
 

@@ -85,7 +85,8 @@ class Silo {
 
   /// Removes the plug grains: the orifices open and discharge starts.
   void remove_plugs();
-  bool plugged() const { return !layout_.plug_slots.empty(); }
+  bool plugged() const { return !layout_.plug_ids.empty(); }
+  const std::vector<std::int64_t>& plug_ids() const { return layout_.plug_ids; }
 
   void step();
   void run(std::uint64_t steps);

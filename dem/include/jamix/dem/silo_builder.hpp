@@ -35,7 +35,7 @@ struct SiloBuildDef {
 
 /// Which slots of a World the builder made, by role.
 struct SiloLayout {
-  std::vector<std::uint32_t> plug_slots;  ///< frozen grains closing the orifices during the fill
+  std::vector<std::int64_t> plug_ids;  ///< ids of the frozen grains closing the orifices during the fill
   std::size_t wall_grains = 0;
   std::size_t mobile_grains = 0;
   double column_top = 0.0;  ///< [d] top of the initial (dilute) column

@@ -36,6 +36,8 @@ struct WorldDef {
   Vec3 domain_hi{10, 10, 10};              ///< [d]
   double period_y = 0.0;                   ///< [d] periodic length in y; 0 = not periodic (must be 0 in 2D)
   double max_diameter = 1.15;              ///< [d] largest grain diameter that will ever be added
+  int sort_every = 0;                      ///< [rebuilds] reorder slots in cell order every this many list
+                                           ///< rebuilds, for memory locality; 0 = never (slots stay put)
 
   static WorldDef defaults() { return {}; }
   /// Throws InputError naming the field, its value and what is allowed.
@@ -54,6 +56,11 @@ class World {
   /// Slots of the remaining grains are compacted, keeping their order; the
   /// contact history of the remaining pairs is kept.
   void remove_grains(std::span<const std::uint32_t> slots);
+
+  /// Worker threads for the force loop and the integrator (OpenMP). Results
+  /// differ from one thread's only by the order of floating-point sums.
+  void set_threads(int threads);
+  int threads() const { return threads_; }
 
   /// Moves a grain to a new place with a new velocity and no spin (feed:
   /// re-insertion at the free surface). Its contacts are all new.
@@ -120,6 +127,10 @@ class World {
   void stage_kick_drift();
   void stage_neighbors();
   void stage_contact_forces(bool update_history);
+  /// The force loop over rows [begin, end), accumulating into f and t.
+  void contact_rows(std::size_t begin, std::size_t end, Vec3* f, Vec3* t, bool update_history);
+  /// Puts the slots in cell order (and tells the neighbour list where they went).
+  void reorder_by_cell();
   void stage_body_forces();
   void stage_kick();
   void check_time_step() const;
@@ -133,7 +144,8 @@ class World {
   double time_ = 0.0;
   std::int64_t next_id_ = 1;
   bool needs_setup_ = true;
-  std::vector<std::uint32_t> pending_old_to_new_;  // slot map for the next rebuild after removals
+  int threads_ = 1;
+  std::vector<std::vector<Vec3>> thread_force_, thread_torque_;  // per extra thread, summed after the loop
 };
 
 }  // namespace jamix::dem

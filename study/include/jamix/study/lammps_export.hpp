@@ -26,8 +26,9 @@
 namespace jamix::study {
 
 struct LammpsExportDef {
-  double dump_every = 0.05;  ///< [tau] interval of the efflux dump (a leaver is in the dump zone for ~0.5 tau)
+  double dump_every = 0.05;  ///< [tau] interval of the efflux dump (a leaver is in the dump zone for ~0.5 tau); 0 = no dump
   double zone_depth = 3.0;   ///< [d] height of the dump zone below -exit_depth
+  bool open_orifices = true; ///< remove the fill's plugs (false: the silo is exported as it is)
 };
 
 /// Writes DIR/silo.data, DIR/in.silo, DIR/colors.csv (id,color) and DIR/README.txt

@@ -1,0 +1,206 @@
+// DEM throughput on the standard silo, jamix against LAMMPS on the same scene,
+// measured in one run with the two engines alternating (docs/performance.md).
+//
+//   build/bin/bench_silo [--steps 20000] [--repeats 3] [--warmup 10] [--threads 1,2]
+//                        [--lammps lmp] [--mpi 2] [--skin 0.1] [--no-lammps] [--2d]
+//
+// The scene (scenes/validation_flow.toml unless --scene): five orifices,
+// D = 3 d, w = 15 d, L = 105 d, thickness 3 d, ~7,850 grains + 630 wall grains,
+// k_n = 2e5, dt = 1e-4, multipass feed. It is filled (or the fill is reused
+// from --fill-cache), opened and run for --warmup tau so grains flow; that
+// flowing state is what both engines step. Throughput counts every particle,
+// wall grains included, as LAMMPS's "atom-steps" do.
+#include <fmt/format.h>
+
+#include <algorithm>
+#include <chrono>
+#include <cstdio>
+#include <cstdlib>
+#include <filesystem>
+#include <fstream>
+#include <iostream>
+#include <regex>
+#include <sstream>
+#include <string>
+#include <vector>
+
+#include "jamix/dem/silo.hpp"
+#include "jamix/study/lammps_export.hpp"
+#include "jamix/study/run.hpp"
+#include "jamix/study/scene.hpp"
+
+namespace {
+
+namespace fs = std::filesystem;
+
+struct Options {
+  std::string scene = JAMIX_SOURCE_DIR "/scenes/validation_flow.toml";
+  std::string fill_cache = "/tmp/jamix-bench-fills";
+  std::string out = "/tmp/jamix-bench";
+  std::string lammps = "lmp";
+  long steps = 20000;
+  int repeats = 3;
+  double warmup = 10.0;
+  std::vector<int> threads{1};
+  int mpi = 0;
+  std::vector<double> skins{};
+  bool run_lammps = true;
+  bool two_d = false;
+};
+
+std::vector<double> parse_list(const std::string& s) {
+  std::vector<double> v;
+  std::stringstream in(s);
+  for (std::string item; std::getline(in, item, ',');) v.push_back(std::stod(item));
+  return v;
+}
+
+Options parse(int argc, char** argv) {
+  Options o;
+  for (int i = 1; i < argc; ++i) {
+    const std::string a = argv[i];
+    auto next = [&]() -> std::string {
+      if (i + 1 >= argc) throw std::runtime_error("missing value after " + a);
+      return argv[++i];
+    };
+    if (a == "--scene") o.scene = next();
+    else if (a == "--fill-cache") o.fill_cache = next();
+    else if (a == "--out") o.out = next();
+    else if (a == "--lammps") o.lammps = next();
+    else if (a == "--steps") o.steps = std::stol(next());
+    else if (a == "--repeats") o.repeats = std::stoi(next());
+    else if (a == "--warmup") o.warmup = std::stod(next());
+    else if (a == "--threads") {
+      o.threads.clear();
+      for (double t : parse_list(next())) o.threads.push_back(static_cast<int>(t));
+    } else if (a == "--mpi") o.mpi = std::stoi(next());
+    else if (a == "--skin") o.skins = parse_list(next());
+    else if (a == "--no-lammps") o.run_lammps = false;
+    else if (a == "--2d") o.two_d = true;
+    else throw std::runtime_error("unknown option " + a + " (see the comment at the top of bench/bench_silo.cpp)");
+  }
+  return o;
+}
+
+struct Stats {
+  std::vector<double> v;
+  double median() const {
+    auto s = v;
+    std::sort(s.begin(), s.end());
+    return s.empty() ? 0.0 : s[s.size() / 2];
+  }
+  double min() const { return v.empty() ? 0.0 : *std::min_element(v.begin(), v.end()); }
+  double max() const { return v.empty() ? 0.0 : *std::max_element(v.begin(), v.end()); }
+  std::string text() const { return fmt::format("{:.3e} (min {:.3e}, max {:.3e}, n = {})", median(), min(), max(), v.size()); }
+};
+
+double time_jamix(const jamix::dem::Silo& flowing, long steps, int threads) {
+  jamix::dem::Silo silo = flowing;
+  silo.mutable_world().set_threads(threads);
+  const auto t0 = std::chrono::steady_clock::now();
+  silo.run(static_cast<std::uint64_t>(steps));
+  const double s = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+  return static_cast<double>(flowing.world().size()) * steps / s;
+}
+
+// Runs LAMMPS on the exported deck; returns atom-steps per second from its "Loop time" line.
+double time_lammps(const Options& o, const fs::path& dir, double skin, int ranks, const std::string& tag) {
+  const std::string log = "log." + tag;
+  std::string cmd = fmt::format("cd {} && {}{} -in in.silo -var skin {} -log {} -screen none", dir.string(),
+                                ranks > 1 ? fmt::format("mpirun --allow-run-as-root --oversubscribe -np {} ", ranks) : "",
+                                o.lammps, skin, log);
+  if (std::system(cmd.c_str()) != 0) throw std::runtime_error("LAMMPS failed: " + cmd);
+  std::ifstream in(dir / log);
+  const std::regex loop(R"(Loop time of ([0-9.eE+-]+) on (\d+) procs for (\d+) steps with (\d+) atoms)");
+  std::string line;
+  std::smatch m;
+  while (std::getline(in, line))
+    if (std::regex_search(line, m, loop))
+      return std::stod(m[4]) * std::stod(m[3]) / std::stod(m[1]);
+  throw std::runtime_error("no 'Loop time' line in " + (dir / log).string());
+}
+
+}  // namespace
+
+int main(int argc, char** argv) try {
+  const Options o = parse(argc, argv);
+  jamix::study::Scene scene = jamix::study::read_scene_file(o.scene);
+  jamix::study::RunConfig config;
+  config.fill_cache = o.fill_cache;
+  config.out = o.out;
+  config.quiet = true;
+  fs::create_directories(o.out);
+  std::ostringstream quiet_log;
+  jamix::dem::Silo silo = jamix::study::filled_silo(scene, config, quiet_log);
+  silo.remove_plugs();
+  const double dt = scene.time_step();
+  silo.run(static_cast<std::uint64_t>(o.warmup / dt));
+  std::uint64_t exits = 0;
+  for (auto e : silo.exits()) exits += e;
+  std::printf("scene %s: %zu particles (%zu grains, %zu wall), dt = %g, flowing after %.1f tau warm-up (%llu exits)\n",
+              scene.name.c_str(), silo.world().size(), silo.world().mobile_count(),
+              silo.world().size() - silo.world().mobile_count(), dt, o.warmup, static_cast<unsigned long long>(exits));
+  std::printf("memory: %.0f bytes per particle (state, bookkeeping, neighbour list with history)\n",
+              static_cast<double>(silo.world().memory_bytes()) / silo.world().size());
+
+  const bool lammps = o.run_lammps && std::system(("command -v " + o.lammps + " > /dev/null").c_str()) == 0;
+  const fs::path deck = fs::path(o.out) / "lammps";
+  if (lammps) {
+    jamix::study::Scene s = scene;
+    s.duration = o.steps * dt;
+    jamix::study::LammpsExportDef def;
+    def.dump_every = 0.0;
+    def.open_orifices = false;
+    jamix::study::export_lammps(s, silo, deck.string(), def);
+  }
+  std::vector<double> skins = o.skins.empty() ? std::vector<double>{scene.skin} : o.skins;
+  std::vector<Stats> ours(o.threads.size());
+  std::vector<Stats> theirs(skins.size()), theirs_mpi(skins.size());
+  for (int r = 0; r < o.repeats; ++r) {
+    for (std::size_t t = 0; t < o.threads.size(); ++t) ours[t].v.push_back(time_jamix(silo, o.steps, o.threads[t]));
+    if (lammps)
+      for (std::size_t k = 0; k < skins.size(); ++k) {
+        theirs[k].v.push_back(time_lammps(o, deck, skins[k], 1, fmt::format("r{}_s{}", r, k)));
+        if (o.mpi > 1) theirs_mpi[k].v.push_back(time_lammps(o, deck, skins[k], o.mpi, fmt::format("mpi_r{}_s{}", r, k)));
+      }
+    std::fprintf(stderr, "repeat %d/%d done\n", r + 1, o.repeats);
+  }
+  std::printf("\nparticle-steps per second, median over %d alternating repeats of %ld steps:\n", o.repeats, o.steps);
+  for (std::size_t t = 0; t < o.threads.size(); ++t)
+    std::printf("  jamix, %d thread%s: %s\n", o.threads[t], o.threads[t] > 1 ? "s" : "", ours[t].text().c_str());
+  for (std::size_t k = 0; k < skins.size() && lammps; ++k) {
+    std::printf("  LAMMPS, 1 rank, skin %g: %s\n", skins[k], theirs[k].text().c_str());
+    if (o.mpi > 1) std::printf("  LAMMPS, %d ranks, skin %g: %s\n", o.mpi, skins[k], theirs_mpi[k].text().c_str());
+  }
+  if (lammps) {
+    std::size_t best = 0;
+    for (std::size_t k = 1; k < skins.size(); ++k)
+      if (theirs[k].median() > theirs[best].median()) best = k;
+    std::printf("\nratio jamix (1 thread) / LAMMPS (1 rank, best skin %g): %.2f\n", skins[best],
+                ours[0].median() / theirs[best].median());
+    if (o.mpi > 1)
+      for (std::size_t t = 0; t < o.threads.size(); ++t)
+        std::printf("ratio jamix (%d threads) / LAMMPS (%d ranks, skin %g): %.2f\n", o.threads[t], o.mpi, skins[best],
+                    ours[t].median() / theirs_mpi[best].median());
+  }
+  for (std::size_t t = 1; t < o.threads.size(); ++t)
+    std::printf("ratio jamix %d threads / 1 thread: %.2f\n", o.threads[t], ours[t].median() / ours[0].median());
+
+  if (o.two_d) {
+    jamix::study::Scene s2 = scene;
+    s2.silo.geometry.thickness = 0.0;
+    s2.silo.geometry.orifice_width = 5.0;  // disks clog below ~5 d
+    s2.silo.fill_height = scene.silo.fill_height * 3.0;
+    jamix::dem::Silo disk = jamix::study::filled_silo(s2, config, quiet_log);
+    disk.remove_plugs();
+    disk.run(static_cast<std::uint64_t>(o.warmup / s2.time_step()));
+    Stats two;
+    for (int r = 0; r < o.repeats; ++r) two.v.push_back(time_jamix(disk, o.steps, o.threads[0]));
+    std::printf("\n2D disks (%zu particles, D = 5 d, H = %g d): %s particle-steps/s, %.2f x the quasi-3D rate\n",
+                disk.world().size(), s2.silo.fill_height, two.text().c_str(), two.median() / ours[0].median());
+  }
+  return 0;
+} catch (const std::exception& e) {
+  std::fprintf(stderr, "bench_silo: %s\n", e.what());
+  return 2;
+}

@@ -138,6 +138,7 @@ std::vector<std::uint8_t> save_silo_state(const Silo::State& st) {
   out.put_string(st.rng);
   out.put<std::int64_t>(st.next_id);
   out.put<std::uint64_t>(st.plugs);
+  out.put_vector(st.below);
   return std::move(out.bytes());
 }
 
@@ -151,6 +152,7 @@ Silo::State restore_silo_state(const std::vector<std::uint8_t>& bytes) {
   st.rng = in.get_string();
   st.next_id = in.get<std::int64_t>();
   st.plugs = in.get<std::uint64_t>();
+  st.below = in.get_vector<std::int64_t>();
   return st;
 }
 

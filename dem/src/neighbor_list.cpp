@@ -20,6 +20,7 @@ void NeighborListDef::validate() const {
                                    domain_hi[a], domain_lo[a]));
   const double cutoff = 2.0 * max_radius + skin;
   if (period_y < 0.0) throw InputError(fmt::format("period_y = {}: must be >= 0", period_y));
+  if (period_z < 0.0) throw InputError(fmt::format("period_z = {}: must be >= 0", period_z));
   // One periodic image per pair keeps the list simple and exact: a pair can
   // then never touch through two images at once.
   if (period_y > 0.0 && period_y < 2.0 * cutoff)
@@ -27,14 +28,16 @@ void NeighborListDef::validate() const {
         "periodic thickness {} d is below twice the neighbour cutoff (2 x (largest diameter {} + skin {}) = {} d): "
         "a pair could touch through two periodic images; use a thicker silo or a smaller skin",
         period_y, 2.0 * max_radius, skin, 2.0 * cutoff));
+  if (period_z > 0.0 && period_z < 2.0 * cutoff)
+    throw InputError(fmt::format("periodic height {} d is below twice the neighbour cutoff {} d", period_z, 2.0 * cutoff));
 }
 
 NeighborList::NeighborList(const NeighborListDef& def) : def_(def) {
   def_.validate();
-  image_shift_[0] = 0.0;
-  image_shift_[1] = def_.period_y;
-  image_shift_[2] = -def_.period_y;
-  image_shift_[3] = 0.0;
+  shift_y_[1] = def_.period_y;
+  shift_y_[2] = -def_.period_y;
+  shift_z_[1] = def_.period_z;
+  shift_z_[2] = -def_.period_z;
 }
 
 bool NeighborList::needs_rebuild(std::span<const Vec3> position) const {
@@ -51,6 +54,7 @@ void NeighborList::bin(const ParticleState& state) {
   double extent[3];
   for (int a = 0; a < 3; ++a) extent[a] = def_.domain_hi[a] - def_.domain_lo[a];
   if (def_.period_y > 0.0) extent[1] = def_.period_y;
+  if (def_.period_z > 0.0) extent[2] = def_.period_z;
   long total = 1;
   for (int a = 0; a < 3; ++a) {
     ncell_[a] = std::max(1, static_cast<int>(std::floor(extent[a] / cutoff)));
@@ -116,14 +120,27 @@ void NeighborList::rebuild(ParticleState& state, std::span<const std::uint32_t> 
   std::sort(kept.begin(), kept.end(), [](const Kept& l, const Kept& r) { return std::tie(l.a, l.b) < std::tie(r.a, r.b); });
 
   // 2. Wrap into the periodic box; images are fixed from here to the next build.
-  const double py = def_.period_y;
+  const double py = def_.period_y, pz = def_.period_z, z0 = def_.domain_lo[2];
   if (py > 0.0)
     for (Vec3& x : state.position) x[1] -= py * std::floor(x[1] / py);
+  if (pz > 0.0)
+    for (Vec3& x : state.position) x[2] -= pz * std::floor((x[2] - z0) / pz);
 
   // 3. Cells, then the half list row by row.
   bin(state);
-  int stencil_y[3];
-  int nsy = 0;
+  int stencil_y[3], stencil_z[3];
+  int nsy = 0, nsz = 0;
+  // Distinct neighbour layers along an axis (with 1 or 2 periodic layers, -1 and +1 coincide).
+  auto layers = [](int c, int n, bool periodic, int* out) {
+    int m = 0;
+    for (int d = -1; d <= 1; ++d) {
+      int l = c + d;
+      if (periodic) l = ((l % n) + n) % n;
+      else if (l < 0 || l >= n) continue;
+      if (std::find(out, out + m, l) == out + m) out[m++] = l;
+    }
+    return m;
+  };
   offsets_.assign(n + 1, 0);
   partners_.clear();
   std::vector<std::uint32_t> row;
@@ -132,21 +149,14 @@ void NeighborList::rebuild(ParticleState& state, std::span<const std::uint32_t> 
     const int cx = static_cast<int>(c % ncell_[0]);
     const int cy = static_cast<int>((c / ncell_[0]) % ncell_[1]);
     const int cz = static_cast<int>(c / (ncell_[0] * ncell_[1]));
-    // Distinct neighbour layers in y (with 1 or 2 periodic layers, -1 and +1 coincide).
-    nsy = 0;
-    for (int dy = -1; dy <= 1; ++dy) {
-      int y = cy + dy;
-      if (py > 0.0) y = ((y % ncell_[1]) + ncell_[1]) % ncell_[1];
-      else if (y < 0 || y >= ncell_[1]) continue;
-      if (std::find(stencil_y, stencil_y + nsy, y) == stencil_y + nsy) stencil_y[nsy++] = y;
-    }
+    nsy = layers(cy, ncell_[1], py > 0.0, stencil_y);
+    nsz = layers(cz, ncell_[2], pz > 0.0, stencil_z);
     const Vec3 xi = state.position[i];
     const double ri = state.radius[i];
     const bool frozen_i = state.is_frozen(i);
     row.clear();
-    for (int dz = -1; dz <= 1; ++dz) {
-      const int z = cz + dz;
-      if (z < 0 || z >= ncell_[2]) continue;
+    for (int sz = 0; sz < nsz; ++sz) {
+      const int z = stencil_z[sz];
       for (int s = 0; s < nsy; ++s) {
         for (int dx = -1; dx <= 1; ++dx) {
           const int x = cx + dx;
@@ -157,18 +167,22 @@ void NeighborList::rebuild(ParticleState& state, std::span<const std::uint32_t> 
             if (j <= i) continue;
             if (frozen_i && state.is_frozen(j)) continue;
             Vec3 d = xi - state.position[j];
-            std::uint32_t code = 0;
-            if (py > 0.0) {
-              if (d[1] > 0.5 * py) {
-                d[1] -= py;
-                code = 2;
-              } else if (d[1] < -0.5 * py) {
-                d[1] += py;
-                code = 1;
+            // Minimum image: code 1 adds a period, code 2 subtracts one.
+            auto image = [&d](int axis, double period) -> std::uint32_t {
+              if (period <= 0.0) return 0;
+              if (d[axis] > 0.5 * period) {
+                d[axis] -= period;
+                return 2;
               }
-            }
+              if (d[axis] < -0.5 * period) {
+                d[axis] += period;
+                return 1;
+              }
+              return 0;
+            };
+            const std::uint32_t code_y = image(1, py), code_z = image(2, pz);
             const double reach = ri + state.radius[j] + def_.skin;
-            if (d.squaredNorm() < reach * reach) row.push_back(j | (code << 30));
+            if (d.squaredNorm() < reach * reach) row.push_back(j | (code_y << 28) | (code_z << 30));
           }
         }
       }

@@ -20,11 +20,27 @@ const char* feed_mode_name(FeedMode f) {
   return "?";
 }
 
+double recirculation_period(const SiloBuildDef& build, const SiloRunDef& run) {
+  const double top = wall_top(build) + 0.5 * build.largest_diameter() + 3.0;
+  return top + run.exit_depth + run.fall_zone;
+}
+
+WorldDef silo_world_def(const SiloBuildDef& build, const SiloRunDef& run) {
+  WorldDef w = silo_world_def(build, initial_column_height(build));
+  if (run.feed == FeedMode::Multipass && run.reinsert == Reinsert::Fall) {
+    w.domain_lo[2] = -(run.exit_depth + run.fall_zone);
+    w.period_z = recirculation_period(build, run);
+    w.domain_hi[2] = w.domain_lo[2] + w.period_z;
+  }
+  return w;
+}
+
 void SiloRunDef::validate() const {
   if (!(valve.width >= 0.0))
     throw InputError(fmt::format("valve.width = {} d: must be >= 0 (0 means the orifice width)", valve.width));
   if (!(valve.height > 0.0))
     throw InputError(fmt::format("valve.height = {} d: must be positive (the paper freezes 5 d)", valve.height));
+  if (!(fall_zone > 0.0)) throw InputError(fmt::format("fall zone = {} d: must be positive", fall_zone));
   if (!(exit_depth >= 1.0))
     throw InputError(fmt::format("exit depth = {} d: must be >= 1 d so a grain has cleared the floor", exit_depth));
   if (!(max_overlap > 0.0 && max_overlap < 1.0))
@@ -70,6 +86,7 @@ void Silo::run(std::uint64_t steps) {
 }
 
 void Silo::stage_exits() {
+  if (run_.feed == FeedMode::Multipass && run_.reinsert == Reinsert::Fall) return stage_exits_periodic();
   const ParticleState& s = world_.state();
   const double z_exit = -run_.exit_depth;
   std::vector<std::uint32_t> leavers;
@@ -89,7 +106,8 @@ void Silo::stage_exits() {
         removed.push_back(i);
         break;
       case FeedMode::Multipass:
-        // The same grain, back at the free surface at the x where it left.
+        // The same grain, back at the free surface at the x where it left
+        // (reinsert = fall is stage_exits_periodic).
         insert_at_surface(i, x[0], x[1]);
         break;
       case FeedMode::SinglePass: {
@@ -109,6 +127,32 @@ void Silo::stage_exits() {
     }
   }
   if (!removed.empty()) world_.remove_grains(removed);
+}
+
+// With a periodic z the leaver is never moved: it falls on through the bottom
+// of the box and wraps to the top at the next list rebuild. It is counted the
+// first time its centre is found below the exit depth, and not again until it
+// has wrapped (its z is then above the floor).
+void Silo::stage_exits_periodic() {
+  const ParticleState& s = world_.state();
+  const double z_exit = -run_.exit_depth, t = world_.time();
+  const double period = world_.def().period_z;
+  std::vector<std::int64_t> below;
+  for (std::uint32_t i = 0; i < s.size(); ++i) {
+    const Vec3& x = s.position[i];
+    if (x[2] >= z_exit || world_.info().wall[i]) continue;
+    const std::int64_t id = world_.info().id[i];
+    below.push_back(id);
+    if (std::binary_search(below_.begin(), below_.end(), id)) continue;
+    const EffluxEvent e{t, id, orifice_at(x[0]), world_.info().color[i], x[0]};
+    ++exits_[e.orifice - 1];
+    for (SiloObserver* o : observers_) o->on_efflux(e);
+    // Its next pass starts where it will reappear: same x and y, one period up.
+    const InsertEvent ins{t, id, e.color, Vec3(x[0], x[1], x[2] + period), true};
+    for (SiloObserver* o : observers_) o->on_insert(ins);
+  }
+  std::sort(below.begin(), below.end());
+  below_.swap(below);
 }
 
 double Silo::resting_height(double x, double y, double r, std::int64_t skip_slot) const {
@@ -201,7 +245,7 @@ void Silo::check_health() const {
       const auto j = NeighborList::index_of(nl.partners()[k]);
       if (j >= s.size()) continue;
       Vec3 d = s.position[i] - s.position[j];
-      d[1] += nl.image_shifts()[NeighborList::image_of(nl.partners()[k])];
+      d += nl.image_offset(nl.partners()[k]);
       const double radsum = s.radius[i] + s.radius[j];
       const double overlap = (radsum - d.norm()) / radsum;
       if (overlap > worst) worst = overlap, wi = i, wj = j;
@@ -225,6 +269,7 @@ Silo::State Silo::save_state() const {
   st.rng = rng.str();
   st.next_id = world_.next_id();
   st.plugs = layout_.plug_ids.size();
+  st.below = below_;
   return st;
 }
 
@@ -238,6 +283,7 @@ void Silo::restore_state(const State& st) {
   rng >> rng_;
   world_.set_next_id(st.next_id);
   if (st.plugs == 0) layout_.plug_ids.clear();
+  below_ = st.below;
 }
 
 }  // namespace jamix::dem

@@ -87,6 +87,10 @@ double initial_column_height(const SiloBuildDef& def) {
   return 0.5 * f.a + layers * f.a;
 }
 
+double wall_top(const SiloBuildDef& def) {
+  return def.wall_height > 0.0 ? def.wall_height : initial_column_height(def) + 2.0;
+}
+
 WorldDef silo_world_def(const SiloBuildDef& def, double column_top) {
   WorldDef w;
   w.dimension = def.geometry.is_2d() ? Dimension::Two : Dimension::Three;
@@ -112,7 +116,7 @@ SiloLayout build_silo(World& world, const SiloBuildDef& def, std::mt19937_64& rn
   const double L = g.width();
   SiloLayout layout;
   layout.column_top = initial_column_height(def);
-  const double wall_top = def.wall_height > 0.0 ? def.wall_height : layout.column_top + 2.0;
+  const double top = wall_top(def);
 
   std::vector<double> ys{0.0};
   if (!g.is_2d()) {
@@ -132,7 +136,7 @@ SiloLayout build_silo(World& world, const SiloBuildDef& def, std::mt19937_64& rn
   };
 
   // Side walls: centres one radius outside the inner faces, from the floor's level up.
-  for (double z : spaced(-rw, wall_top, def.wall_spacing)) {
+  for (double z : spaced(-rw, top, def.wall_spacing)) {
     add_wall(-rw, z);
     add_wall(L + rw, z);
   }

@@ -23,7 +23,7 @@ void WorldDef::validate() const {
   if (dimension == Dimension::Two && period_y != 0.0)
     throw InputError(fmt::format("2D disks move in the x-z plane: period_y must be 0, not {}", period_y));
   if (!gravity.allFinite()) throw InputError("gravity must be a finite vector");
-  NeighborListDef nd{skin, domain_lo, domain_hi, period_y, 0.5 * max_diameter};
+  NeighborListDef nd{skin, domain_lo, domain_hi, period_y, period_z, 0.5 * max_diameter};
   nd.validate();
 }
 
@@ -31,7 +31,7 @@ World::World(const WorldDef& def) : def_(def) {
   def_.validate();
   law_ = HookeHistoryLaw::from(def_.contact);
   neighbors_ = NeighborList(NeighborListDef{def_.skin, def_.domain_lo, def_.domain_hi, def_.period_y,
-                                            0.5 * def_.max_diameter});
+                                            def_.period_z, 0.5 * def_.max_diameter});
 }
 
 std::uint32_t World::add_grain(const GrainDef& g) {
@@ -267,7 +267,8 @@ void World::contact_rows(std::size_t row_begin, std::size_t row_end, Vec3* f, Ve
   const std::uint32_t* offsets = neighbors_.offsets().data();
   const std::uint32_t* partners = neighbors_.partners().data();
   Vec3* shear = neighbors_.shear().data();
-  const double* shift = neighbors_.image_shifts();
+  const double* shift_y = neighbors_.shift_y();
+  const double* shift_z = neighbors_.shift_z();
   const double dt = def_.dt;
 
   for (std::size_t i = row_begin; i < row_end; ++i) {
@@ -278,7 +279,8 @@ void World::contact_rows(std::size_t row_begin, std::size_t row_end, Vec3* f, Ve
       const std::uint32_t p = partners[k];
       const std::uint32_t j = NeighborList::index_of(p);
       Vec3 delta = xi - x[j];
-      delta[1] += shift[NeighborList::image_of(p)];
+      delta[1] += shift_y[(p >> 28) & 3u];
+      delta[2] += shift_z[p >> 30];
       const double rsq = delta.squaredNorm();
       const double radsum = ri + rad[j];
       if (rsq >= radsum * radsum) {
@@ -369,6 +371,10 @@ Snapshot World::snapshot() const {
     s.box_lo[1] = 0.0;
     s.box_hi[1] = def_.period_y;
     s.periodic[1] = true;
+  }
+  if (def_.period_z > 0.0) {
+    s.box_hi[2] = def_.domain_lo[2] + def_.period_z;
+    s.periodic[2] = true;
   }
   const std::size_t n = state_.size();
   s.id = info_.id;

@@ -36,8 +36,9 @@ void export_lammps(const Scene& scene, dem::Silo silo, const std::string& dir, c
 
   double top = 0.0;
   for (std::size_t i = 0; i < s.size(); ++i) top = std::max(top, s.position[i][2] + s.radius[i]);
-  const double zlo = -(scene.run.exit_depth + def.zone_depth);
-  const double zhi = top + (periodic_z ? 3.0 : 5.0);
+  const double zlo = -(scene.run.exit_depth + scene.run.fall_zone);
+  // Periodic z: the same period as jamix's reinsert = "fall", so the two feeds are the same.
+  const double zhi = periodic_z ? zlo + dem::recirculation_period(scene.silo, scene.run) : top + 5.0;
   const double xlo = -3.0, xhi = g.width() + 3.0;
 
   {

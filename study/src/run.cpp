@@ -162,7 +162,7 @@ class Runner {
 };
 
 dem::WorldDef Runner::world_def() const {
-  dem::WorldDef w = dem::silo_world_def(scene_.silo, dem::initial_column_height(scene_.silo));
+  dem::WorldDef w = dem::silo_world_def(scene_.silo, scene_.run);
   w.contact = scene_.contact;
   w.dt = scene_.time_step();
   w.skin = scene_.skin;

@@ -25,7 +25,8 @@ namespace {
 const std::vector<std::pair<std::string, std::vector<std::string>>>& schema() {
   static const std::vector<std::pair<std::string, std::vector<std::string>>> s = {
       {"", {"seed", "name"}},
-      {"silo", {"orifices", "orifice_width", "spacing", "edge", "thickness", "fill_height", "feed", "exit_depth"}},
+      {"silo", {"orifices", "orifice_width", "spacing", "edge", "thickness", "fill_height", "feed", "exit_depth",
+                "reinsert"}},
       {"particles", {"polydispersity"}},
       {"contact", {"kn", "gamma_n", "gamma_t", "mu", "kt_over_kn", "dampflag"}},
       {"integration", {"dt", "duration", "drop", "skin"}},
@@ -249,6 +250,8 @@ Scene parse_scene(const std::string& text, const std::string& source) {
                  : feed == "none"    ? dem::FeedMode::None
                                      : dem::FeedMode::SinglePass;
     s.run.exit_depth = t.number("exit_depth", s.run.exit_depth, "depth below the floor top at which a grain has left");
+    s.run.reinsert = t.choice("reinsert", "surface", {"surface", "fall"}) == "fall" ? dem::Reinsert::Fall
+                                                                                   : dem::Reinsert::Surface;
     t.finish(keys_of("silo"));
   }
   {
@@ -435,7 +438,8 @@ nlohmann::json Scene::to_json() const {
       {"silo",
        {{"orifices", g.orifices}, {"orifice_width", g.orifice_width}, {"spacing", g.spacing}, {"edge", g.edge},
         {"thickness", g.thickness}, {"width", g.width()}, {"fill_height", silo.fill_height},
-        {"feed", dem::feed_mode_name(run.feed)}, {"exit_depth", run.exit_depth}}},
+        {"feed", dem::feed_mode_name(run.feed)}, {"exit_depth", run.exit_depth},
+        {"reinsert", run.reinsert == dem::Reinsert::Fall ? "fall" : "surface"}}},
       {"particles", {{"polydispersity", silo.polydispersity}}},
       {"contact",
        {{"kn", contact.kn}, {"gamma_n", contact.gamma_n}, {"gamma_t", contact.gamma_t}, {"mu", contact.mu},
@@ -465,6 +469,7 @@ std::string Scene::fill_hash() const {
                         {"dt", time_step()}, {"skin", skin}, {"fill", j["fill"]}, {"seed", seed}};
   key["silo"].erase("feed");  // the feed starts after the fill
   key["silo"].erase("exit_depth");
+  key["silo"].erase("reinsert");
   return fmt::format("{:016x}", fnv1a(key.dump()));
 }
 

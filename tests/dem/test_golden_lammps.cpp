@@ -131,7 +131,7 @@ ContactCensus census(const World& w) {
       ++c.with_history;
       const auto j = jamix::dem::NeighborList::index_of(nl.partners()[k]);
       Vec3 d = s.position[i] - s.position[j];
-      d[1] += nl.image_shifts()[jamix::dem::NeighborList::image_of(nl.partners()[k])];
+      d += nl.image_offset(nl.partners()[k]);
       Vec3 shear = nl.shear()[k];  // a copy: the evaluation below must not disturb the run
       const jamix::dem::ContactInput in{d, d.squaredNorm(), s.radius[i], s.radius[j],
                                         s.velocity[i] - s.velocity[j], s.angular_velocity[i],

@@ -73,6 +73,44 @@ TEST(World, ForcesDoNotDependOnWhereThePeriodicSeamLies) {
   }
 }
 
+TEST(World, PeriodicZActsAcrossTheSeamAndWraps) {
+  // Two overlapping grains, once straddling the periodic seam in z and once
+  // in the middle of the box: the same forces; a falling grain wraps to the top.
+  auto pair_force = [](double z_a, double z_b) {
+    WorldDef def;
+    def.gravity = Vec3::Zero();
+    def.domain_lo = Vec3(0, 0, -5);
+    def.domain_hi = Vec3(4, 4, 15);
+    def.period_y = 4.0;
+    def.period_z = 20.0;
+    World w(def);
+    GrainDef a, b;
+    a.position = Vec3(2, 2, z_a);
+    b.position = Vec3(2.1, 2, z_b);
+    a.velocity = Vec3(0, 0, -0.3);
+    w.add_grain(a);
+    w.add_grain(b);
+    w.setup();
+    return w.state().force[0];
+  };
+  const Vec3 bulk = pair_force(5.0, 5.0 - 0.95);
+  const Vec3 seam = pair_force(-4.8, -4.8 - 0.95 + 20.0);  // b sits just below the top, a's image neighbour
+  EXPECT_GT(bulk.norm(), 1.0);
+  EXPECT_LT((bulk - seam).norm(), 1e-9 * bulk.norm());
+  WorldDef def;
+  def.domain_lo = Vec3(0, 0, -5);
+  def.domain_hi = Vec3(4, 0, 15);
+  def.period_z = 20.0;
+  World w(def);
+  GrainDef g;
+  g.position = Vec3(2, 0, -4.9);
+  g.velocity = Vec3(0, 0, -2);
+  w.add_grain(g);
+  w.run(2000);  // 0.2 tau: falls ~0.42 d through the bottom
+  EXPECT_GT(w.state().position[0][2], 14.0);
+  EXPECT_LT(w.state().position[0][2], 15.0);
+}
+
 TEST(World, ListIsCompleteAgainstBruteForce) {
   World w = random_cluster(3, 150);
   w.setup();

@@ -5,10 +5,10 @@
 // grains (rebuild's `old_to_new` map).
 //
 // An entry (i, j) with i < j is stored once, in i's row. The partner word packs
-// j with the periodic image that makes x_i - x_j the minimum image in y:
-//   delta_y = y_i - y_j + image_shift(code),  code = partner >> 30.
-// Positions are wrapped into [0, period_y) at each rebuild only, so an entry's
-// image stays valid until the next rebuild.
+// j (28 bits) with the periodic images that make x_i - x_j the minimum image
+// in y and in z (2 bits each): delta = x_i - x_j + image_offset(partner).
+// Positions are wrapped into the periodic box at each rebuild only, so an
+// entry's image stays valid until the next rebuild.
 
 #include <cstdint>
 #include <span>
@@ -23,7 +23,8 @@ struct NeighborListDef {
   double skin = 0.1;         ///< [d] extra reach beyond contact; rebuild when a grain moved skin/2
   Vec3 domain_lo{0, 0, 0};   ///< [d] lower corner of the cell grid (grains outside are clamped in)
   Vec3 domain_hi{1, 1, 1};   ///< [d] upper corner of the cell grid
-  double period_y = 0.0;     ///< [d] periodic length in y, 0 = not periodic
+  double period_y = 0.0;     ///< [d] periodic length in y from y = 0, 0 = not periodic
+  double period_z = 0.0;     ///< [d] periodic length in z from domain_lo.z, 0 = not periodic
   double max_radius = 0.575; ///< [d] largest grain radius the list must handle
   int max_cells = 1 << 22;   ///< cap on grid cells (memory guard for huge domains)
 
@@ -32,7 +33,7 @@ struct NeighborListDef {
 
 class NeighborList {
  public:
-  static constexpr std::uint32_t kIndexMask = (1u << 30) - 1;
+  static constexpr std::uint32_t kIndexMask = (1u << 28) - 1;
   static constexpr std::uint32_t kRemoved = 0xffffffffu;
 
   NeighborList() = default;
@@ -54,10 +55,14 @@ class NeighborList {
   std::span<const std::uint32_t> partners() const { return partners_; }
   std::span<Vec3> shear() { return shear_; }
   std::span<const Vec3> shear() const { return shear_; }
-  /// y shift for a partner's image code (0, +period, -period).
-  const double* image_shifts() const { return image_shift_; }
   static std::uint32_t index_of(std::uint32_t partner) { return partner & kIndexMask; }
-  static std::uint32_t image_of(std::uint32_t partner) { return partner >> 30; }
+  /// What to add to x_i - x_j for the entry's periodic images.
+  Vec3 image_offset(std::uint32_t partner) const {
+    return {0.0, shift_y_[(partner >> 28) & 3u], shift_z_[partner >> 30]};
+  }
+  /// The raw tables (0, +period, -period, 0) for the force loop.
+  const double* shift_y() const { return shift_y_; }
+  const double* shift_z() const { return shift_z_; }
 
   std::size_t entries() const { return partners_.size(); }
   std::uint64_t builds() const { return builds_; }
@@ -84,7 +89,8 @@ class NeighborList {
   void bin(const ParticleState& state);
 
   NeighborListDef def_{};
-  double image_shift_[4] = {0, 0, 0, 0};
+  double shift_y_[4] = {0, 0, 0, 0};
+  double shift_z_[4] = {0, 0, 0, 0};
   std::vector<std::uint32_t> offsets_{0};
   std::vector<std::uint32_t> partners_;
   std::vector<Vec3> shear_;

@@ -24,6 +24,12 @@ namespace jamix::dem {
 
 enum class FeedMode { SinglePass, Multipass, None };
 
+/// How multipass puts a leaver back: on the free surface at its exit x (the
+/// paper), or by falling back in from the top of the domain with the velocity
+/// it had, as LAMMPS's periodic z boundary does (so the two engines can be
+/// compared on the same feed; see lammps_export.hpp).
+enum class Reinsert { Surface, Fall };
+
 /// Scene spelling of a feed mode: "single-pass", "multipass", "none".
 const char* feed_mode_name(FeedMode f);
 
@@ -36,12 +42,23 @@ struct SiloRunDef {
   FeedMode feed = FeedMode::SinglePass;  ///< how leavers are replaced
   ValveDef valve{};                      ///< region frozen by a closed valve
   double exit_depth = 2.0;               ///< [d] a grain whose centre is this far below the floor top has left
+  Reinsert reinsert = Reinsert::Surface; ///< multipass only
+  double fall_zone = 3.0;                ///< [d] reinsert = fall: the bottom of the periodic domain is this far below the exit depth
   double insert_clearance = 0.05;        ///< [d] gap left above the pile when a grain is (re)inserted
   double max_overlap = 0.25;             ///< [-] blow-up guard: largest overlap allowed, as a fraction of r_i + r_j
   int exit_check_every = 10;             ///< [steps] how often exits are looked for
 
   void validate() const;
 };
+
+/// [d] The periodic height used by reinsert = fall and by the exported LAMMPS
+/// deck: from -(exit_depth + fall_zone) up to 3 d above the top wall grain.
+double recirculation_period(const SiloBuildDef& build, const SiloRunDef& run);
+
+/// The World definition for a silo run: silo_world_def of the builder, plus a
+/// periodic z (from -(exit_depth + fall_zone), one recirculation_period high)
+/// for multipass with reinsert = fall. The caller sets contact, dt and skin.
+WorldDef silo_world_def(const SiloBuildDef& build, const SiloRunDef& run);
 
 /// A grain left through an orifice.
 struct EffluxEvent {
@@ -122,12 +139,14 @@ class Silo {
     std::string rng;                                     ///< std::mt19937_64 state, text
     std::int64_t next_id;
     std::uint64_t plugs;                                 ///< plug grains still in place
+    std::vector<std::int64_t> below;                     ///< reinsert = fall: counted leavers not yet wrapped
   };
   State save_state() const;
   void restore_state(const State& s);
 
  private:
   void stage_exits();
+  void stage_exits_periodic();
   void insert_at_surface(std::uint32_t slot, double x, double y);
   /// Height at which a grain of radius r centred at (x, y) rests on the pile
   /// without overlapping any grain (plus the clearance).
@@ -141,6 +160,7 @@ class Silo {
   std::vector<std::uint8_t> closed_;
   std::vector<std::vector<std::int64_t>> valve_grains_;
   std::vector<std::uint64_t> exits_;
+  std::vector<std::int64_t> below_;  // reinsert = fall: leavers already counted, still below the floor
   std::vector<SiloObserver*> observers_;
 };
 

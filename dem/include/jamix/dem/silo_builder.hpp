@@ -48,6 +48,9 @@ WorldDef silo_world_def(const SiloBuildDef& def, double column_top);
 /// Height of the dilute column needed to settle to fill_height.
 double initial_column_height(const SiloBuildDef& def);
 
+/// [d] Height of the centres of the top wall grains.
+double wall_top(const SiloBuildDef& def);
+
 /// Colour band of a grain at x: band k-1 is centred over orifice k, bands
 /// meet half-way between orifices, the extreme bands reach the walls.
 int color_band(const SiloGeometry& g, double x);

@@ -35,6 +35,7 @@ struct WorldDef {
   Vec3 domain_lo{0, 0, 0};                 ///< [d] region of the cell grid (grains outside still work)
   Vec3 domain_hi{10, 10, 10};              ///< [d]
   double period_y = 0.0;                   ///< [d] periodic length in y; 0 = not periodic (must be 0 in 2D)
+  double period_z = 0.0;                   ///< [d] periodic length in z from domain_lo.z; 0 = not periodic
   double max_diameter = 1.15;              ///< [d] largest grain diameter that will ever be added
   int sort_every = 0;                      ///< [rebuilds] reorder slots in cell order every this many list
                                            ///< rebuilds, for memory locality; 0 = never (slots stay put)

@@ -8,10 +8,12 @@
 //
 // Feed in LAMMPS: "none" lets leavers fall out of the box (lost atoms are
 // ignored); "multipass" and "single-pass" make z periodic, so a leaver falls
-// back in from the top of the box at the x and y where it left and lands on
-// the free surface. (jamix's multipass puts it on the surface directly, and
-// its single-pass gives the leaver's slot to a new grain; flow rates are not
-// affected, the surface's impact splashes are.)
+// back in from the top of the box at the x and y where it left, keeping its
+// velocity. That is exactly jamix's multipass with silo.reinsert = "fall"
+// (the same period, dem::recirculation_period), the feed to compare the two
+// engines on. jamix's default, reinsert = "surface" (the paper), puts the
+// grain on the free surface at rest instead, which keeps the column taller
+// (no grains in flight) and changes the flow of a short column measurably.
 // Valves: a schedule with times becomes a sequence of runs between which
 // the grains in each valve region move from the integrated group to the
 // frozen one (and back). Drop-controlled protocols have no LAMMPS
@@ -27,7 +29,6 @@ namespace jamix::study {
 
 struct LammpsExportDef {
   double dump_every = 0.05;  ///< [tau] interval of the efflux dump (a leaver is in the dump zone for ~0.5 tau); 0 = no dump
-  double zone_depth = 3.0;   ///< [d] height of the dump zone below -exit_depth
   bool open_orifices = true; ///< remove the fill's plugs (false: the silo is exported as it is)
 };
 

@@ -167,4 +167,34 @@ OrificeState JamMonitor::state(int k) const { return at(k, "state").state; }
 
 double JamMonitor::last_exit(int k) const { return at(k, "last_exit").quiet_since; }
 
+nlohmann::json JamMonitor::save() const {
+  nlohmann::json orifices = nlohmann::json::array();
+  for (const Orifice& o : orifice_)
+    orifices.push_back({{"state", to_string(o.state)}, {"quiet_since", o.quiet_since}, {"jam_t", o.jam_t},
+                        {"avalanche", o.avalanche}, {"avalanche_start", o.avalanche_start}, {"exits", o.exits}});
+  return {{"now", now_}, {"orifices", orifices}};
+}
+
+void JamMonitor::restore(const nlohmann::json& j) {
+  const auto& list = j.at("orifices");
+  if (list.size() != orifice_.size())
+    throw InputError(fmt::format("JamMonitor::restore: {} orifices saved, {} expected", list.size(), orifice_.size()));
+  now_ = j.at("now").get<double>();
+  for (std::size_t k = 0; k < orifice_.size(); ++k) {
+    Orifice& o = orifice_[k];
+    const auto& v = list[k];
+    const std::string state = v.at("state").get<std::string>();
+    o.state = state == "jammed" ? OrificeState::Jammed
+              : state == "valve_closed" ? OrificeState::ValveClosed
+                                        : OrificeState::Flowing;
+    o.quiet_since = v.at("quiet_since").get<double>();
+    o.jam_t = v.at("jam_t").get<double>();
+    o.avalanche = v.at("avalanche").get<long>();
+    const std::string start = v.at("avalanche_start").get<std::string>();
+    o.avalanche_start = start == "unjam" ? "unjam" : start == "valve_open" ? "valve_open" : "start";
+    o.exits = v.at("exits").get<std::vector<double>>();
+  }
+  pending_.clear();
+}
+
 }  // namespace jamix::arches

@@ -14,7 +14,9 @@
 #include <random>
 #include <sstream>
 
+#include "jamix/arches/arch_detection.hpp"
 #include "jamix/arches/events.hpp"
+#include "jamix/arches/jam_monitor.hpp"
 #include "jamix/dem/checkpoint.hpp"
 #include "jamix/dem/errors.hpp"
 #include "jamix/dem/silo.hpp"
@@ -35,14 +37,32 @@ constexpr int kCheckpointVersion = 1;
 
 double seconds_since(Clock::time_point t0) { return std::chrono::duration<double>(Clock::now() - t0).count(); }
 
-/// Records what the silo publishes: efflux rows, valve events, multipass passes.
+/// Records what the silo publishes: efflux rows, multipass passes, and the
+/// event log, which the jam monitor writes (valve events pass through it, so
+/// it knows when an orifice is closed rather than jammed).
 class Recorder : public dem::SiloObserver {
  public:
-  Recorder(int orifices, bool multipass) : exit_times(orifices), open_since(orifices, -1.0), multipass_(multipass) {}
+  Recorder(int orifices, bool multipass, const arches::JamDetectorDef& jam)
+      : exit_times(orifices), open_since(orifices, -1.0), monitor(orifices, jam, 0.0), multipass_(multipass) {}
+
+  /// Writes what the monitor has found since the last call; `grains` is added
+  /// to valve events (how many grains the valve froze or released).
+  void write_events(int valve_grains = -1) {
+    for (arches::Event& ev : monitor.take_events()) {
+      if (valve_grains >= 0 && (ev.kind == arches::EventKind::ValveOpen || ev.kind == arches::EventKind::ValveClose))
+        ev.extra["grains"] = valve_grains;
+      if (ev.kind == arches::EventKind::Jam) ++jams;
+      std::ostringstream line;
+      arches::write_event_line(line, ev);
+      events.write(line.str());
+    }
+  }
 
   void on_efflux(const dem::EffluxEvent& e) override {
     efflux.write(fmt::format("{:.10g},{},{},{},{:.10g}\n", e.t, e.id, e.orifice, e.color, e.x_exit));
     exit_times[e.orifice - 1].push_back(e.t);
+    monitor.on_efflux(e.t, e.orifice);
+    write_events();
     if (!multipass_) return;
     auto it = entries.find(e.id);
     if (it == entries.end()) return;
@@ -54,14 +74,8 @@ class Recorder : public dem::SiloObserver {
     if (multipass_) entries[e.id] = {e.position[0], e.t, false};
   }
   void on_valve(const dem::ValveEvent& e) override {
-    arches::Event ev;
-    ev.t = e.t;
-    ev.kind = e.open ? arches::EventKind::ValveOpen : arches::EventKind::ValveClose;
-    ev.orifice = e.orifice;
-    ev.extra = {{"grains", e.grains}};
-    std::ostringstream line;
-    arches::write_event_line(line, ev);
-    events.write(line.str());
+    monitor.on_valve(e.t, e.orifice, e.open);
+    write_events(e.grains);
     if (!e.open) {
       open_since[e.orifice - 1] = e.t;
     } else if (open_since[e.orifice - 1] >= 0.0) {
@@ -94,6 +108,8 @@ class Recorder : public dem::SiloObserver {
   std::map<std::int64_t, Entry> entries;
   std::vector<Closure> closures;
   std::vector<double> open_since;
+  arches::JamMonitor monitor;
+  long jams = 0;
 
  private:
   bool multipass_;
@@ -125,6 +141,10 @@ class Runner {
   void checkpoint();
   void resume();
   std::string path(const std::string& name) const { return (fs::path(out_) / name).string(); }
+  arches::JamDetectorDef jam_def() const {
+    return {scene_.jamming.jam_time, scene_.jamming.settled_kinetic_energy};
+  }
+  void check_jams();
   nlohmann::json scene_key() const {
     nlohmann::json j = scene_.to_json();
     j.erase("output");
@@ -154,7 +174,9 @@ class Runner {
   double vz_integral_ = 0.0;  // integral of <-v_z> dt
   double last_sample_t_ = 0.0;
   long samples_ = 0;
-  long next_mixing_k_ = 0, next_snapshot_k_ = 1, next_picture_k_ = 1;
+  long next_mixing_k_ = 0, next_snapshot_k_ = 1, next_picture_k_ = 1, next_jam_check_k_ = 1;
+  std::string ended_because_;  // set when the run ends before its planned end (all orifices jammed)
+  long jam_checks_ = 0, arch_detections_ = 0;
   double discharge_wall_s_ = 0.0;
   double discharge_grain_steps_ = 0.0;
   Clock::time_point segment_start_ = Clock::now(), last_checkpoint_ = Clock::now();
@@ -251,7 +273,7 @@ void Runner::begin_discharge() {
   phase_ = "discharge";
 
   const int n = scene_.silo.geometry.orifices;
-  recorder_ = std::make_unique<Recorder>(n, scene_.run.feed == dem::FeedMode::Multipass);
+  recorder_ = std::make_unique<Recorder>(n, scene_.run.feed == dem::FeedMode::Multipass, jam_def());
   recorder_->efflux.create(path("efflux.csv"), "t,id,orifice,color,x_exit\n");
   recorder_->events.create(path("events.jsonl"), "");
   if (scene_.run.feed == dem::FeedMode::Multipass) {
@@ -332,6 +354,10 @@ void Runner::sample() {
   last_sample_t_ = t;
   ++samples_;
   controller_->update(*silo_, t, drop_);
+  if (scene_.jamming.enabled && t + 1e-9 >= next_jam_check_k_ * scene_.jamming.check_every) {
+    check_jams();
+    ++next_jam_check_k_;
+  }
   if (mixer_ && t + 1e-9 >= next_mixing_k_ * scene_.mixing.every) write_mixing_row();
   if (scene_.output.snapshot_every > 0.0 && t + 1e-9 >= next_snapshot_k_ * scene_.output.snapshot_every) {
     write_snapshot(fmt::format("t{:08.2f}", t));
@@ -345,7 +371,30 @@ void Runner::sample() {
   if (samples_ % health_every == 0) silo_->check_health();
 }
 
+// Event-driven: an arch graph is built only for orifices that have been quiet
+// for jam_time (JamMonitor::jam_candidates), never while they discharge.
+void Runner::check_jams() {
+  const double t = silo_->world().time();
+  ++jam_checks_;
+  if (recorder_->monitor.jam_candidates(t).empty()) return;
+  const dem::Snapshot snap = silo_->world().snapshot();
+  const arches::ArchDetectionDef arch_def;
+  recorder_->monitor.advance(t, [&](int k) {
+    ++arch_detections_;
+    return arches::BlockCheck{arches::detect_arch(snap, scene_.silo.geometry, arch_def, k),
+                              arches::window_kinetic_energy(snap, scene_.silo.geometry, arch_def, k)};
+  });
+  recorder_->write_events();
+  if (scene_.jamming.stop_when_all_jammed) {
+    bool all = true;
+    for (int k = 1; k <= scene_.silo.geometry.orifices; ++k)
+      all = all && recorder_->monitor.state(k) == arches::OrificeState::Jammed;
+    if (all) ended_because_ = fmt::format("every orifice jammed (t = {:.2f} tau): nothing flows any more", t);
+  }
+}
+
 bool Runner::done() const {
+  if (!ended_because_.empty()) return true;
   const double t = silo_->world().time();
   if (scene_.duration) return t + 1e-9 >= *scene_.duration;
   if (scene_.drop) return drop_ >= *scene_.drop;
@@ -417,6 +466,13 @@ void Runner::finish() {
       {"grain_steps_per_s", discharge_wall_s_ > 0 ? discharge_grain_steps_ / discharge_wall_s_ : 0.0},
       {"threads", config_.threads},
       {"periods", scene_.protocol.kind == ProtocolKind::Controlled ? controller_->period() + 1 : 0},
+      {"jams", recorder_->jams},
+      {"jam_checks", jam_checks_},
+      {"arch_detections", arch_detections_},
+      {"ended_because", ended_because_.empty() ? "planned end" : ended_because_},
+      {"t_start", 0.0},
+      {"t_end", t_end},
+      {"orifices", scene_.silo.geometry.orifices},
       {"fill",
        {{"settled", fill_result_.settled}, {"time", fill_result_.time}, {"steps", fill_result_.steps},
         {"ke_per_grain", fill_result_.ke_per_grain}, {"surface_height", fill_result_.surface_height},
@@ -440,6 +496,8 @@ void Runner::finish() {
     flows += fmt::format(" {}: {:.3f} +- {:.3f}", k + 1, flow["flow_rate"][k].get<double>(),
                          flow["flow_rate_err"][k].get<double>());
   log_ << "jamix: flow rate per orifice [grains/tau]" << flows << "\n";
+  if (!ended_because_.empty()) log_ << "jamix: the run ended early: " << ended_because_ << "\n";
+  if (recorder_->jams > 0) log_ << fmt::format("jamix: {} jams (events.jsonl; statistics: jamix jamstats {})\n", recorder_->jams, out_);
   log_ << fmt::format("jamix: wrote {}/summary.json, efflux.csv, events.jsonl{}, snapshots/, pictures/\n", out_,
                       mixer_ ? ", mixing.csv" : "");
 }
@@ -475,6 +533,12 @@ void Runner::checkpoint() {
                       {"next_mixing_k", next_mixing_k_},
                       {"next_snapshot_k", next_snapshot_k_},
                       {"next_picture_k", next_picture_k_},
+                      {"next_jam_check_k", next_jam_check_k_},
+                      {"jam_checks", jam_checks_},
+                      {"arch_detections", arch_detections_},
+                      {"jams", recorder_->jams},
+                      {"ended_because", ended_because_},
+                      {"monitor", recorder_->monitor.save()},
                       {"wall_s", discharge_wall_s_},
                       {"grain_steps", discharge_grain_steps_},
                       {"controller", controller_->save()},
@@ -531,11 +595,15 @@ void Runner::resume() {
   next_mixing_k_ = r.at("next_mixing_k");
   next_snapshot_k_ = r.at("next_snapshot_k");
   next_picture_k_ = r.at("next_picture_k");
+  next_jam_check_k_ = r.at("next_jam_check_k");
+  jam_checks_ = r.at("jam_checks");
+  arch_detections_ = r.at("arch_detections");
+  ended_because_ = r.at("ended_because");
   discharge_wall_s_ = r.at("wall_s");
   discharge_grain_steps_ = r.at("grain_steps");
 
   const int n = scene_.silo.geometry.orifices;
-  recorder_ = std::make_unique<Recorder>(n, scene_.run.feed == dem::FeedMode::Multipass);
+  recorder_ = std::make_unique<Recorder>(n, scene_.run.feed == dem::FeedMode::Multipass, jam_def());
   const auto& files = r.at("files");
   recorder_->efflux.reopen(path("efflux.csv"), files.at("efflux"));
   recorder_->events.reopen(path("events.jsonl"), files.at("events"));
@@ -543,6 +611,8 @@ void Runner::resume() {
   for (const auto& e : r.at("entries")) recorder_->entries[e[0].get<std::int64_t>()] = {e[1], e[2], e[3]};
   for (const auto& cl : r.at("closures")) recorder_->closures.push_back({cl[0], cl[1], cl[2]});
   recorder_->open_since = r.at("open_since").get<std::vector<double>>();
+  recorder_->monitor.restore(r.at("monitor"));
+  recorder_->jams = r.at("jams");
   {  // exit times back from the (truncated) efflux file
     std::ifstream in(path("efflux.csv"));
     std::string line;

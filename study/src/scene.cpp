@@ -35,6 +35,7 @@ const std::vector<std::pair<std::string, std::vector<std::string>>>& schema() {
       {"valve", {"width", "height"}},
       {"output", {"snapshot_every", "picture_every", "checkpoint_every", "sample_every", "picture_width"}},
       {"mixing", {"enabled", "heights", "box_height", "box_width", "every"}},
+      {"jamming", {"enabled", "jam_time", "settled_kinetic_energy", "check_every", "stop_when_all_jammed"}},
   };
   return s;
 }
@@ -358,6 +359,17 @@ Scene parse_scene(const std::string& text, const std::string& source) {
     m.every = t.number("every", m.every, "tau between rows of mixing.csv");
     t.finish(keys_of("mixing"));
   }
+  {
+    Section t = section("jamming");
+    auto& j = s.jamming;
+    j.enabled = t.boolean("enabled", j.enabled);
+    j.jam_time = t.number("jam_time", j.jam_time, "quiet time in tau before a blocked orifice counts as jammed");
+    j.settled_kinetic_energy =
+        t.number("settled_kinetic_energy", j.settled_kinetic_energy, "mean kinetic energy per grain in m g d");
+    j.check_every = t.number("check_every", j.check_every, "tau between arch checks of quiet orifices");
+    j.stop_when_all_jammed = t.boolean("stop_when_all_jammed", j.stop_when_all_jammed);
+    t.finish(keys_of("jamming"));
+  }
   s.validate();
   return s;
 }
@@ -401,6 +413,12 @@ void Scene::validate() const {
                                      h, mixing.box_height, silo.fill_height));
     if (!(mixing.every > 0.0)) throw InputError(fmt::format("mixing.every = {}: must be positive", mixing.every));
   }
+  if (!(jamming.jam_time > 0.0))
+    throw InputError(fmt::format("jamming.jam_time = {}: must be positive (tau)", jamming.jam_time));
+  if (!(jamming.settled_kinetic_energy >= 0.0))
+    throw InputError(fmt::format("jamming.settled_kinetic_energy = {}: must be >= 0", jamming.settled_kinetic_energy));
+  if (!(jamming.check_every > 0.0))
+    throw InputError(fmt::format("jamming.check_every = {}: must be positive (tau)", jamming.check_every));
   if (!(output.sample_every > 0.0))
     throw InputError(fmt::format("output.sample_every = {}: must be positive", output.sample_every));
   if (output.picture_width < 100 || output.picture_width > 8000)
@@ -457,6 +475,10 @@ nlohmann::json Scene::to_json() const {
       {"mixing",
        {{"enabled", mixing.enabled}, {"heights", mixing.heights}, {"box_height", mixing.box_height},
         {"box_width", mixing.box_width}, {"every", mixing.every}}},
+      {"jamming",
+       {{"enabled", jamming.enabled}, {"jam_time", jamming.jam_time},
+        {"settled_kinetic_energy", jamming.settled_kinetic_energy}, {"check_every", jamming.check_every},
+        {"stop_when_all_jammed", jamming.stop_when_all_jammed}}},
   };
   if (duration) j["integration"]["duration"] = *duration;
   if (drop) j["integration"]["drop"] = *drop;

@@ -92,6 +92,11 @@ class JamMonitor {
   /// [tau] time of the last exit through k (or of the start / last valve opening).
   double last_exit(int orifice) const;
 
+  /// Everything the monitor remembers, for checkpoints; restore() takes it back
+  /// (same number of orifices). Pending events are not saved: take them first.
+  nlohmann::json save() const;
+  void restore(const nlohmann::json& state);
+
  private:
   struct Orifice {
     OrificeState state = OrificeState::Flowing;

@@ -53,6 +53,14 @@ struct MixingDef {
   double every = 0.5;                 ///< [tau] between rows of mixing.csv
 };
 
+struct JammingDef {
+  bool enabled = true;                   ///< look for arches when an orifice stops
+  double jam_time = 5.0;                 ///< [tau] quiet time before a blocked orifice counts as jammed
+  double settled_kinetic_energy = 1e-3;  ///< [m g d] mean KE per grain near the orifice for a jam
+  double check_every = 0.5;              ///< [tau] how often quiet orifices are checked for an arch
+  bool stop_when_all_jammed = true;      ///< end the run (with a report) once every orifice is jammed
+};
+
 struct Scene {
   std::string source;  ///< file it came from, or "built-in:quickstart"
   std::string name;    ///< file stem
@@ -69,6 +77,7 @@ struct Scene {
   FillDef fill{};
   OutputDef output{};
   MixingDef mixing{};
+  JammingDef jamming{};
 
   /// The time step this scene uses.
   double time_step() const;

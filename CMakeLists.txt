@@ -16,6 +16,25 @@ set(CMAKE_RUNTIME_OUTPUT_DIRECTORY ${PROJECT_BINARY_DIR}/bin)
 option(JAMIX_BUILD_TESTS "Build the GoogleTest suite" ON)
 option(JAMIX_BUILD_BENCH "Build the benchmarks in bench/" ON)
 option(JAMIX_WERROR "Treat warnings as errors" OFF)
+# The contact law runs in SIMD lanes; AVX2 gives it 4 doubles per lane. By
+# default jamix targets x86-64-v3 (AVX2, FMA) when this machine has it, and
+# the baseline otherwise. (-march=native would add AVX-512 here, but GCC 12
+# then floods Eigen code with false -Wmaybe-uninitialized warnings and
+# valgrind cannot run the binary.) Override with -DJAMIX_MARCH=...
+set(JAMIX_MARCH "auto" CACHE STRING "-march for jamix: auto, native, none, or a GCC architecture name")
+if(JAMIX_MARCH STREQUAL "auto")
+  set(JAMIX_MARCH "none")
+  if(EXISTS /proc/cpuinfo AND CMAKE_SYSTEM_PROCESSOR MATCHES "x86_64|AMD64")
+    file(READ /proc/cpuinfo _jamix_cpuinfo)
+    if(_jamix_cpuinfo MATCHES " avx2 " AND _jamix_cpuinfo MATCHES " fma " AND _jamix_cpuinfo MATCHES " bmi2 ")
+      set(JAMIX_MARCH "x86-64-v3")
+    endif()
+  endif()
+endif()
+if(NOT JAMIX_MARCH STREQUAL "none")
+  add_compile_options(-march=${JAMIX_MARCH})
+endif()
+message(STATUS "jamix: -march=${JAMIX_MARCH}")
 
 find_package(Eigen3 3.3 REQUIRED NO_MODULE)
 find_package(GSL REQUIRED)

@@ -125,6 +125,7 @@ double time_lammps(const Options& o, const fs::path& dir, double skin, int ranks
 int main(int argc, char** argv) try {
   const Options o = parse(argc, argv);
   jamix::study::Scene scene = jamix::study::read_scene_file(o.scene);
+  scene.protocol = jamix::study::ProtocolDef{};  // all orifices open: the bench steps the engine, no controller
   jamix::study::RunConfig config;
   config.fill_cache = o.fill_cache;
   config.out = o.out;

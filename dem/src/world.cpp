@@ -271,34 +271,51 @@ void World::contact_rows(std::size_t row_begin, std::size_t row_end, Vec3* f, Ve
   const double* shift_z = neighbors_.shift_z();
   const double dt = def_.dt;
 
+  // Touching pairs are gathered into a batch, the law runs over the batch in
+  // SIMD lanes (contact_law.hpp), and the results are scattered back.
+  ContactBatch batch;
+  std::uint32_t lane_i[ContactBatch::kCapacity], lane_j[ContactBatch::kCapacity], lane_k[ContactBatch::kCapacity];
+  auto flush = [&] {
+    hooke_history_batch(law_, batch, dt, update_history);
+    for (int b = 0; b < batch.size; ++b) {
+      const std::uint32_t i = lane_i[b], j = lane_j[b];
+      shear[lane_k[b]] = Vec3(batch.sx[b], batch.sy[b], batch.sz[b]);
+      const Vec3 force(batch.fx[b], batch.fy[b], batch.fz[b]);
+      const Vec3 arm(batch.ax[b], batch.ay[b], batch.az[b]);
+      f[i] += force;
+      f[j] -= force;
+      t[i] -= rad[i] * arm;
+      t[j] -= rad[j] * arm;
+    }
+    batch.size = 0;
+  };
+
   for (std::size_t i = row_begin; i < row_end; ++i) {
-    const Vec3 xi = x[i];
+    const double xi0 = x[i][0], xi1 = x[i][1], xi2 = x[i][2];
     const double ri = rad[i];
-    Vec3 fi = Vec3::Zero(), ti = Vec3::Zero();
     for (std::uint32_t k = offsets[i]; k < offsets[i + 1]; ++k) {
+      // Plain scalars here: this test runs for every entry, touching or not.
       const std::uint32_t p = partners[k];
       const std::uint32_t j = NeighborList::index_of(p);
-      Vec3 delta = xi - x[j];
-      delta[1] += shift_y[(p >> 28) & 3u];
-      delta[2] += shift_z[p >> 30];
-      const double rsq = delta.squaredNorm();
+      const double d0 = xi0 - x[j][0];
+      const double d1 = xi1 - x[j][1] + shift_y[(p >> 28) & 3u];
+      const double d2 = xi2 - x[j][2] + shift_z[p >> 30];
+      const double rsq = d0 * d0 + d1 * d1 + d2 * d2;
       const double radsum = ri + rad[j];
       if (rsq >= radsum * radsum) {
         // Apart: the tangential spring is released (read first: most entries
         // are already zero, and a read leaves the cache line clean).
-        if (!shear[k].isZero(0.0)) shear[k].setZero();
+        double* s = shear[k].data();
+        if (s[0] != 0.0 || s[1] != 0.0 || s[2] != 0.0) s[0] = s[1] = s[2] = 0.0;
         continue;
       }
-      const ContactInput in{delta, rsq, ri, rad[j], v[i] - v[j], w[i], w[j], 1.0 / (im[i] + im[j])};
-      const ContactOutput out = hooke_history(law_, in, shear[k], dt, update_history);
-      fi += out.force;
-      f[j] -= out.force;
-      ti -= ri * out.torque_arm;
-      t[j] -= rad[j] * out.torque_arm;
+      const int b = batch.push({Vec3(d0, d1, d2), rsq, ri, rad[j], v[i] - v[j], w[i], w[j], 1.0 / (im[i] + im[j])},
+                               shear[k]);
+      lane_i[b] = static_cast<std::uint32_t>(i), lane_j[b] = j, lane_k[b] = k;
+      if (batch.full()) flush();
     }
-    f[i] += fi;
-    t[i] += ti;
   }
+  flush();
 }
 
 void World::stage_body_forces() {

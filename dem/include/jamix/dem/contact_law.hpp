@@ -70,58 +70,119 @@ struct ContactOutput {
   Vec3 torque_arm;  ///< [m g] (delta x F_t) / r
 };
 
-/// Evaluates the Hookean history contact for a touching pair and updates the
-/// stored tangential displacement `shear` [d] (LAMMPS's shear history, as seen
-/// from i). With `update_history` false (LAMMPS's setup pass at the start of a
-/// run) the history is read but neither incremented nor rotated.
+/// A batch of touching pairs in structure-of-arrays form, the shape the
+/// force loop hands to the law so that the arithmetic runs in SIMD lanes.
+struct ContactBatch {
+  static constexpr int kCapacity = 64;
+  int size = 0;
+  // Inputs, one lane per pair (ContactInput's fields).
+  alignas(64) double dx[kCapacity], dy[kCapacity], dz[kCapacity];  ///< [d] delta = x_i - x_j
+  alignas(64) double rsq[kCapacity];                                 ///< [d^2]
+  alignas(64) double ri[kCapacity], rj[kCapacity];                   ///< [d] radii
+  alignas(64) double vx[kCapacity], vy[kCapacity], vz[kCapacity];    ///< [d/tau] v_i - v_j
+  alignas(64) double wix[kCapacity], wiy[kCapacity], wiz[kCapacity]; ///< [1/tau] omega_i
+  alignas(64) double wjx[kCapacity], wjy[kCapacity], wjz[kCapacity]; ///< [1/tau] omega_j
+  alignas(64) double meff[kCapacity];                                ///< [m]
+  // In and out: the tangential history (LAMMPS's shear), seen from i.
+  alignas(64) double sx[kCapacity], sy[kCapacity], sz[kCapacity];    ///< [d]
+  // Outputs: ContactOutput's fields.
+  alignas(64) double fx[kCapacity], fy[kCapacity], fz[kCapacity];    ///< [m g] force on i
+  alignas(64) double ax[kCapacity], ay[kCapacity], az[kCapacity];    ///< [m g] torque arm
+
+  /// Appends one pair; returns its lane.
+  int push(const ContactInput& in, const Vec3& shear) {
+    const int b = size++;
+    dx[b] = in.delta[0], dy[b] = in.delta[1], dz[b] = in.delta[2], rsq[b] = in.rsq;
+    ri[b] = in.radius_i, rj[b] = in.radius_j;
+    vx[b] = in.v_rel[0], vy[b] = in.v_rel[1], vz[b] = in.v_rel[2];
+    wix[b] = in.omega_i[0], wiy[b] = in.omega_i[1], wiz[b] = in.omega_i[2];
+    wjx[b] = in.omega_j[0], wjy[b] = in.omega_j[1], wjz[b] = in.omega_j[2];
+    meff[b] = in.meff;
+    sx[b] = shear[0], sy[b] = shear[1], sz[b] = shear[2];
+    return b;
+  }
+  bool full() const { return size == kCapacity; }
+};
+
+/// Evaluates the Hookean history contact for every pair of a batch and
+/// updates their stored tangential displacements (LAMMPS's shear history, as
+/// seen from i). With `update_history` false (LAMMPS's setup pass at the start
+/// of a run) the history is read but neither incremented nor rotated.
 ///
-/// Steps, in LAMMPS's order:
+/// Steps, in LAMMPS's order (pair_gran_hooke_history.cpp):
 ///   normal force  F_n = (k_n (R_i + R_j - r) / r - m_eff gamma_n (v.delta) / r^2) delta
 ///   sliding velocity at the contact  v_t,rel = v_t + delta x (R_i w_i + R_j w_j) / r
 ///   shear += v_t,rel dt, then the component along delta is removed (rotation into the tangent plane)
 ///   F_t = -(k_t shear + m_eff gamma_t v_t,rel), capped at mu |F_n| (cap on the total normal force,
-///   spring plus damping); on the cap the stored shear is rescaled consistently.
+///   spring plus damping); on the cap the stored shear is rescaled consistently, and a pair
+///   with no stored shear gets no tangential force (LAMMPS: shrmag == 0).
+/// The branches are written as selections so every lane runs the same
+/// instructions; norms LAMMPS takes are compared squared where only their
+/// order matters. Results equal LAMMPS's up to rounding (tests/dem/test_golden_lammps.cpp).
+inline void hooke_history_batch(const HookeHistoryLaw& law, ContactBatch& c, double dt, bool update_history) {
+  const double dt_u = update_history ? dt : 0.0;   // history increment per step
+  const double rot_u = update_history ? 1.0 : 0.0; // whether the history is rotated
+  const double kn = law.kn, kt = law.kt, gn = law.gamma_n, gt = law.gamma_t, mu = law.mu;
+  const double inv_kt = 1.0 / kt;
+  const int n = c.size;
+#pragma omp simd
+  for (int b = 0; b < n; ++b) {
+    const double dx = c.dx[b], dy = c.dy[b], dz = c.dz[b];
+    const double r = std::sqrt(c.rsq[b]);
+    const double rinv = 1.0 / r;
+    const double rsqinv = rinv * rinv;
+    // Normal and tangential parts of the relative velocity.
+    const double vnnr = c.vx[b] * dx + c.vy[b] * dy + c.vz[b] * dz;
+    const double vtx = c.vx[b] - dx * (vnnr * rsqinv), vty = c.vy[b] - dy * (vnnr * rsqinv),
+                 vtz = c.vz[b] - dz * (vnnr * rsqinv);
+    const double wrx = (c.ri[b] * c.wix[b] + c.rj[b] * c.wjx[b]) * rinv;
+    const double wry = (c.ri[b] * c.wiy[b] + c.rj[b] * c.wjy[b]) * rinv;
+    const double wrz = (c.ri[b] * c.wiz[b] + c.rj[b] * c.wjz[b]) * rinv;
+    // Normal force per unit of delta (spring minus dashpot).
+    const double meff = c.meff[b];
+    const double damp = meff * gn * vnnr * rsqinv;
+    const double ccel = kn * (c.ri[b] + c.rj[b] - r) * rinv - damp;
+    // Relative tangential velocity at the contact point: v_t + delta x wr.
+    const double vtrx = vtx + (dy * wrz - dz * wry);
+    const double vtry = vty + (dz * wrx - dx * wrz);
+    const double vtrz = vtz + (dx * wry - dy * wrx);
+    // History: increment, then rotate into the tangent plane.
+    double sx = c.sx[b] + vtrx * dt_u, sy = c.sy[b] + vtry * dt_u, sz = c.sz[b] + vtrz * dt_u;
+    const bool had_shear = (sx * sx + sy * sy + sz * sz) != 0.0;
+    const double rsht = (sx * dx + sy * dy + sz * dz) * rsqinv * rot_u;
+    sx -= rsht * dx, sy -= rsht * dy, sz -= rsht * dz;
+    // Tangential force and the Coulomb cap on the total normal force.
+    const double damp_t = meff * gt;
+    double fsx = -(kt * sx + damp_t * vtrx), fsy = -(kt * sy + damp_t * vtry), fsz = -(kt * sz + damp_t * vtrz);
+    const double fs_sq = fsx * fsx + fsy * fsy + fsz * fsz;
+    const double cap = mu * std::fabs(ccel * r);
+    const bool slide = fs_sq > cap * cap;
+    // Everything is computed in every lane and then selected, so the loop has
+    // no branches (the tiny term only avoids 0/0 in lanes that do not slide).
+    const double on_cap = cap / std::sqrt(fs_sq + 1e-300);
+    const double scale = slide ? on_cap : 1.0;
+    const double dsx = damp_t * vtrx * inv_kt, dsy = damp_t * vtry * inv_kt, dsz = damp_t * vtrz * inv_kt;
+    const bool rescale = slide && had_shear;
+    const double rx = scale * (sx + dsx) - dsx, ry = scale * (sy + dsy) - dsy, rz = scale * (sz + dsz) - dsz;
+    c.sx[b] = rescale ? rx : sx;
+    c.sy[b] = rescale ? ry : sy;
+    c.sz[b] = rescale ? rz : sz;
+    const double keep_slide = had_shear ? scale : 0.0;
+    const double keep = slide ? keep_slide : 1.0;
+    fsx *= keep, fsy *= keep, fsz *= keep;
+    c.fx[b] = dx * ccel + fsx, c.fy[b] = dy * ccel + fsy, c.fz[b] = dz * ccel + fsz;
+    c.ax[b] = (dy * fsz - dz * fsy) * rinv, c.ay[b] = (dz * fsx - dx * fsz) * rinv, c.az[b] = (dx * fsy - dy * fsx) * rinv;
+  }
+}
+
+/// The law for one touching pair, as a pure function: a batch of one.
 inline ContactOutput hooke_history(const HookeHistoryLaw& law, const ContactInput& in, Vec3& shear, double dt,
                                    bool update_history) {
-  const double r = std::sqrt(in.rsq);
-  const double rinv = 1.0 / r;
-  const double rsqinv = 1.0 / in.rsq;
-  const Vec3& delta = in.delta;
-
-  // Normal and tangential parts of the relative velocity.
-  const double vnnr = in.v_rel.dot(delta);
-  const Vec3 vt = in.v_rel - delta * (vnnr * rsqinv);
-  const Vec3 wr = (in.radius_i * in.omega_i + in.radius_j * in.omega_j) * rinv;
-
-  // Normal force magnitude per unit of delta (spring minus dashpot).
-  const double damp = in.meff * law.gamma_n * vnnr * rsqinv;
-  const double ccel = law.kn * (in.radius_i + in.radius_j - r) * rinv - damp;
-
-  // Relative tangential velocity at the contact point, rotation included.
-  const Vec3 vtr = vt + delta.cross(wr);
-
-  if (update_history) shear += vtr * dt;
-  const double shrmag = shear.norm();
-  if (update_history) shear -= delta * (shear.dot(delta) * rsqinv);
-
-  const double damp_t = in.meff * law.gamma_t;
-  Vec3 fs = -(law.kt * shear + damp_t * vtr);
-
-  // Coulomb cap on the total normal force.
-  const double fs_mag = fs.norm();
-  const double fn_cap = law.mu * std::fabs(ccel * r);
-  if (fs_mag > fn_cap) {
-    if (shrmag != 0.0) {
-      const double scale = fn_cap / fs_mag;
-      const Vec3 damp_shear = damp_t * vtr / law.kt;
-      shear = scale * (shear + damp_shear) - damp_shear;
-      fs *= scale;
-    } else {
-      fs.setZero();
-    }
-  }
-
-  return {delta * ccel + fs, delta.cross(fs) * rinv};
+  ContactBatch c;
+  c.push(in, shear);
+  hooke_history_batch(law, c, dt, update_history);
+  shear = Vec3(c.sx[0], c.sy[0], c.sz[0]);
+  return {Vec3(c.fx[0], c.fy[0], c.fz[0]), Vec3(c.ax[0], c.ay[0], c.az[0])};
 }
 
 }  // namespace jamix::dem

@@ -11,6 +11,7 @@
 #include "jamix/mapping/command.hpp"
 #include "jamix/study/commands.hpp"
 #include "jamix/study/steady_state.hpp"
+#include "jamix/study/sweep.hpp"
 
 int main(int argc, char** argv) {
   CLI::App app{"jamix: jamming and mixing of granular matter in silos with several exit orifices"};
@@ -57,6 +58,22 @@ int main(int argc, char** argv) {
   jamstats_cmd->add_option("dirs", run_dirs, "Run folders (events.jsonl, efflux.csv)")->required();
   jamstats_cmd->add_option("--out", out, "Output folder (default: the first run folder)");
 
+  jamix::study::SinglePassStudyDef study;
+  std::string shard = "0/1";
+  CLI::App* study_cmd = app.add_subcommand("study", "Studies: sweeps of runs and their report");
+  CLI::App* single_cmd = study_cmd->add_subcommand("single-pass", "M_s against T and height (the paper's Figs. 2-4)");
+  study_cmd->require_subcommand(1);
+  single_cmd->add_option("--scene", study.base_scene, "Controlled-geometry scene")->required();
+  single_cmd->add_option("--random", study.random_scene, "Random-mechanism scene (optional)");
+  single_cmd->add_option("--T", study.T, "Switching periods T [d], e.g. --T 0 10 20 38.4")->expected(1, -1);
+  single_cmd->add_option("--drop", study.drop, "Mean drop of every run [d]");
+  single_cmd->add_option("--out", study.out, "Study folder")->required();
+  single_cmd->add_option("--shard", shard, "i/n: run the variants with index % n == i (default 0/1)");
+  single_cmd->add_flag("--report-only", study.report_only, "Only write the report from finished variants");
+  single_cmd->add_option("--threads", study.run.threads, "Engine threads per run")->check(CLI::Range(1, 256));
+  single_cmd->add_option("--fill-cache", study.run.fill_cache, "Folder of saved fills (variants share one fill)");
+  single_cmd->add_flag("--quiet", study.run.quiet, "No progress lines");
+
   CLI::App* lyapunov_cmd = app.add_subcommand("lyapunov", "Lyapunov exponent of a 1D map learned from samples");
   lyapunov_cmd->add_option("--samples", csv, "CSV with columns x,x_next (optional state)")->required();
 
@@ -74,6 +91,11 @@ int main(int argc, char** argv) {
     if (*arches_cmd) return st::arches_command(dump, scene, std::cout);
     if (*steady_cmd) return st::steady_command(csv, std::cout);
     if (*lyapunov_cmd) return jamix::mapping::lyapunov_command(csv, std::cout);
+    if (*single_cmd) {
+      if (std::sscanf(shard.c_str(), "%d/%d", &study.shard_index, &study.shard_count) != 2)
+        throw jamix::InputError(fmt::format("--shard {}: expected i/n, e.g. 0/4", shard));
+      return jamix::study::single_pass_study(study, std::cerr);
+    }
     if (*jamstats_cmd) return jamix::arches::jamstats_command(run_dirs, out.empty() ? run_dirs.front() : out, std::cout);
   } catch (const jamix::InputError& e) {
     std::cerr << "jamix: error: " << e.what() << "\n";

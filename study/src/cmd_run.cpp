@@ -7,7 +7,9 @@
 namespace jamix::study {
 
 int run_command(const RunOptions& options, std::ostream& log) {
-  const Scene scene = options.scene.empty() ? quickstart_scene() : read_scene_file(options.scene);
+  Scene scene = options.scene.empty() ? quickstart_scene() : read_scene_file(options.scene, options.set);
+  if (options.scene.empty() && !options.set.empty())
+    scene = parse_scene(quickstart_toml(), "built-in:quickstart", options.set);
   RunConfig config;
   config.out = options.out;
   config.resume = options.resume;

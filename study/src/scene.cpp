@@ -198,13 +198,38 @@ const char* protocol_name(ProtocolKind k) {
   return "?";
 }
 
-Scene parse_scene(const std::string& text, const std::string& source) {
+Scene parse_scene(const std::string& text, const std::string& source, const std::vector<std::string>& overrides) {
   toml::table root;
   try {
     root = toml::parse(text, source);
   } catch (const toml::parse_error& e) {
     throw InputError(fmt::format("{}:{}:{}: not valid TOML: {}", source, e.source().begin.line,
                                  e.source().begin.column, e.description()));
+  }
+  for (const std::string& o : overrides) {
+    const auto eq = o.find('=');
+    if (eq == std::string::npos || eq == 0)
+      throw InputError(fmt::format("--set {}: expected section.key=value, e.g. --set silo.orifice_width=4", o));
+    const std::string path = o.substr(0, eq);
+    toml::table value;
+    try {
+      value = toml::parse("v = " + o.substr(eq + 1));
+    } catch (const toml::parse_error& e) {
+      throw InputError(fmt::format("--set {}: the value is not valid TOML ({}); strings need quotes, e.g. "
+                                   "silo.feed='\"none\"'",
+                                   o, e.description()));
+    }
+    const auto dot = path.find('.');
+    toml::table* target = &root;
+    std::string key = path;
+    if (dot != std::string::npos) {
+      const std::string section = path.substr(0, dot);
+      key = path.substr(dot + 1);
+      if (!root.contains(section)) root.insert(section, toml::table{});
+      target = root[section].as_table();
+      if (!target) throw InputError(fmt::format("--set {}: '{}' is not a section", o, section));
+    }
+    target->insert_or_assign(key, *value["v"].node());
   }
   Scene s;
   s.source = source;
@@ -495,13 +520,15 @@ std::string Scene::fill_hash() const {
   return fmt::format("{:016x}", fnv1a(key.dump()));
 }
 
-Scene read_scene_file(const std::string& path) {
+Scene read_scene_file(const std::string& path, const std::vector<std::string>& overrides) {
   std::ifstream in(path);
   if (!in) throw InputError(fmt::format("cannot open scene file '{}'", path));
   std::stringstream text;
   text << in.rdbuf();
-  return parse_scene(text.str(), path);
+  return parse_scene(text.str(), path, overrides);
 }
+
+const char* quickstart_toml() { return kQuickstartToml; }
 
 Scene quickstart_scene() {
   Scene s = parse_scene(kQuickstartToml, "built-in:quickstart");

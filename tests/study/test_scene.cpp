@@ -123,6 +123,21 @@ TEST(Scene, FillHashFollowsOnlyWhatDeterminesTheFill) {
   EXPECT_NE(base.fill_hash(), other_seed.fill_hash());
 }
 
+TEST(Scene, OverridesFromTheCommandLine) {
+  const Scene s = parse_scene(kMinimal, "a.toml", {"silo.orifice_width=4", "silo.feed=\"none\"", "seed=9"});
+  EXPECT_EQ(s.silo.geometry.orifice_width, 4.0);
+  EXPECT_EQ(s.run.feed, jamix::dem::FeedMode::None);
+  EXPECT_EQ(s.seed, 9u);
+  try {
+    parse_scene(kMinimal, "a.toml", {"silo.orifice_widht=4"});
+    FAIL();
+  } catch (const jamix::InputError& e) {
+    EXPECT_NE(std::string(e.what()).find("did you mean 'silo.orifice_width'"), std::string::npos) << e.what();
+  }
+  EXPECT_THROW(parse_scene(kMinimal, "a.toml", {"silo.feed=none"}), jamix::InputError);  // strings need quotes
+  EXPECT_THROW(parse_scene(kMinimal, "a.toml", {"orifice_width"}), jamix::InputError);   // no value
+}
+
 TEST(Scene, EditDistance) {
   EXPECT_EQ(jamix::study::edit_distance("kn", "kn"), 0);
   EXPECT_EQ(jamix::study::edit_distance("kn_", "kn"), 1);

@@ -4,6 +4,7 @@
 // which prints it and exits with status 2.
 #include <iosfwd>
 #include <string>
+#include <vector>
 
 namespace jamix::study {
 
@@ -14,6 +15,7 @@ struct RunOptions {
   bool resume = false;    ///< continue from the last checkpoint in `out`
   std::string fill_cache; ///< folder of saved fills to reuse
   bool quiet = false;     ///< no progress lines
+  std::vector<std::string> set;  ///< scene overrides, "section.key=value"
 };
 
 int run_command(const RunOptions& options, std::ostream& log);

@@ -90,10 +90,16 @@ struct Scene {
   void validate() const;
 };
 
-Scene read_scene_file(const std::string& path);
-Scene parse_scene(const std::string& toml_text, const std::string& source);
+/// `overrides` are "section.key=value" strings (TOML values: 4, 2e5, "none",
+/// [4, 8]) applied on top of the file, as `jamix run --set` does; they are
+/// checked like keys in the file.
+Scene read_scene_file(const std::string& path, const std::vector<std::string>& overrides = {});
+Scene parse_scene(const std::string& toml_text, const std::string& source,
+                  const std::vector<std::string>& overrides = {});
 /// The built-in default scene (README), also shipped as scenes/quickstart.toml.
 Scene quickstart_scene();
+/// The quickstart scene's TOML text (scenes/quickstart.toml, compiled in).
+const char* quickstart_toml();
 
 /// Levenshtein distance, for "did you mean" suggestions.
 int edit_distance(const std::string& a, const std::string& b);

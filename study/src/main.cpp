@@ -75,6 +75,16 @@ int main(int argc, char** argv) {
   single_cmd->add_option("--fill-cache", study.run.fill_cache, "Folder of saved fills (variants share one fill)");
   single_cmd->add_flag("--quiet", study.run.quiet, "No progress lines");
 
+  CLI::App* map_cmd = app.add_subcommand("map", "Learned per-cycle mixing maps");
+  map_cmd->require_subcommand(1);
+  CLI::App* map_learn = map_cmd->add_subcommand("learn", "Learn the map of a multipass run (RUN_DIR/passes.csv)");
+  std::string map_dir;
+  int map_cells = 60, map_cycles = 12, map_learn_passes = 0;
+  map_learn->add_option("run_dir", map_dir, "Folder of a finished multipass run")->required();
+  map_learn->add_option("--cells", map_cells, "Grid cells of the transfer operator (default 60)")->check(CLI::Range(4, 2000));
+  map_learn->add_option("--cycles", map_cycles, "Cycles to predict (default 12)")->check(CLI::Range(1, 100000));
+  map_learn->add_option("--learn-passes", map_learn_passes, "Learn only from each grain's passes 2..K+1 (default: all)");
+
   CLI::App* lyapunov_cmd = app.add_subcommand("lyapunov", "Lyapunov exponent of a 1D map learned from samples");
   lyapunov_cmd->add_option("--samples", csv, "CSV with columns x,x_next (optional state)")->required();
 
@@ -92,6 +102,7 @@ int main(int argc, char** argv) {
     if (*arches_cmd) return st::arches_command(dump, scene, std::cout);
     if (*steady_cmd) return st::steady_command(csv, std::cout);
     if (*lyapunov_cmd) return jamix::mapping::lyapunov_command(csv, std::cout);
+    if (*map_learn) return jamix::study::map_learn_command(map_dir, map_cells, map_cycles, map_learn_passes, std::cout);
     if (*single_cmd) {
       if (std::sscanf(shard.c_str(), "%d/%d", &study.shard_index, &study.shard_count) != 2)
         throw jamix::InputError(fmt::format("--shard {}: expected i/n, e.g. 0/4", shard));

@@ -108,7 +108,12 @@ int main(int argc, char** argv) {
         throw jamix::InputError(fmt::format("--shard {}: expected i/n, e.g. 0/4", shard));
       return jamix::study::single_pass_study(study, std::cerr);
     }
-    if (*jamstats_cmd) return jamix::arches::jamstats_command(run_dirs, out.empty() ? run_dirs.front() : out, std::cout);
+    if (*jamstats_cmd) {
+      const std::string dir = out.empty() ? run_dirs.front() : out;
+      const int status = jamix::arches::jamstats_command(run_dirs, dir, std::cout);
+      jamix::study::jamstats_plots(dir, run_dirs.front(), std::cerr);
+      return status;
+    }
   } catch (const jamix::InputError& e) {
     std::cerr << "jamix: error: " << e.what() << "\n";
     return 2;

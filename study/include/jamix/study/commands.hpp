@@ -32,6 +32,10 @@ int lammps_efflux_command(const std::string& dump, const std::string& scene, con
 int compare_flow_command(const std::string& a, const std::string& b, double max_relative, std::ostream& out);
 /// `jamix arches --dump FILE --scene SCENE`: blocked or not per orifice, with the arch's ids, as JSON.
 int arches_command(const std::string& dump, const std::string& scene, std::ostream& out);
+/// PNG plots of what `jamix jamstats` wrote in `dir` (avalanche sizes, jam
+/// survival, orifices flowing over time).
+/// `first_run` (a run folder, may be empty) gives the end time of its flowing-count curve.
+int jamstats_plots(const std::string& dir, const std::string& first_run, std::ostream& log);
 /// `jamix map learn RUN_DIR`: kernel, spectrum, Lyapunov estimate and M per
 /// cycle (map against DEM) from a multipass run's passes.csv; writes RUN_DIR/map/.
 /// learn_passes = K > 0 learns only from each grain's passes 2..K+1 (to predict the later ones).

@@ -2,7 +2,7 @@
 // measured in one run with the two engines alternating (docs/performance.md).
 //
 //   build/bin/bench_silo [--steps 20000] [--repeats 3] [--warmup 10] [--threads 1,2]
-//                        [--lammps lmp] [--mpi 2] [--skin 0.1] [--no-lammps] [--2d]
+//                        [--lammps lmp] [--mpi 2] [--skin 0.1,0.2] [--newton on,off] [--jamix-skin 0.1] [--no-lammps] [--2d]
 //
 // The scene (scenes/validation_flow.toml unless --scene): five orifices,
 // D = 3 d, w = 15 d, L = 105 d, thickness 3 d, ~7,850 grains + 630 wall grains,
@@ -44,6 +44,8 @@ struct Options {
   std::vector<int> threads{1};
   int mpi = 0;
   std::vector<double> skins{};
+  std::vector<std::string> newton{"on"};  // LAMMPS's newton setting(s) to try
+  double jamix_skin = 0.0;  // 0: the scene's
   bool run_lammps = true;
   bool two_d = false;
 };
@@ -75,6 +77,14 @@ Options parse(int argc, char** argv) {
       for (double t : parse_list(next())) o.threads.push_back(static_cast<int>(t));
     } else if (a == "--mpi") o.mpi = std::stoi(next());
     else if (a == "--skin") o.skins = parse_list(next());
+    else if (a == "--newton") {
+      o.newton.clear();
+      std::stringstream in(next());
+      for (std::string item; std::getline(in, item, ',');) {
+        if (item != "on" && item != "off") throw std::runtime_error("--newton: '" + item + "' is not on or off");
+        o.newton.push_back(item);
+      }
+    } else if (a == "--jamix-skin") o.jamix_skin = std::stod(next());
     else if (a == "--no-lammps") o.run_lammps = false;
     else if (a == "--2d") o.two_d = true;
     else throw std::runtime_error("unknown option " + a + " (see the comment at the top of bench/bench_silo.cpp)");
@@ -94,9 +104,10 @@ struct Stats {
   std::string text() const { return fmt::format("{:.3e} (min {:.3e}, max {:.3e}, n = {})", median(), min(), max(), v.size()); }
 };
 
-double time_jamix(const jamix::dem::Silo& flowing, long steps, int threads) {
+double time_jamix(const jamix::dem::Silo& flowing, long steps, int threads, double skin) {
   jamix::dem::Silo silo = flowing;
   silo.mutable_world().set_threads(threads);
+  if (skin > 0.0) silo.mutable_world().set_skin(skin);
   const auto t0 = std::chrono::steady_clock::now();
   silo.run(static_cast<std::uint64_t>(steps));
   const double s = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
@@ -104,11 +115,13 @@ double time_jamix(const jamix::dem::Silo& flowing, long steps, int threads) {
 }
 
 // Runs LAMMPS on the exported deck; returns atom-steps per second from its "Loop time" line.
-double time_lammps(const Options& o, const fs::path& dir, double skin, int ranks, const std::string& tag) {
+double time_lammps(const Options& o, const fs::path& dir, double skin, const std::string& newton, int ranks,
+                   const std::string& tag) {
   const std::string log = "log." + tag;
-  std::string cmd = fmt::format("cd {} && {}{} -in in.silo -var skin {} -log {} -screen none", dir.string(),
+  std::string cmd = fmt::format("cd {} && {}{} -in in.silo -var skin {} -var newton {} -log {} -screen none",
+                                dir.string(),
                                 ranks > 1 ? fmt::format("mpirun --allow-run-as-root --oversubscribe -np {} ", ranks) : "",
-                                o.lammps, skin, log);
+                                o.lammps, skin, newton, log);
   if (std::system(cmd.c_str()) != 0) throw std::runtime_error("LAMMPS failed: " + cmd);
   std::ifstream in(dir / log);
   const std::regex loop(R"(Loop time of ([0-9.eE+-]+) on (\d+) procs for (\d+) steps with (\d+) atoms)");
@@ -154,35 +167,53 @@ int main(int argc, char** argv) try {
     def.open_orifices = false;
     jamix::study::export_lammps(s, silo, deck.string(), def);
   }
-  std::vector<double> skins = o.skins.empty() ? std::vector<double>{scene.skin} : o.skins;
+  // LAMMPS gets every combination of skin and newton asked for, and is
+  // compared at its best one (chosen separately for 1 rank and for MPI).
+  struct Setting {
+    double skin;
+    std::string newton;
+    std::string text() const { return fmt::format("skin {}, newton {}", skin, newton); }
+  };
+  std::vector<Setting> settings;
+  for (double skin : o.skins.empty() ? std::vector<double>{scene.skin} : o.skins)
+    for (const std::string& newton : o.newton) settings.push_back({skin, newton});
   std::vector<Stats> ours(o.threads.size());
-  std::vector<Stats> theirs(skins.size()), theirs_mpi(skins.size());
+  std::vector<Stats> theirs(settings.size()), theirs_mpi(settings.size());
   for (int r = 0; r < o.repeats; ++r) {
-    for (std::size_t t = 0; t < o.threads.size(); ++t) ours[t].v.push_back(time_jamix(silo, o.steps, o.threads[t]));
+    for (std::size_t t = 0; t < o.threads.size(); ++t) ours[t].v.push_back(time_jamix(silo, o.steps, o.threads[t], o.jamix_skin));
     if (lammps)
-      for (std::size_t k = 0; k < skins.size(); ++k) {
-        theirs[k].v.push_back(time_lammps(o, deck, skins[k], 1, fmt::format("r{}_s{}", r, k)));
-        if (o.mpi > 1) theirs_mpi[k].v.push_back(time_lammps(o, deck, skins[k], o.mpi, fmt::format("mpi_r{}_s{}", r, k)));
+      for (std::size_t k = 0; k < settings.size(); ++k) {
+        const Setting& c = settings[k];
+        theirs[k].v.push_back(time_lammps(o, deck, c.skin, c.newton, 1, fmt::format("r{}_s{}", r, k)));
+        if (o.mpi > 1)
+          theirs_mpi[k].v.push_back(time_lammps(o, deck, c.skin, c.newton, o.mpi, fmt::format("mpi_r{}_s{}", r, k)));
       }
     std::fprintf(stderr, "repeat %d/%d done\n", r + 1, o.repeats);
   }
   std::printf("\nparticle-steps per second, median over %d alternating repeats of %ld steps:\n", o.repeats, o.steps);
   for (std::size_t t = 0; t < o.threads.size(); ++t)
     std::printf("  jamix, %d thread%s: %s\n", o.threads[t], o.threads[t] > 1 ? "s" : "", ours[t].text().c_str());
-  for (std::size_t k = 0; k < skins.size() && lammps; ++k) {
-    std::printf("  LAMMPS, 1 rank, skin %g: %s\n", skins[k], theirs[k].text().c_str());
-    if (o.mpi > 1) std::printf("  LAMMPS, %d ranks, skin %g: %s\n", o.mpi, skins[k], theirs_mpi[k].text().c_str());
+  for (std::size_t k = 0; k < settings.size() && lammps; ++k) {
+    std::printf("  LAMMPS, 1 rank, %s: %s\n", settings[k].text().c_str(), theirs[k].text().c_str());
+    if (o.mpi > 1)
+      std::printf("  LAMMPS, %d ranks, %s: %s\n", o.mpi, settings[k].text().c_str(), theirs_mpi[k].text().c_str());
   }
   if (lammps) {
-    std::size_t best = 0;
-    for (std::size_t k = 1; k < skins.size(); ++k)
-      if (theirs[k].median() > theirs[best].median()) best = k;
-    std::printf("\nratio jamix (1 thread) / LAMMPS (1 rank, best skin %g): %.2f\n", skins[best],
+    auto best_of = [&](const std::vector<Stats>& s) {
+      std::size_t best = 0;
+      for (std::size_t k = 1; k < s.size(); ++k)
+        if (s[k].median() > s[best].median()) best = k;
+      return best;
+    };
+    const std::size_t best = best_of(theirs);
+    std::printf("\nratio jamix (1 thread) / LAMMPS (1 rank, best: %s): %.2f\n", settings[best].text().c_str(),
                 ours[0].median() / theirs[best].median());
-    if (o.mpi > 1)
+    if (o.mpi > 1) {
+      const std::size_t best_mpi = best_of(theirs_mpi);
       for (std::size_t t = 0; t < o.threads.size(); ++t)
-        std::printf("ratio jamix (%d threads) / LAMMPS (%d ranks, skin %g): %.2f\n", o.threads[t], o.mpi, skins[best],
-                    ours[t].median() / theirs_mpi[best].median());
+        std::printf("ratio jamix (%d threads) / LAMMPS (%d ranks, best: %s): %.2f\n", o.threads[t], o.mpi,
+                    settings[best_mpi].text().c_str(), ours[t].median() / theirs_mpi[best_mpi].median());
+    }
   }
   for (std::size_t t = 1; t < o.threads.size(); ++t)
     std::printf("ratio jamix %d threads / 1 thread: %.2f\n", o.threads[t], ours[t].median() / ours[0].median());
@@ -196,7 +227,7 @@ int main(int argc, char** argv) try {
     disk.remove_plugs();
     disk.run(static_cast<std::uint64_t>(o.warmup / s2.time_step()));
     Stats two;
-    for (int r = 0; r < o.repeats; ++r) two.v.push_back(time_jamix(disk, o.steps, o.threads[0]));
+    for (int r = 0; r < o.repeats; ++r) two.v.push_back(time_jamix(disk, o.steps, o.threads[0], o.jamix_skin));
     std::printf("\n2D disks (%zu particles, D = 5 d, H = %g d): %s particle-steps/s, %.2f x the quasi-3D rate\n",
                 disk.world().size(), s2.silo.fill_height, two.text().c_str(), two.median() / ours[0].median());
   }

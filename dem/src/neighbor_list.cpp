@@ -194,12 +194,16 @@ void NeighborList::rebuild(ParticleState& state, std::span<const std::uint32_t> 
 
   // 4. Carry the kept history into the new rows (both sorted by (a, b)).
   shear_.assign(partners_.size(), Vec3::Zero());
+  touch_.assign(partners_.size(), 0);
   std::size_t q = 0;
   for (std::size_t i = 0; i < n && q < kept.size(); ++i) {
     for (std::uint32_t k = offsets_[i]; k < offsets_[i + 1] && q < kept.size(); ++k) {
       const std::uint32_t j = index_of(partners_[k]);
       while (q < kept.size() && std::tie(kept[q].a, kept[q].b) < std::tie(i, j)) ++q;
-      if (q < kept.size() && kept[q].a == i && kept[q].b == j) shear_[k] = kept[q].shear;
+      if (q < kept.size() && kept[q].a == i && kept[q].b == j) {
+        shear_[k] = kept[q].shear;
+        touch_[k] = 1;
+      }
     }
     while (q < kept.size() && kept[q].a == i) ++q;
   }
@@ -231,6 +235,8 @@ void NeighborList::restore(std::vector<std::uint32_t> offsets, std::vector<std::
   offsets_ = std::move(offsets);
   partners_ = std::move(partners);
   shear_ = std::move(shear);
+  touch_.resize(shear_.size());
+  for (std::size_t k = 0; k < shear_.size(); ++k) touch_[k] = shear_[k].isZero(0.0) ? 0 : 1;
   position_at_build_ = std::move(position_at_build);
   builds_ = builds;
   valid_ = true;
@@ -238,7 +244,7 @@ void NeighborList::restore(std::vector<std::uint32_t> offsets, std::vector<std::
 
 std::size_t NeighborList::memory_bytes() const {
   return offsets_.capacity() * sizeof(std::uint32_t) + partners_.capacity() * sizeof(std::uint32_t) +
-         shear_.capacity() * sizeof(Vec3) + position_at_build_.capacity() * sizeof(Vec3) +
+         shear_.capacity() * sizeof(Vec3) + touch_.capacity() + position_at_build_.capacity() * sizeof(Vec3) +
          cell_start_.capacity() * sizeof(std::uint32_t) + cell_grains_.capacity() * sizeof(std::uint32_t) +
          grain_cell_.capacity() * sizeof(std::uint32_t);
 }

@@ -173,23 +173,38 @@ void World::stage_kick_drift() {
   const Vec3* t = state_.torque.data();
   const double* im = state_.inv_mass.data();
   const double* ii = state_.inv_inertia.data();
-#pragma omp parallel for schedule(static) num_threads(threads_) if (threads_ > 1)
+  // The Verlet list's rebuild test (a grain moved half the skin since the
+  // build) rides along, saving a pass over the positions.
+  const auto at_build = neighbors_.position_at_build();
+  const bool can_test = at_build.size() == n && neighbors_.is_valid();
+  const Vec3* x0 = at_build.data();
+  const double limit_sq = 0.25 * def_.skin * def_.skin;
+  int moved = can_test ? 0 : 1;
+#pragma omp parallel for schedule(static) num_threads(threads_) if (threads_ > 1) reduction(| : moved)
   for (std::size_t i = 0; i < n; ++i) {
     v[i] += (dtf * im[i]) * f[i];
     x[i] += dt * v[i];
     w[i] += (dtf * ii[i]) * t[i];
+    if (can_test) moved |= (x[i] - x0[i]).squaredNorm() > limit_sq ? 1 : 0;
   }
+  list_stale_ = moved != 0;
 }
 
 void World::set_threads(int threads) {
   if (threads < 1) throw InputError(fmt::format("threads = {}: must be at least 1", threads));
   threads_ = threads;
-  thread_force_.assign(threads - 1, {});
-  thread_torque_.assign(threads - 1, {});
+}
+
+void World::set_skin(double skin) {
+  WorldDef d = def_;
+  d.skin = skin;
+  d.validate();
+  def_.skin = skin;
+  neighbors_.set_skin(skin);  // the next rebuild carries the history over
 }
 
 void World::stage_neighbors() {
-  if (!neighbors_.needs_rebuild(state_.position)) return;
+  if (!list_stale_) return;  // set by stage_kick_drift (the same test as NeighborList::needs_rebuild)
   if (def_.sort_every > 0 && neighbors_.builds() % static_cast<std::uint64_t>(def_.sort_every) == 0) reorder_by_cell();
   else neighbors_.rebuild(state_);
 }
@@ -217,25 +232,22 @@ void World::stage_contact_forces(bool update_history) {
   if (threads_ == 1 || n < 2) {
     std::fill(f, f + n, Vec3::Zero());
     std::fill(t, t + n, Vec3::Zero());
-    contact_rows(0, n, f, t, update_history);
+    contact_rows(0, n, n, f, t, update_history, nullptr);
     return;
   }
-  // Threads take contiguous row ranges holding equal numbers of list entries.
-  // Thread 0 accumulates into the force arrays themselves, thread k > 0 into
-  // buffers of its own (its rows' partners j may belong to any range), which
-  // are summed in at the end: no two threads ever write the same memory.
+  // Threads take contiguous row ranges of about equal work and own the
+  // forces of their range: a thread writes f[j] directly when j is its own,
+  // and otherwise appends the contribution to its spill list (rows hold j > i,
+  // so only pairs across the boundary with the next ranges spill). After a
+  // barrier each thread adds the spills aimed at its range, in thread order:
+  // no two threads write the same memory, and the sums are the same from run
+  // to run for a given thread count.
   const int nt = threads_;
-  const auto offsets = neighbors_.offsets();
-  std::vector<std::size_t> bounds(nt + 1, n);
-  bounds[0] = 0;
-  for (int k = 1; k < nt; ++k) {
-    const std::uint32_t target = static_cast<std::uint32_t>(static_cast<double>(offsets[n]) * k / nt);
-    bounds[k] = static_cast<std::size_t>(std::lower_bound(offsets.begin(), offsets.begin() + n, target) - offsets.begin());
-  }
-  for (int k = 0; k + 1 < nt; ++k) {
-    thread_force_[k].resize(n);
-    thread_torque_[k].resize(n);
-  }
+  if (row_bounds_.size() != static_cast<std::size_t>(nt + 1) || row_bounds_build_ != neighbors_.builds() ||
+      row_bounds_.back() != n)
+    balance_rows();
+  const std::vector<std::size_t>& bounds = row_bounds_;
+  spills_.resize(nt);
 #pragma omp parallel num_threads(nt)
   {
 #ifdef _OPENMP
@@ -243,22 +255,45 @@ void World::stage_contact_forces(bool update_history) {
 #else
     const int id = 0;
 #endif
-    Vec3* ff = id == 0 ? f : thread_force_[id - 1].data();
-    Vec3* tt = id == 0 ? t : thread_torque_[id - 1].data();
-    std::fill(ff, ff + n, Vec3::Zero());
-    std::fill(tt, tt + n, Vec3::Zero());
-    contact_rows(bounds[id], bounds[id + 1], ff, tt, update_history);
+    const std::size_t begin = bounds[id], end = bounds[id + 1];
+    std::fill(f + begin, f + end, Vec3::Zero());
+    std::fill(t + begin, t + end, Vec3::Zero());
+    spills_[id].clear();
+    contact_rows(begin, end, end, f, t, update_history, &spills_[id]);
 #pragma omp barrier
-#pragma omp for schedule(static)
-    for (std::size_t i = 0; i < n; ++i)
-      for (int k = 0; k + 1 < nt; ++k) {
-        f[i] += thread_force_[k][i];
-        t[i] += thread_torque_[k][i];
-      }
+    for (int from = 0; from < id; ++from)
+      for (const Spill& s : spills_[from])
+        if (s.slot >= begin && s.slot < end) {
+          f[s.slot] -= s.force;
+          t[s.slot] -= s.torque;
+        }
   }
 }
 
-void World::contact_rows(std::size_t row_begin, std::size_t row_end, Vec3* f, Vec3* t, bool update_history) {
+// Work per entry: a scan for every entry, and about three times as much again
+// for a touching one (gather, law, scatter; measured). Touching is judged by
+// the touch bytes the last force evaluation left, which the rebuild carries.
+void World::balance_rows() {
+  const std::size_t n = state_.size();
+  const auto offsets = neighbors_.offsets();
+  const auto touch = neighbors_.touch();
+  std::vector<double> work(n + 1, 0.0);
+  for (std::size_t i = 0; i < n; ++i) {
+    double w = 0.0;
+    for (std::uint32_t k = offsets[i]; k < offsets[i + 1]; ++k) w += 1.0 + 3.0 * touch[k];
+    work[i + 1] = work[i] + w;
+  }
+  row_bounds_.assign(threads_ + 1, n);
+  row_bounds_[0] = 0;
+  for (int k = 1; k < threads_; ++k)
+    row_bounds_[k] = static_cast<std::size_t>(
+        std::lower_bound(work.begin(), work.end(), work[n] * k / threads_) - work.begin());
+  for (int k = 1; k < threads_; ++k) row_bounds_[k] = std::min(std::max(row_bounds_[k], row_bounds_[k - 1]), n);
+  row_bounds_build_ = neighbors_.builds();
+}
+
+void World::contact_rows(std::size_t row_begin, std::size_t row_end, std::size_t own_end, Vec3* f, Vec3* t,
+                         bool update_history, std::vector<Spill>* spill) {
   const Vec3* x = state_.position.data();
   const Vec3* v = state_.velocity.data();
   const Vec3* w = state_.angular_velocity.data();
@@ -267,34 +302,52 @@ void World::contact_rows(std::size_t row_begin, std::size_t row_end, Vec3* f, Ve
   const std::uint32_t* offsets = neighbors_.offsets().data();
   const std::uint32_t* partners = neighbors_.partners().data();
   Vec3* shear = neighbors_.shear().data();
+  std::uint8_t* touch = neighbors_.touch().data();
   const double* shift_y = neighbors_.shift_y();
   const double* shift_z = neighbors_.shift_z();
   const double dt = def_.dt;
 
-  // Touching pairs are gathered into a batch, the law runs over the batch in
-  // SIMD lanes (contact_law.hpp), and the results are scattered back.
+  // Three phases per batch of touching pairs: the scan below finds them
+  // (positions only: it runs for every entry, touching or not), `flush`
+  // gathers the rest of their data into the structure-of-arrays batch, the
+  // law runs over the batch in SIMD lanes (contact_law.hpp), and the results
+  // are scattered back.
   ContactBatch batch;
   std::uint32_t lane_i[ContactBatch::kCapacity], lane_j[ContactBatch::kCapacity], lane_k[ContactBatch::kCapacity];
+  int lanes = 0;
   auto flush = [&] {
+    for (int b = 0; b < lanes; ++b) {
+      const std::uint32_t i = lane_i[b], j = lane_j[b], k = lane_k[b];
+      batch.ri[b] = rad[i], batch.rj[b] = rad[j];
+      batch.vx[b] = v[i][0] - v[j][0], batch.vy[b] = v[i][1] - v[j][1], batch.vz[b] = v[i][2] - v[j][2];
+      batch.wix[b] = w[i][0], batch.wiy[b] = w[i][1], batch.wiz[b] = w[i][2];
+      batch.wjx[b] = w[j][0], batch.wjy[b] = w[j][1], batch.wjz[b] = w[j][2];
+      batch.meff[b] = 1.0 / (im[i] + im[j]);
+      batch.sx[b] = shear[k][0], batch.sy[b] = shear[k][1], batch.sz[b] = shear[k][2];
+    }
+    batch.size = lanes;
     hooke_history_batch(law_, batch, dt, update_history);
-    for (int b = 0; b < batch.size; ++b) {
+    for (int b = 0; b < lanes; ++b) {
       const std::uint32_t i = lane_i[b], j = lane_j[b];
       shear[lane_k[b]] = Vec3(batch.sx[b], batch.sy[b], batch.sz[b]);
       const Vec3 force(batch.fx[b], batch.fy[b], batch.fz[b]);
       const Vec3 arm(batch.ax[b], batch.ay[b], batch.az[b]);
       f[i] += force;
-      f[j] -= force;
       t[i] -= rad[i] * arm;
-      t[j] -= rad[j] * arm;
+      if (j < own_end) {
+        f[j] -= force;
+        t[j] -= rad[j] * arm;
+      } else {
+        spill->push_back({j, force, rad[j] * arm});  // another thread's grain
+      }
     }
-    batch.size = 0;
+    lanes = 0;
   };
 
   for (std::size_t i = row_begin; i < row_end; ++i) {
     const double xi0 = x[i][0], xi1 = x[i][1], xi2 = x[i][2];
     const double ri = rad[i];
     for (std::uint32_t k = offsets[i]; k < offsets[i + 1]; ++k) {
-      // Plain scalars here: this test runs for every entry, touching or not.
       const std::uint32_t p = partners[k];
       const std::uint32_t j = NeighborList::index_of(p);
       const double d0 = xi0 - x[j][0];
@@ -302,17 +355,17 @@ void World::contact_rows(std::size_t row_begin, std::size_t row_end, Vec3* f, Ve
       const double d2 = xi2 - x[j][2] + shift_z[p >> 30];
       const double rsq = d0 * d0 + d1 * d1 + d2 * d2;
       const double radsum = ri + rad[j];
-      if (rsq >= radsum * radsum) {
-        // Apart: the tangential spring is released (read first: most entries
-        // are already zero, and a read leaves the cache line clean).
-        double* s = shear[k].data();
-        if (s[0] != 0.0 || s[1] != 0.0 || s[2] != 0.0) s[0] = s[1] = s[2] = 0.0;
-        continue;
-      }
-      const int b = batch.push({Vec3(d0, d1, d2), rsq, ri, rad[j], v[i] - v[j], w[i], w[j], 1.0 / (im[i] + im[j])},
-                               shear[k]);
-      lane_i[b] = static_cast<std::uint32_t>(i), lane_j[b] = j, lane_k[b] = k;
-      if (batch.full()) flush();
+      // Whether a pair touches is unpredictable, so the scan does not branch
+      // on it: every entry is written into the next lane, and the lane count
+      // advances only for touching pairs.
+      const bool touching = rsq < radsum * radsum;
+      const std::uint8_t was = touch[k];
+      touch[k] = touching;
+      if (was && !touching) shear[k].setZero();  // a contact ended: the tangential spring is released (rare)
+      batch.dx[lanes] = d0, batch.dy[lanes] = d1, batch.dz[lanes] = d2, batch.rsq[lanes] = rsq;
+      lane_i[lanes] = static_cast<std::uint32_t>(i), lane_j[lanes] = j, lane_k[lanes] = k;
+      lanes += touching;
+      if (lanes == ContactBatch::kCapacity) flush();
     }
   }
   flush();
@@ -320,8 +373,13 @@ void World::contact_rows(std::size_t row_begin, std::size_t row_end, Vec3* f, Ve
 
 void World::stage_body_forces() {
   const std::size_t n = state_.size();
+  Vec3* f = state_.force.data();
+  const double* m = state_.mass.data();
+  const double* im = state_.inv_mass.data();
+  const Vec3 g = def_.gravity;
+#pragma omp parallel for schedule(static) num_threads(threads_) if (threads_ > 1)
   for (std::size_t i = 0; i < n; ++i)
-    if (state_.inv_mass[i] != 0.0) state_.force[i] += state_.mass[i] * def_.gravity;
+    if (im[i] != 0.0) f[i] += m[i] * g;  // frozen grains carry no weight
 }
 
 void World::stage_kick() {

@@ -84,7 +84,7 @@ void export_lammps(const Scene& scene, dem::Silo silo, const std::string& dir, c
                      periodic_z ? "leavers fall back in from the top: z is periodic" : "leavers are lost");
     f << "units           lj\natom_style      sphere\ndimension       3\n";
     f << fmt::format("boundary        f p {}\n", periodic_z ? "p" : "f");
-    f << "newton          on\ncomm_modify     vel yes\nread_data       silo.data\n";
+    f << "variable        newton index on\nnewton          ${newton}\ncomm_modify     vel yes\nread_data       silo.data\n";
     f << fmt::format("pair_style      gran/hooke/history {:.17g} {:.17g} {:.17g} {:.17g} {:.17g} {}\n", c.kn, c.kt(),
                      c.gamma_n, c.effective_gamma_t(), c.mu, c.dampflag ? 1 : 0);
     f << "pair_coeff      * *\n";
@@ -108,7 +108,7 @@ void export_lammps(const Scene& scene, dem::Silo silo, const std::string& dir, c
     std::ofstream f(fs::path(dir) / "README.txt");
     f << "LAMMPS version of scene '" << scene.name << "' (jamix export-lammps).\n"
       << "Run:     lmp -in in.silo            (MPI: mpirun -np 2 lmp -in in.silo)\n"
-      << "Options: -var skin 0.2  -var steps 10000\n"
+      << "Options: -var skin 0.2  -var steps 10000  -var newton off\n"
       << "Back:    jamix lammps-efflux efflux.dump --scene SCENE.toml --colors colors.csv --out DIR\n";
   }
 }

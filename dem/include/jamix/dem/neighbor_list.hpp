@@ -43,6 +43,15 @@ class NeighborList {
   /// list was never built / was invalidated).
   bool needs_rebuild(std::span<const Vec3> position) const;
   void invalidate() { valid_ = false; }
+  bool is_valid() const { return valid_; }
+  /// A new skin [d] for the next rebuild (which it forces).
+  void set_skin(double skin) {
+    NeighborListDef d = def_;
+    d.skin = skin;
+    d.validate();
+    def_ = d;
+    valid_ = false;
+  }
 
   /// Wraps y into the period, bins grains, builds the half list (frozen-frozen
   /// pairs excluded) and carries over the history of touching pairs.
@@ -55,6 +64,9 @@ class NeighborList {
   std::span<const std::uint32_t> partners() const { return partners_; }
   std::span<Vec3> shear() { return shear_; }
   std::span<const Vec3> shear() const { return shear_; }
+  /// One byte per entry: 1 when the entry's shear may be non-zero. The force
+  /// loop reads this, not the 24-byte shear, for the pairs that do not touch.
+  std::span<std::uint8_t> touch() { return touch_; }
   static std::uint32_t index_of(std::uint32_t partner) { return partner & kIndexMask; }
   /// What to add to x_i - x_j for the entry's periodic images.
   Vec3 image_offset(std::uint32_t partner) const {
@@ -94,6 +106,7 @@ class NeighborList {
   std::vector<std::uint32_t> offsets_{0};
   std::vector<std::uint32_t> partners_;
   std::vector<Vec3> shear_;
+  std::vector<std::uint8_t> touch_;
   std::vector<Vec3> position_at_build_;
   bool valid_ = false;
   std::uint64_t builds_ = 0;

@@ -61,6 +61,8 @@ class World {
   /// Worker threads for the force loop and the integrator (OpenMP). Results
   /// differ from one thread's only by the order of floating-point sums.
   void set_threads(int threads);
+  /// Changes the Verlet skin [d] (a tuning knob; the physics does not depend on it).
+  void set_skin(double skin);
   int threads() const { return threads_; }
 
   /// Moves a grain to a new place with a new velocity and no spin (feed:
@@ -128,10 +130,19 @@ class World {
   void stage_kick_drift();
   void stage_neighbors();
   void stage_contact_forces(bool update_history);
-  /// The force loop over rows [begin, end), accumulating into f and t.
-  void contact_rows(std::size_t begin, std::size_t end, Vec3* f, Vec3* t, bool update_history);
+  /// A force and torque for another thread's grain: f[slot] -= force, t[slot] -= torque.
+  struct Spill {
+    std::uint32_t slot;
+    Vec3 force, torque;
+  };
+  /// The force loop over rows [begin, end), accumulating into f and t; for a
+  /// partner j >= own_end the contribution goes to `spill` instead.
+  void contact_rows(std::size_t begin, std::size_t end, std::size_t own_end, Vec3* f, Vec3* t, bool update_history,
+                    std::vector<Spill>* spill);
   /// Puts the slots in cell order (and tells the neighbour list where they went).
   void reorder_by_cell();
+  /// Row ranges of equal work for the threads (recomputed at each list rebuild).
+  void balance_rows();
   void stage_body_forces();
   void stage_kick();
   void check_time_step() const;
@@ -146,7 +157,10 @@ class World {
   std::int64_t next_id_ = 1;
   bool needs_setup_ = true;
   int threads_ = 1;
-  std::vector<std::vector<Vec3>> thread_force_, thread_torque_;  // per extra thread, summed after the loop
+  std::vector<std::vector<Spill>> spills_;                        // per thread: contributions to others' grains
+  std::vector<std::size_t> row_bounds_;                           // threads_ + 1 row boundaries
+  std::uint64_t row_bounds_build_ = ~0ull;                        // list build they were made for
+  bool list_stale_ = true;                                        // a grain moved skin/2 (stage_kick_drift)
 };
 
 }  // namespace jamix::dem

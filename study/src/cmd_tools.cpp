@@ -2,6 +2,7 @@
 // detection on a dump.
 #include <fmt/format.h>
 
+#include <algorithm>
 #include <cmath>
 #include <filesystem>
 #include <fstream>
@@ -11,6 +12,8 @@
 #include "jamix/arches/arch_detection.hpp"
 #include "jamix/dem/errors.hpp"
 #include "jamix/study/commands.hpp"
+#include "jamix/study/flow.hpp"
+#include "jamix/study/plot.hpp"
 #include "jamix/study/lammps_export.hpp"
 #include "jamix/study/run.hpp"
 #include "jamix/study/scene.hpp"
@@ -32,8 +35,9 @@ nlohmann::json read_json(const std::string& path) {
 }  // namespace
 
 int export_lammps_command(const std::string& scene_path, const std::string& dir, const std::string& fill_cache,
-                          std::ostream& log) {
-  const Scene scene = scene_or_default(scene_path);
+                          const std::vector<std::string>& overrides, std::ostream& log) {
+  if (scene_path.empty() && !overrides.empty()) throw InputError("export-lammps: --set needs a scene file");
+  const Scene scene = scene_path.empty() ? quickstart_scene() : read_scene_file(scene_path, overrides);
   RunConfig config;
   config.out = dir;
   config.fill_cache = fill_cache;
@@ -84,6 +88,58 @@ int compare_flow_command(const std::string& a, const std::string& b, double max_
              .dump(2)
       << "\n";
   return all_ok ? 0 : 1;
+}
+
+int beverloo_command(const std::vector<std::string>& runs, const std::string& png, std::ostream& out) {
+  std::vector<double> D, W, W_err;
+  nlohmann::json points = nlohmann::json::array();
+  for (const std::string& p : runs) {
+    const std::string path =
+        std::filesystem::is_directory(p) ? (std::filesystem::path(p) / "summary.json").string() : p;
+    const nlohmann::json s = read_json(path);
+    if (!s.contains("flow_rate_total") || !s.contains("flow_rate_total_err") || !s.contains("scene"))
+      throw InputError(fmt::format("{}: no flow_rate_total, flow_rate_total_err and scene: not a jamix run summary", path));
+    const auto& silo = s.at("scene").at("silo");
+    const double width = silo.at("orifice_width").get<double>();
+    const double orifices = silo.at("orifices").get<double>();
+    // The law is per orifice: the mean over the orifices (they are far enough
+    // apart, w >> D, to flow independently).
+    D.push_back(width);
+    W.push_back(s.at("flow_rate_total").get<double>() / orifices);
+    W_err.push_back(s.at("flow_rate_total_err").get<double>() / orifices);
+    points.push_back({{"run", p}, {"D", width}, {"W", W.back()}, {"W_err", W_err.back()}});
+  }
+  const BeverlooFit fit = fit_beverloo(D, W, W_err);
+  for (std::size_t i = 0; i < D.size(); ++i)
+    points[i]["W_fit"] = fit.C * std::pow(std::max(0.0, D[i] - fit.k), 1.5);
+  out << nlohmann::json{{"law", "W = C (D - k)^(3/2), W per orifice [grains/tau], D and k in d"},
+                        {"C", fit.C}, {"C_err", fit.C_err}, {"k", fit.k}, {"k_err", fit.k_err},
+                        {"chi2", fit.chi2}, {"dof", fit.dof}, {"error_scale", fit.error_scale},
+                        {"points", points}}
+             .dump(2)
+      << "\n";
+  if (!png.empty()) {
+    LinePlot plot;
+    plot.title = fmt::format("Beverloo: C = {:.3f} +- {:.3f}, k = {:.2f} +- {:.2f} d", fit.C, fit.C_err, fit.k, fit.k_err);
+    plot.x_axis.label = "orifice width D [d]";
+    plot.y_axis.label = "flow rate per orifice W [grains/tau]";
+    plot.x_axis.min = 0.0;
+    plot.y_axis.min = 0.0;
+    plot.legend_corner = LegendCorner::TopLeft;
+    Series curve{.label = "fit", .color = {20, 45, 150}};
+    const double d_max = *std::max_element(D.begin(), D.end()) * 1.05;
+    for (int i = 0; i <= 100; ++i) {
+      const double d = fit.k + (d_max - fit.k) * i / 100.0;
+      curve.x.push_back(d);
+      curve.y.push_back(fit.C * std::pow(d - fit.k, 1.5));
+    }
+    plot.add(curve);
+    Series measured{.label = "jamix runs", .x = D, .y = W, .color = {150, 20, 30}, .line = false,
+                    .marker = Marker::Circle, .marker_size = 5.0};
+    plot.add(measured);
+    plot.write_png(png);
+  }
+  return 0;
 }
 
 int arches_command(const std::string& dump, const std::string& scene_path, std::ostream& out) {

@@ -1,7 +1,12 @@
 #include "jamix/study/flow.hpp"
 
+#include <fmt/format.h>
+#include <gsl/gsl_fit.h>
+
 #include <algorithm>
 #include <cmath>
+
+#include "jamix/dem/errors.hpp"
 
 namespace jamix::study {
 
@@ -39,6 +44,38 @@ nlohmann::json flow_summary(const std::vector<std::vector<double>>& exit_times, 
   total_var = tot.error;
   return {{"flow_rate", rates},       {"flow_rate_err", errors},   {"flow_rate_total", total},
           {"flow_rate_total_err", total_var}, {"flow_window", {t0, t_end}}, {"exits", counts}};
+}
+
+BeverlooFit fit_beverloo(const std::vector<double>& D, const std::vector<double>& W, const std::vector<double>& W_err) {
+  const std::size_t n = D.size();
+  if (W.size() != n || W_err.size() != n)
+    throw InputError(fmt::format("beverloo: {} widths, {} rates and {} errors: give one of each per run", n, W.size(),
+                                 W_err.size()));
+  if (n < 3) throw InputError(fmt::format("beverloo: {} runs: the fit of C and k needs at least three widths", n));
+  std::vector<double> y(n), weight(n);
+  for (std::size_t i = 0; i < n; ++i) {
+    if (!(W[i] > 0.0) || !(W_err[i] > 0.0))
+      throw InputError(fmt::format("beverloo: the run at D = {} has flow rate {} +- {}: both must be positive", D[i],
+                                   W[i], W_err[i]));
+    y[i] = std::cbrt(W[i] * W[i]);
+    const double sigma = (2.0 / 3.0) * W_err[i] / std::cbrt(W[i]);
+    weight[i] = 1.0 / (sigma * sigma);
+  }
+  double b, a, cov_bb, cov_ba, cov_aa, chi2;
+  gsl_fit_wlinear(D.data(), 1, weight.data(), 1, y.data(), 1, n, &b, &a, &cov_bb, &cov_ba, &cov_aa, &chi2);
+  if (!(a > 0.0)) throw InputError("beverloo: the flow rate does not grow with D: no Beverloo fit");
+  BeverlooFit fit;
+  fit.dof = static_cast<int>(n) - 2;
+  fit.chi2 = chi2;
+  const double scale2 = fit.dof > 0 ? std::max(1.0, chi2 / fit.dof) : 1.0;
+  fit.error_scale = std::sqrt(scale2);
+  fit.C = std::pow(a, 1.5);
+  fit.C_err = 1.5 * std::sqrt(a) * std::sqrt(cov_aa * scale2);
+  fit.k = -b / a;
+  // k = -b/a: dk/db = -1/a, dk/da = b/a^2.
+  const double var_k = (cov_bb / (a * a) + b * b * cov_aa / (a * a * a * a) - 2.0 * b * cov_ba / (a * a * a)) * scale2;
+  fit.k_err = std::sqrt(std::max(0.0, var_k));
+  return fit;
 }
 
 }  // namespace jamix::study

@@ -36,6 +36,8 @@ int main(int argc, char** argv) {
   export_cmd->add_option("scene", scene, "Scene file (TOML)")->required();
   export_cmd->add_option("dir", dir, "Output folder")->required();
   export_cmd->add_option("--fill-cache", fill_cache, "Folder of saved fills");
+  std::vector<std::string> export_set;
+  export_cmd->add_option("--set", export_set, "Override a scene key, as for run (repeatable)");
 
   CLI::App* import_cmd = app.add_subcommand("lammps-efflux", "Turn the exported deck's efflux dump into efflux.csv and flow rates");
   import_cmd->add_option("dump", dump, "efflux.dump written by the deck")->required();
@@ -47,6 +49,11 @@ int main(int argc, char** argv) {
   compare_cmd->add_option("a", a, "First run")->required();
   compare_cmd->add_option("b", b, "Second run")->required();
   compare_cmd->add_option("--max-relative", max_relative, "Largest relative difference accepted (default 0.05)");
+
+  std::string png;
+  CLI::App* beverloo_cmd = app.add_subcommand("beverloo", "Fit W = C (D - k)^(3/2) to runs at several orifice widths");
+  beverloo_cmd->add_option("runs", run_dirs, "Run folders or summary.json files, one per orifice width")->required();
+  beverloo_cmd->add_option("--png", png, "Also draw the points and the fitted curve");
 
   CLI::App* arches_cmd = app.add_subcommand("arches", "Detect blocking arches over each orifice in a dump");
   arches_cmd->add_option("--dump", dump, "LAMMPS-style text dump (ITEM: ATOMS id type x y z radius ...)")->required();
@@ -96,9 +103,10 @@ int main(int argc, char** argv) {
   try {
     namespace st = jamix::study;
     if (*run_cmd) return st::run_command(run, std::cerr);
-    if (*export_cmd) return st::export_lammps_command(scene, dir, fill_cache, std::cerr);
+    if (*export_cmd) return st::export_lammps_command(scene, dir, fill_cache, export_set, std::cerr);
     if (*import_cmd) return st::lammps_efflux_command(dump, scene, colors, out, std::cerr);
     if (*compare_cmd) return st::compare_flow_command(a, b, max_relative, std::cout);
+    if (*beverloo_cmd) return st::beverloo_command(run_dirs, png, std::cout);
     if (*arches_cmd) return st::arches_command(dump, scene, std::cout);
     if (*steady_cmd) return st::steady_command(csv, std::cout);
     if (*lyapunov_cmd) return jamix::mapping::lyapunov_command(csv, std::cout);

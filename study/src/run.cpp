@@ -177,6 +177,7 @@ class Runner {
   long next_mixing_k_ = 0, next_snapshot_k_ = 1, next_picture_k_ = 1, next_jam_check_k_ = 1;
   std::string ended_because_;  // set when the run ends before its planned end (all orifices jammed)
   long jam_checks_ = 0, arch_detections_ = 0;
+  double jam_check_s_ = 0.0;  // [s] wall time spent in check_jams: the detection's overhead
   double discharge_wall_s_ = 0.0;
   double discharge_grain_steps_ = 0.0;
   Clock::time_point segment_start_ = Clock::now(), last_checkpoint_ = Clock::now();
@@ -374,6 +375,12 @@ void Runner::sample() {
 // Event-driven: an arch graph is built only for orifices that have been quiet
 // for jam_time (JamMonitor::jam_candidates), never while they discharge.
 void Runner::check_jams() {
+  const auto start = std::chrono::steady_clock::now();
+  struct Clock {  // adds the time spent here to jam_check_s_ on every way out
+    std::chrono::steady_clock::time_point start;
+    double& total;
+    ~Clock() { total += std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count(); }
+  } clock{start, jam_check_s_};
   const double t = silo_->world().time();
   ++jam_checks_;
   if (recorder_->monitor.jam_candidates(t).empty()) return;
@@ -469,6 +476,7 @@ void Runner::finish() {
       {"jams", recorder_->jams},
       {"jam_checks", jam_checks_},
       {"arch_detections", arch_detections_},
+      {"jam_check_s", jam_check_s_},
       {"ended_because", ended_because_.empty() ? "planned end" : ended_because_},
       {"t_start", 0.0},
       {"t_end", t_end},
@@ -536,6 +544,7 @@ void Runner::checkpoint() {
                       {"next_jam_check_k", next_jam_check_k_},
                       {"jam_checks", jam_checks_},
                       {"arch_detections", arch_detections_},
+                      {"jam_check_s", jam_check_s_},
                       {"jams", recorder_->jams},
                       {"ended_because", ended_because_},
                       {"monitor", recorder_->monitor.save()},
@@ -598,6 +607,7 @@ void Runner::resume() {
   next_jam_check_k_ = r.at("next_jam_check_k");
   jam_checks_ = r.at("jam_checks");
   arch_detections_ = r.at("arch_detections");
+  jam_check_s_ = r.value("jam_check_s", 0.0);
   ended_because_ = r.at("ended_because");
   discharge_wall_s_ = r.at("wall_s");
   discharge_grain_steps_ = r.at("grain_steps");

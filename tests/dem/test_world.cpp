@@ -177,7 +177,18 @@ TEST(World, ThreadCountChangesOnlyRounding) {
   }
   EXPECT_GT(scale, 10.0);
   EXPECT_LT(worst, 1e-10 * scale);
-  EXPECT_NE(worst, -1.0);
+}
+
+TEST(World, SameThreadCountRepeatsBitForBit) {
+  // For a given thread count the sums are added in a fixed order (own rows,
+  // then the spills of earlier threads in thread order): two runs agree exactly.
+  World a = random_cluster(21, 150), b = random_cluster(21, 150);
+  a.set_threads(2), b.set_threads(2);
+  a.run(100), b.run(100);
+  for (std::size_t i = 0; i < a.size(); ++i) {
+    ASSERT_EQ(a.state().position[i], b.state().position[i]) << "grain " << i;
+    ASSERT_EQ(a.state().force[i], b.state().force[i]) << "grain " << i;
+  }
 }
 
 TEST(World, CellOrderingKeepsIdsAndHistory) {

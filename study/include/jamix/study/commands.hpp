@@ -21,8 +21,9 @@ struct RunOptions {
 int run_command(const RunOptions& options, std::ostream& log);
 
 /// `jamix export-lammps SCENE DIR`: fill (or reuse a saved fill) and write the LAMMPS deck.
+/// `overrides` as `jamix run --set`.
 int export_lammps_command(const std::string& scene, const std::string& dir, const std::string& fill_cache,
-                          std::ostream& log);
+                          const std::vector<std::string>& overrides, std::ostream& log);
 /// `jamix lammps-efflux DUMP --scene S --out DIR [--colors colors.csv]`.
 int lammps_efflux_command(const std::string& dump, const std::string& scene, const std::string& colors,
                           const std::string& out, std::ostream& log);
@@ -30,6 +31,10 @@ int lammps_efflux_command(const std::string& dump, const std::string& scene, con
 /// their difference against the combined error, as JSON. Returns 0 when every
 /// orifice agrees within 2 combined standard errors and `max_relative`, else 1.
 int compare_flow_command(const std::string& a, const std::string& b, double max_relative, std::ostream& out);
+/// `jamix beverloo RUN...`: the Beverloo fit W = C (D - k)^{3/2} of the mean
+/// flow rate per orifice against D over runs that differ in orifice width, as
+/// JSON; a PNG of the points and the curve when `png` is not empty.
+int beverloo_command(const std::vector<std::string>& runs, const std::string& png, std::ostream& out);
 /// `jamix arches --dump FILE --scene SCENE`: blocked or not per orifice, with the arch's ids, as JSON.
 int arches_command(const std::string& dump, const std::string& scene, std::ostream& out);
 /// PNG plots of what `jamix jamstats` wrote in `dir` (avalanche sizes, jam

@@ -154,6 +154,14 @@ int main(int argc, char** argv) try {
   std::printf("scene %s: %zu particles (%zu grains, %zu wall), dt = %g, flowing after %.1f tau warm-up (%llu exits)\n",
               scene.name.c_str(), silo.world().size(), silo.world().mobile_count(),
               silo.world().size() - silo.world().mobile_count(), dt, o.warmup, static_cast<unsigned long long>(exits));
+  {
+    const auto& list = silo.world().neighbors();
+    std::size_t touching = 0;
+    for (std::uint8_t b : list.touch()) touching += b;
+    std::printf("neighbour list: %zu entries (%.2f per particle, skin %g d), %zu touching (%.2f per particle)\n",
+                list.entries(), static_cast<double>(list.entries()) / silo.world().size(), scene.skin, touching,
+                static_cast<double>(touching) / silo.world().size());
+  }
   std::printf("memory: %.0f bytes per particle (state, bookkeeping, neighbour list with history)\n",
               static_cast<double>(silo.world().memory_bytes()) / silo.world().size());
 

@@ -126,7 +126,9 @@ int beverloo_command(const std::vector<std::string>& runs, const std::string& pn
     plot.x_axis.min = 0.0;
     plot.y_axis.min = 0.0;
     plot.legend_corner = LegendCorner::TopLeft;
-    Series curve{.label = "fit", .color = {20, 45, 150}};
+    Series curve;
+    curve.label = "fit";
+    curve.color = {20, 45, 150};
     const double d_max = *std::max_element(D.begin(), D.end()) * 1.05;
     for (int i = 0; i <= 100; ++i) {
       const double d = fit.k + (d_max - fit.k) * i / 100.0;
@@ -134,8 +136,14 @@ int beverloo_command(const std::vector<std::string>& runs, const std::string& pn
       curve.y.push_back(fit.C * std::pow(d - fit.k, 1.5));
     }
     plot.add(curve);
-    Series measured{.label = "jamix runs", .x = D, .y = W, .color = {150, 20, 30}, .line = false,
-                    .marker = Marker::Circle, .marker_size = 5.0};
+    Series measured;
+    measured.label = "jamix runs";
+    measured.x = D;
+    measured.y = W;
+    measured.color = {150, 20, 30};
+    measured.line = false;
+    measured.marker = Marker::Circle;
+    measured.marker_size = 5.0;
     plot.add(measured);
     plot.write_png(png);
   }

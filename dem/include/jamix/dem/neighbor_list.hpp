@@ -67,6 +67,7 @@ class NeighborList {
   /// One byte per entry: 1 when the entry's shear may be non-zero. The force
   /// loop reads this, not the 24-byte shear, for the pairs that do not touch.
   std::span<std::uint8_t> touch() { return touch_; }
+  std::span<const std::uint8_t> touch() const { return touch_; }
   static std::uint32_t index_of(std::uint32_t partner) { return partner & kIndexMask; }
   /// What to add to x_i - x_j for the entry's periodic images.
   Vec3 image_offset(std::uint32_t partner) const {

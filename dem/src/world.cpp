@@ -416,6 +416,13 @@ double World::kinetic_energy() const {
   return e;
 }
 
+double World::translational_kinetic_energy() const {
+  double e = 0.0;
+  for (std::size_t i = 0; i < state_.size(); ++i)
+    if (!state_.is_frozen(i)) e += 0.5 * state_.mass[i] * state_.velocity[i].squaredNorm();
+  return e;
+}
+
 Vec3 World::momentum() const {
   Vec3 p = Vec3::Zero();
   for (std::size_t i = 0; i < state_.size(); ++i)

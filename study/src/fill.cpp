@@ -47,7 +47,10 @@ FillResult settle(dem::World& world, const FillDef& def, Progress* progress,
   double ke_first = -1.0;
   while (true) {
     world.run(steps_per_check);
-    r.ke_per_grain = world.kinetic_energy() / n_mobile;
+    // Translational only: the quickstart's fill kept 4e-2 m g d of spin in
+    // one grain squeezed between two others, about the line joining them,
+    // which no contact resists; it never settled by the total.
+    r.ke_per_grain = world.translational_kinetic_energy() / n_mobile;
     if (!std::isfinite(r.ke_per_grain))
       throw SimulationError(fmt::format("fill: kinetic energy became {} at t = {} tau; the step is too large for the "
                                         "contact stiffness or grains were created overlapping",

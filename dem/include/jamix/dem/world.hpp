@@ -106,6 +106,11 @@ class World {
 
   /// [m g d] translational + rotational kinetic energy of the mobile grains.
   double kinetic_energy() const;
+  /// [m g d] translational kinetic energy of the mobile grains only: what
+  /// says whether a packing is at rest. (A grain held between two contacts
+  /// with opposite normals can spin about that line for ever: the Hookean
+  /// history law, like LAMMPS's, has no twisting resistance.)
+  double translational_kinetic_energy() const;
   /// [m d / tau] total momentum of the mobile grains.
   Vec3 momentum() const;
   std::size_t mobile_count() const;

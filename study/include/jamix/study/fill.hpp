@@ -12,7 +12,7 @@
 namespace jamix::study {
 
 struct FillDef {
-  double ke_threshold = 1e-8;  ///< [m g d] stop when the kinetic energy per mobile grain is below this
+  double ke_threshold = 1e-8;  ///< [m g d] stop when the translational kinetic energy per mobile grain is below this
   double max_time = 400.0;     ///< [tau] give up (and say so) after this much settling time
   double check_every = 0.05;   ///< [tau] how often the kinetic energy is evaluated
 
@@ -24,7 +24,7 @@ struct FillResult {
   bool settled = false;         ///< kinetic energy fell below the threshold within max_time
   double time = 0.0;            ///< [tau] settling time
   std::uint64_t steps = 0;      ///< steps taken
-  double ke_per_grain = 0.0;    ///< [m g d] at the end
+  double ke_per_grain = 0.0;    ///< [m g d] translational, at the end
   double wall_s = 0.0;          ///< [s] wall-clock time
   double surface_height = 0.0;  ///< [d] mean height of the free surface
 };

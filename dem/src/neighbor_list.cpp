@@ -42,7 +42,7 @@ NeighborList::NeighborList(const NeighborListDef& def) : def_(def) {
 
 bool NeighborList::needs_rebuild(std::span<const Vec3> position) const {
   if (!valid_ || position.size() != position_at_build_.size()) return true;
-  const double limit_sq = 0.25 * def_.skin * def_.skin;
+  const double limit_sq = rebuild_distance_sq();
   for (std::size_t i = 0; i < position.size(); ++i)
     if ((position[i] - position_at_build_[i]).squaredNorm() > limit_sq) return true;
   return false;

@@ -178,7 +178,7 @@ void World::stage_kick_drift() {
   const auto at_build = neighbors_.position_at_build();
   const bool can_test = at_build.size() == n && neighbors_.is_valid();
   const Vec3* x0 = at_build.data();
-  const double limit_sq = 0.25 * def_.skin * def_.skin;
+  const double limit_sq = neighbors_.rebuild_distance_sq();
   int moved = can_test ? 0 : 1;
 #pragma omp parallel for schedule(static) num_threads(threads_) if (threads_ > 1) reduction(| : moved)
   for (std::size_t i = 0; i < n; ++i) {

@@ -32,6 +32,10 @@ nlohmann::json read_json(const std::string& path) {
     throw InputError(fmt::format("'{}' is not valid JSON: {}", path, e.what()));
   }
 }
+// A run's summary.json, given the run folder or the file itself.
+nlohmann::json read_run_summary(const std::string& p) {
+  return read_json(std::filesystem::is_directory(p) ? (std::filesystem::path(p) / "summary.json").string() : p);
+}
 }  // namespace
 
 int export_lammps_command(const std::string& scene_path, const std::string& dir, const std::string& fill_cache,
@@ -54,10 +58,7 @@ int lammps_efflux_command(const std::string& dump, const std::string& scene_path
 }
 
 int compare_flow_command(const std::string& a, const std::string& b, double max_relative, std::ostream& out) {
-  auto summary = [](const std::string& p) {
-    return read_json(std::filesystem::is_directory(p) ? (std::filesystem::path(p) / "summary.json").string() : p);
-  };
-  const nlohmann::json A = summary(a), B = summary(b);
+  const nlohmann::json A = read_run_summary(a), B = read_run_summary(b);
   const auto& ra = A.at("flow_rate");
   const auto& rb = B.at("flow_rate");
   if (ra.size() != rb.size())
@@ -94,11 +95,9 @@ int beverloo_command(const std::vector<std::string>& runs, const std::string& pn
   std::vector<double> D, W, W_err;
   nlohmann::json points = nlohmann::json::array();
   for (const std::string& p : runs) {
-    const std::string path =
-        std::filesystem::is_directory(p) ? (std::filesystem::path(p) / "summary.json").string() : p;
-    const nlohmann::json s = read_json(path);
+    const nlohmann::json s = read_run_summary(p);
     if (!s.contains("flow_rate_total") || !s.contains("flow_rate_total_err") || !s.contains("scene"))
-      throw InputError(fmt::format("{}: no flow_rate_total, flow_rate_total_err and scene: not a jamix run summary", path));
+      throw InputError(fmt::format("{}: no flow_rate_total, flow_rate_total_err and scene: not a jamix run summary", p));
     const auto& silo = s.at("scene").at("silo");
     const double width = silo.at("orifice_width").get<double>();
     const double orifices = silo.at("orifices").get<double>();

@@ -47,9 +47,8 @@ FillResult settle(dem::World& world, const FillDef& def, Progress* progress,
   double ke_first = -1.0;
   while (true) {
     world.run(steps_per_check);
-    // Translational only: the quickstart's fill kept 4e-2 m g d of spin in
-    // one grain squeezed between two others, about the line joining them,
-    // which no contact resists; it never settled by the total.
+    // Translational only: spin about a contact line is never damped
+    // (World::translational_kinetic_energy), and it must not hold a fill up.
     r.ke_per_grain = world.translational_kinetic_energy() / n_mobile;
     if (!std::isfinite(r.ke_per_grain))
       throw SimulationError(fmt::format("fill: kinetic energy became {} at t = {} tau; the step is too large for the "

@@ -42,6 +42,10 @@ class NeighborList {
   /// True when some grain moved more than skin/2 since the last build (or the
   /// list was never built / was invalidated).
   bool needs_rebuild(std::span<const Vec3> position) const;
+  /// [d^2] The squared displacement since the build beyond which a grain
+  /// makes the list stale: (skin / 2)^2. needs_rebuild and the integrator's
+  /// fused test (World::stage_kick_drift) both use it.
+  double rebuild_distance_sq() const { return 0.25 * def_.skin * def_.skin; }
   void invalidate() { valid_ = false; }
   bool is_valid() const { return valid_; }
   /// A new skin [d] for the next rebuild (which it forces).
@@ -64,8 +68,9 @@ class NeighborList {
   std::span<const std::uint32_t> partners() const { return partners_; }
   std::span<Vec3> shear() { return shear_; }
   std::span<const Vec3> shear() const { return shear_; }
-  /// One byte per entry: 1 when the entry's shear may be non-zero. The force
-  /// loop reads this, not the 24-byte shear, for the pairs that do not touch.
+  /// One byte per entry: 1 when the pair touched at the last force evaluation
+  /// (or, after a rebuild or restore, carries shear history). The force loop
+  /// reads this, not the 24-byte shear, to know whether a contact ended.
   std::span<std::uint8_t> touch() { return touch_; }
   std::span<const std::uint8_t> touch() const { return touch_; }
   static std::uint32_t index_of(std::uint32_t partner) { return partner & kIndexMask; }

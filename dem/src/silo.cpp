@@ -155,23 +155,60 @@ void Silo::stage_exits_periodic() {
   below_.swap(below);
 }
 
+// The pile is the grains that touch something: a grain whose force is its
+// weight alone is in flight (or was just inserted above the clearance).
+// Resting on the highest grain of any kind ran away in multipass runs: at
+// ~10 insertions per tau over an orifice's strip a grain was often put on
+// one still falling, the next on that one, and a column of airborne grains
+// grew by metres (tests/dem/test_silo.cpp, ReinsertionRestsOnThePile).
+// Grains in flight are still never overlapped: the grain is lifted clear of
+// any that occupies the spot on the pile.
 double Silo::resting_height(double x, double y, double r, std::int64_t skip_slot) const {
   const ParticleState& s = world_.state();
+  const Vec3 g = world_.def().gravity;
   const double py = world_.def().period_y;
+  auto horizontal_sq = [&](std::size_t j) {
+    const double dx = x - s.position[j][0];
+    double dy = y - s.position[j][1];
+    if (py > 0.0) dy -= py * std::round(dy / py);
+    return dx * dx + dy * dy;
+  };
+  auto in_flight = [&](std::size_t j) {
+    if (s.inv_mass[j] == 0.0) return false;  // walls, frozen grains
+    return (s.force[j] - s.mass[j] * g).norm() <= 1e-9 * s.mass[j];
+  };
   double z = r;  // at least on the floor
+  std::vector<std::size_t> flying;
   for (std::size_t j = 0; j < s.size(); ++j) {
     if (static_cast<std::int64_t>(j) == skip_slot) continue;
     const double reach = r + s.radius[j];
-    const double dx = x - s.position[j][0];
-    if (std::fabs(dx) >= reach) continue;
-    double dy = y - s.position[j][1];
-    if (py > 0.0) dy -= py * std::round(dy / py);
-    const double h2 = dx * dx + dy * dy;
+    if (std::fabs(x - s.position[j][0]) >= reach) continue;
+    const double h2 = horizontal_sq(j);
     if (h2 >= reach * reach) continue;
+    if (in_flight(j)) {
+      flying.push_back(j);
+      continue;
+    }
     // Resting on j: centre distance exactly r + r_j.
     z = std::max(z, s.position[j][2] + std::sqrt(reach * reach - h2));
   }
-  return z + run_.insert_clearance;
+  z += run_.insert_clearance;
+  // Lift clear of grains in flight that overlap the spot (each lift can
+  // only meet another grain above, so at most flying.size() rounds).
+  for (std::size_t round = 0; round <= flying.size(); ++round) {
+    bool lifted = false;
+    for (std::size_t j : flying) {
+      const double reach = r + s.radius[j] + run_.insert_clearance;
+      const double dz = z - s.position[j][2];
+      const double h2 = horizontal_sq(j);
+      if (dz * dz + h2 < reach * reach) {
+        z = s.position[j][2] + std::sqrt(reach * reach - h2);
+        lifted = true;
+      }
+    }
+    if (!lifted) break;
+  }
+  return z;
 }
 
 void Silo::insert_at_surface(std::uint32_t slot, double x, double y) {

@@ -127,6 +127,45 @@ TEST(Silo, MultipassPutsTheSameGrainBackWhereItLeft) {
   }
 }
 
+// Regression: reinserting on the highest grain of any kind put grains on
+// others still in flight, and in ~20 tau the strips above the orifices grew
+// columns of airborne grains tens of d high (the mean drop ran away). Now a
+// grain rests on the pile (grains that touch something), never overlaps one
+// in flight, and the pile stays near the fill height.
+TEST(Silo, ReinsertionRestsOnThePile) {
+  Silo silo = settled_silo(FeedMode::Multipass);
+  struct Check : SiloObserver {
+    const Silo* silo;
+    double worst = 1.0;  // smallest centre distance / radii sum at insertion
+    double highest = 0.0;
+    void on_insert(const InsertEvent& e) override {
+      const auto& s = silo->world().state();
+      const auto slot = silo->world().slot_of(e.id);
+      for (std::size_t j = 0; j < s.size(); ++j)
+        if (static_cast<std::int64_t>(j) != slot)
+          worst = std::min(worst, (s.position[j] - e.position).norm() / (s.radius[j] + s.radius[slot]));
+      highest = std::max(highest, e.position[2]);
+    }
+  } check;
+  check.silo = &silo;
+  silo.subscribe(&check);
+  silo.run(200000);  // 40 tau: about 4 passes per grain
+  std::uint64_t exits = 0;
+  for (auto n : silo.exits()) exits += n;
+  ASSERT_GT(exits, 500u);
+  EXPECT_GE(check.worst, 1.0);
+  // Fill height 8 d. At ~4 reinsertions per tau into each orifice's strip
+  // the heaps over the orifices stand steep and high in this tiny silo
+  // (22.6 d at the end of the 40 tau here: a real pile, fed faster than it
+  // spreads); the runaway put grains at 105 d.
+  EXPECT_LT(check.highest, 30.0);
+  double top = 0.0;
+  const auto& st = silo.world().state();
+  for (std::size_t i = 0; i < st.size(); ++i)
+    if (!silo.world().info().wall[i]) top = std::max(top, st.position[i][2]);
+  EXPECT_LT(top, 30.0);
+}
+
 TEST(Silo, ValveFreezesItsRegionAndStopsTheFlow) {
   Silo silo = settled_silo(FeedMode::SinglePass);
   Log log;

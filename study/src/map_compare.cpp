@@ -1,0 +1,236 @@
+#include "jamix/study/map_compare.hpp"
+
+#include <fmt/format.h>
+
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+#include <filesystem>
+#include <fstream>
+#include <map>
+#include <nlohmann/json.hpp>
+#include <random>
+
+#include "jamix/dem/errors.hpp"
+#include "jamix/mapping/smooth_map.hpp"
+
+namespace jamix::study {
+
+namespace fs = std::filesystem;
+
+void MapComparisonDef::validate() const {
+  if (cells < 4 || cells > 2000) throw InputError(fmt::format("map learn: --cells {}: must be in [4, 2000]", cells));
+  if (cycles < 1 || cycles > 100000)
+    throw InputError(fmt::format("map learn: --cycles {}: must be in [1, 100000]", cycles));
+  if (learn_passes < 0) throw InputError(fmt::format("map learn: --learn-passes {}: must be >= 0", learn_passes));
+  if (tracers < 100) throw InputError(fmt::format("map learn: tracers = {}: must be >= 100", tracers));
+}
+
+namespace {
+
+double seconds_since(std::chrono::steady_clock::time_point t0) {
+  return std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+}
+
+// Each grain's passes in time order, keeping only grains whose first pass
+// (from inside the fill) is on record: their starting x is known.
+struct GrainPasses {
+  int color = 0;
+  std::vector<std::size_t> passes;  // indices into PassFile::passes
+};
+
+std::vector<GrainPasses> grains_with_start(const mapping::PassFile& f) {
+  std::map<std::int64_t, std::vector<std::size_t>> by_grain;
+  for (std::size_t k = 0; k < f.passes.size(); ++k) by_grain[f.passes[k].id].push_back(k);
+  std::vector<GrainPasses> out;
+  for (auto& [id, ks] : by_grain) {
+    std::sort(ks.begin(), ks.end(), [&](std::size_t a, std::size_t b) { return f.passes[a].t_entry < f.passes[b].t_entry; });
+    if (!f.first[ks.front()]) continue;
+    out.push_back({f.passes[ks.front()].color, ks});
+  }
+  return out;
+}
+
+// x of every grain after its n-th pass (n = 0: where it started), with its colour.
+std::vector<std::pair<double, int>> positions_after(const mapping::PassFile& f, const std::vector<GrainPasses>& grains,
+                                                    int n) {
+  std::vector<std::pair<double, int>> xs;
+  for (const GrainPasses& g : grains) {
+    if (static_cast<int>(g.passes.size()) < std::max(n, 1)) continue;
+    xs.emplace_back(n == 0 ? f.passes[g.passes.front()].x_entry : f.passes[g.passes[n - 1]].x_exit, g.color);
+  }
+  return xs;
+}
+
+// Own-colour counts per box, each position weighted by `weight`.
+std::vector<double> box_counts(const std::vector<std::pair<double, int>>& xs, const mapping::MixingSetup& setup) {
+  const auto& g = setup.geometry;
+  std::vector<double> count(g.orifices, 0.0);
+  for (const auto& [x, c] : xs) {
+    if (c < 0 || c >= g.orifices) continue;
+    const double lo = g.orifice_center(c + 1) - 0.5 * setup.box_width, hi = g.orifice_center(c + 1) + 0.5 * setup.box_width;
+    if (x >= lo && x < hi) count[c] += 1.0;
+  }
+  return count;
+}
+
+// M and its binomial standard error from box counts against the counts at
+// the start (n0): phi_i = count_i / n0_i, Var phi_i = phi_i (1 - phi_i) / n0_i.
+std::pair<double, double> mixing_from_counts(const std::vector<double>& count, const std::vector<double>& n0) {
+  const std::size_t no = n0.size();
+  std::vector<double> phi(no);
+  double var_mean_phi = 0.0;
+  for (std::size_t i = 0; i < no; ++i) {
+    phi[i] = n0[i] > 0 ? count[i] / n0[i] : 0.0;
+    const double p = std::clamp(phi[i], 0.0, 1.0);
+    if (n0[i] > 0) var_mean_phi += p * (1.0 - p) / n0[i];
+  }
+  var_mean_phi /= static_cast<double>(no * no);
+  return {mapping::mixing_index(phi), std::sqrt(var_mean_phi) / (1.0 - 1.0 / static_cast<double>(no))};
+}
+
+// M after each grain's n-th pass, from the DEM's own pass records and measured
+// as the map measures it (boxes in x): x_0 is where the grain started (its
+// first pass's entry), x_n its exit after pass n. Stops where fewer than 50
+// grains have made n passes.
+void dem_mixing_per_pass(const mapping::PassFile& f, const std::vector<GrainPasses>& grains,
+                         const mapping::MixingSetup& setup, int max_n, MapComparison& r) {
+  const std::vector<double> n0 = box_counts(positions_after(f, grains, 0), setup);
+  for (int n = 0; n <= max_n; ++n) {
+    const auto xs = positions_after(f, grains, n);
+    if (xs.size() < 50) break;
+    const auto [M, err] = mixing_from_counts(box_counts(xs, setup), n0);
+    r.M_dem.push_back(M);
+    r.M_dem_err.push_back(err);
+    r.dem_grains.push_back(xs.size());
+  }
+}
+
+// The map's prediction from the DEM's own state after pass K: every grain's
+// x_K, repeated `replicas` times (so the map's own sampling noise is small
+// against the DEM's), moved by the stepper one cycle at a time. M(n) for
+// n = K..max_n uses the DEM's starting counts, so M(K) equals the DEM's.
+std::vector<double> predict_from_dem(const mapping::TracerStepper& stepper, const mapping::PassFile& f,
+                                     const std::vector<GrainPasses>& grains, const mapping::MixingSetup& setup, int K,
+                                     int max_n, std::size_t tracers, std::uint64_t seed) {
+  std::vector<double> M(max_n + 1, std::numeric_limits<double>::quiet_NaN());
+  const auto start = positions_after(f, grains, K);
+  if (start.empty()) return M;
+  std::vector<double> n0 = box_counts(positions_after(f, grains, 0), setup);
+  const std::size_t replicas = std::max<std::size_t>(1, tracers / start.size());
+  for (double& v : n0) v *= static_cast<double>(replicas);
+  std::vector<double> x;
+  std::vector<int> color;
+  for (std::size_t rep = 0; rep < replicas; ++rep)
+    for (const auto& [xi, c] : start) x.push_back(std::clamp(xi, 0.0, stepper.width())), color.push_back(c);
+  std::mt19937_64 rng(seed);
+  std::vector<std::pair<double, int>> xs(x.size());
+  for (int n = K; n <= max_n; ++n) {
+    if (n > K) stepper.advance(x, static_cast<std::size_t>(n - 1), rng);
+    for (std::size_t k = 0; k < x.size(); ++k) xs[k] = {x[k], color[k]};
+    M[n] = mixing_from_counts(box_counts(xs, setup), n0).first;
+  }
+  return M;
+}
+
+}  // namespace
+
+MapComparison compare_map_with_dem(const MapComparisonDef& def) {
+  def.validate();
+  const fs::path dir(def.run_dir);
+  std::ifstream sin(dir / "summary.json");
+  if (!sin) throw InputError(fmt::format("map learn: no summary.json in '{}' (is it a finished run?)", def.run_dir));
+  const auto summary = nlohmann::json::parse(sin);
+  const auto& silo = summary.at("scene").at("silo");
+  if (silo.at("feed") != "multipass")
+    throw InputError(fmt::format("map learn: '{}' is a {} run; the map is learned from multipass pass records",
+                                 def.run_dir, silo.at("feed").get<std::string>()));
+  dem::SiloGeometry geometry;
+  geometry.orifices = silo.at("orifices");
+  geometry.orifice_width = silo.at("orifice_width");
+  geometry.spacing = silo.at("spacing");
+  geometry.edge = silo.at("edge");
+  geometry.thickness = silo.at("thickness");
+  const double L = geometry.width();
+  const double box_width = summary.at("scene").at("mixing").at("box_width");
+
+  MapComparison r;
+  r.width = L;
+  r.dem_wall_s = summary.value("wall_s", 0.0);
+  const mapping::PassFile passes = mapping::read_passes_csv_file((dir / "passes.csv").string());
+  const double grains = summary.value("grains", 0.0);
+  if (grains > 0) r.dem_cycles = static_cast<double>(passes.passes.size()) / grains;
+
+  const auto t_learn = std::chrono::steady_clock::now();
+  // One sample per complete pass that began at the free surface (a first
+  // pass began inside the fill and is not a cycle of the map); with
+  // learn_passes = K only each grain's passes 2..K+1 (the first cycles).
+  std::map<std::int64_t, std::vector<std::size_t>> by_grain;
+  for (std::size_t k = 0; k < passes.passes.size(); ++k) by_grain[passes.passes[k].id].push_back(k);
+  std::vector<mapping::MapSample> samples;
+  for (auto& [id, ks] : by_grain) {
+    std::sort(ks.begin(), ks.end(),
+              [&](std::size_t a, std::size_t b) { return passes.passes[a].t_entry < passes.passes[b].t_entry; });
+    for (std::size_t o = 0; o < ks.size(); ++o) {
+      const std::size_t k = ks[o];
+      if (passes.first[k]) continue;
+      if (def.learn_passes > 0 && static_cast<int>(o) > def.learn_passes) break;
+      samples.push_back({std::clamp(passes.passes[k].x_entry, 0.0, L), std::clamp(passes.passes[k].x_exit, 0.0, L),
+                         passes.passes[k].state});
+    }
+  }
+  if (samples.size() < 100)
+    throw InputError(fmt::format("map learn: only {} complete passes in '{}'; run longer (at least a few hundred)",
+                                 samples.size(), def.run_dir));
+  r.samples = samples.size();
+  r.learned_from = def.learn_passes > 0 ? fmt::format("passes 2..{} of each grain", def.learn_passes + 1)
+                                        : "all passes but each grain's first";
+
+  r.kernel = mapping::learn_kernel(samples, {def.cells, L});
+  r.spectrum = mapping::transfer_spectrum(r.kernel);
+  r.refinement = mapping::refinement_check(samples, {std::max(10, def.cells / 4), L});
+  mapping::SampleLyapunovOptions lopt;
+  lopt.by_state = false;
+  r.lyapunov = mapping::lyapunov_from_samples(samples, lopt);
+  mapping::PairSeparationOptions popt;
+  popt.cycles = std::min(def.cycles, 5);
+  r.pairs = mapping::pair_separation(passes.passes, passes.first, L, popt);
+  std::unique_ptr<mapping::SmoothMapStepper> smooth;
+  try {
+    const mapping::SmoothMap F = mapping::SmoothMap::fit(samples);
+    smooth = std::make_unique<mapping::SmoothMapStepper>(mapping::TabulatedMap::from(F, 0.0, L), L, true);
+  } catch (const InputError& e) {
+    r.warnings.push_back(std::string("smooth map not fitted: ") + e.what());
+  }
+  r.map_learn_s = seconds_since(t_learn);
+
+  mapping::MixingSetup setup{geometry, mapping::bands_between_orifices(geometry), box_width};
+  const std::vector<GrainPasses> grains_list = grains_with_start(passes);
+  dem_mixing_per_pass(passes, grains_list, setup, def.cycles, r);
+  // The first pass starts inside the fill, not at the surface, so it is no
+  // cycle of the map: predictions start from the DEM's state after pass K.
+  r.start_cycle = std::max(1, def.learn_passes);
+  const auto t_iter = std::chrono::steady_clock::now();
+  r.M_kernel = predict_from_dem(mapping::KernelStepper(r.kernel), passes, grains_list, setup, r.start_cycle, def.cycles,
+                                def.tracers, def.seed);
+  if (smooth)
+    r.M_smooth = predict_from_dem(*smooth, passes, grains_list, setup, r.start_cycle, def.cycles, def.tracers, def.seed);
+  r.map_iterate_s = seconds_since(t_iter);
+  return r;
+}
+
+MapError map_error(const std::vector<double>& M_map, const std::vector<double>& M_dem,
+                   const std::vector<double>& M_dem_err, int first) {
+  MapError e;
+  const std::size_t n = std::min({M_map.size(), M_dem.size(), M_dem_err.size()});
+  for (std::size_t k = static_cast<std::size_t>(std::max(first, 0)); k < n; ++k) {
+    if (!std::isfinite(M_map[k])) continue;
+    const double d = std::abs(M_map[k] - M_dem[k]);
+    e.max_abs = std::max(e.max_abs, d);
+    e.max_z = std::max(e.max_z, M_dem_err[k] > 0 ? d / M_dem_err[k] : std::numeric_limits<double>::infinity());
+    ++e.cycles;
+  }
+  return e;
+}
+
+}  // namespace jamix::study

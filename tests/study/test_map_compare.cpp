@@ -1,0 +1,150 @@
+// The DEM against its learned map (study/map_compare.hpp) on a small
+// multipass silo: the map learned from the run's passes predicts the DEM's
+// own M per cycle within its sampling error, a map that does not mix fails
+// the same check, and learning from only the first cycles is reported with
+// its (larger) error and the cost of both.
+#include <gtest/gtest.h>
+#include <unistd.h>
+
+#include <cmath>
+#include <cstdio>
+#include <filesystem>
+#include <sstream>
+
+#include "jamix/dem/errors.hpp"
+#include "jamix/study/map_compare.hpp"
+#include "jamix/study/run.hpp"
+#include "jamix/study/scene.hpp"
+
+namespace {
+
+namespace fs = std::filesystem;
+using namespace jamix::study;
+
+// 2D, three orifices of 5 d (disks clog below ~5 d), ~210 grains, 8 d
+// column, soft grains, every grain put back on the surface where it left.
+// 120 tau is about 13 passes per grain (about 6 s here).
+constexpr const char* kScene = R"(name = "tiny_multipass"
+seed = 3
+[silo]
+orifices = 3
+orifice_width = 5.0
+spacing = 8.0
+edge = 5.0
+thickness = 0.0
+fill_height = 8.0
+feed = "multipass"
+[contact]
+kn = 2e4
+[integration]
+duration = 120.0
+[protocol]
+kind = "open"
+[fill]
+ke_threshold = 1e-4
+[mixing]
+heights = [3.0]
+box_width = 8.0
+[output]
+picture_width = 200
+)";
+
+class MapAgainstDem : public ::testing::Test {
+ protected:
+  static void SetUpTestSuite() {
+    dir_ = new fs::path(fs::temp_directory_path() / ("jamix_test_map_" + std::to_string(::getpid())));
+    fs::remove_all(*dir_);
+    fs::create_directories(*dir_);
+    const Scene scene = parse_scene(kScene, "tiny_multipass.toml");
+    RunConfig c;
+    c.out = dir_->string();
+    c.quiet = true;
+    std::ostringstream log;
+    ASSERT_EQ(run_scene(scene, c, log), 0);
+  }
+  static void TearDownTestSuite() {
+    fs::remove_all(*dir_);
+    delete dir_;
+  }
+  static fs::path* dir_;
+};
+fs::path* MapAgainstDem::dir_ = nullptr;
+
+// What a map that moves nothing predicts from pass K on: M stays at M_dem(K).
+std::vector<double> frozen_prediction(const MapComparison& r) {
+  std::vector<double> M(r.M_dem.size(), std::nan(""));
+  for (std::size_t n = static_cast<std::size_t>(r.start_cycle); n < M.size(); ++n) M[n] = r.M_dem[r.start_cycle];
+  return M;
+}
+
+TEST_F(MapAgainstDem, MapLearnedFromAllPassesPredictsTheDemWithinItsError) {
+  MapComparisonDef def;
+  def.run_dir = dir_->string();
+  def.cycles = 10;
+  const MapComparison r = compare_map_with_dem(def);
+  ASSERT_EQ(r.start_cycle, 1);
+  ASSERT_EQ(r.M_dem.size(), 11u);  // every grain made at least 10 passes
+  EXPECT_GT(r.dem_cycles, 10.0);
+  // The DEM mixes: M grows well beyond its error by cycle 10.
+  EXPECT_GT(r.M_dem[10], 4.0 * r.M_dem_err[10]) << r.M_dem[10];
+  // The prediction starts from the DEM's own positions after pass 1.
+  EXPECT_DOUBLE_EQ(r.M_kernel[1], r.M_dem[1]);
+  // Cycles 2..10 within 3 DEM standard errors each (binomial box counts;
+  // consecutive cycles share grains, so this is per cycle, not joint).
+  const MapError e = map_error(r.M_kernel, r.M_dem, r.M_dem_err, 2);
+  EXPECT_EQ(e.cycles, 9);
+  std::printf("map (all passes) vs DEM, cycles 2..10: max |dM| %.3f, max z %.2f; frozen map: %.3f, z %.2f\n",
+              e.max_abs, e.max_z, map_error(frozen_prediction(r), r.M_dem, r.M_dem_err, 2).max_abs,
+              map_error(frozen_prediction(r), r.M_dem, r.M_dem_err, 2).max_z);
+  std::printf("M_dem(10) = %.3f +- %.3f, M_kernel(10) = %.3f; DEM %.3f s/cycle, map %.5f s/cycle\n", r.M_dem[10],
+              r.M_dem_err[10], r.M_kernel[10], r.dem_wall_s / r.dem_cycles, r.map_iterate_s / def.cycles);
+  EXPECT_LT(e.max_z, 3.0) << "max |dM| = " << e.max_abs;
+  // Must fail: a map that moves nothing misses the DEM's mixing by far more.
+  const MapError frozen = map_error(frozen_prediction(r), r.M_dem, r.M_dem_err, 2);
+  EXPECT_GT(frozen.max_z, 3.0);
+  EXPECT_GT(frozen.max_abs, 2.0 * e.max_abs);
+  // The transfer operator of a mixing map: lambda_2 inside the unit circle.
+  EXPECT_TRUE(r.spectrum.leading_is_one);
+  EXPECT_LT(r.spectrum.lambda2_modulus, 1.0);
+  // Costs are measured, and iterating the map is far cheaper than the DEM.
+  EXPECT_GT(r.dem_wall_s, 0.0);
+  EXPECT_LT(r.map_iterate_s / def.cycles, 0.1 * r.dem_wall_s / r.dem_cycles);
+}
+
+// Learning from the first two surface passes only (passes 2 and 3) and
+// predicting from pass 2: in this small silo the first cycles mix less than
+// the later ones (docs/mapping.md), so the error is larger than with all
+// passes; it is still far smaller than the non-mixing map's.
+TEST_F(MapAgainstDem, MapLearnedFromTheFirstCyclesIsReportedWithItsError) {
+  MapComparisonDef def;
+  def.run_dir = dir_->string();
+  def.cycles = 10;
+  def.learn_passes = 2;
+  const MapComparison r = compare_map_with_dem(def);
+  EXPECT_EQ(r.start_cycle, 2);
+  EXPECT_TRUE(std::isnan(r.M_kernel[1]));
+  EXPECT_DOUBLE_EQ(r.M_kernel[2], r.M_dem[2]);
+  const MapError e = map_error(r.M_kernel, r.M_dem, r.M_dem_err, 3);
+  const MapError frozen = map_error(frozen_prediction(r), r.M_dem, r.M_dem_err, 3);
+  EXPECT_EQ(e.cycles, 8);
+  std::printf("map (passes 2-3) vs DEM, cycles 3..10: max |dM| %.3f, max z %.2f; frozen map: %.3f\n", e.max_abs,
+              e.max_z, frozen.max_abs);
+  EXPECT_LT(e.max_abs, 0.75 * frozen.max_abs);
+  // Fewer samples than from all passes: two per grain at most.
+  EXPECT_LE(r.samples, 2 * r.dem_grains.front());
+}
+
+TEST(MapCompare, BadInputNamesTheProblem) {
+  MapComparisonDef def;
+  def.run_dir = "/nonexistent/run";
+  EXPECT_THROW(compare_map_with_dem(def), jamix::InputError);
+  def.cells = 2;
+  try {
+    compare_map_with_dem(def);
+    FAIL() << "cells = 2 accepted";
+  } catch (const jamix::InputError& e) {
+    EXPECT_NE(std::string(e.what()).find("--cells 2"), std::string::npos) << e.what();
+  }
+}
+
+}  // namespace

@@ -128,6 +128,35 @@ TEST(HeadOn, AtTheDefaultStepTheErrorIsStillSmall) {
   EXPECT_NEAR(got.contact_time / tc, 1.0, 0.02 + 1e-3);  // one step of 1/50 resolution at most
 }
 
+// Issue 8's stiffness extremes: k_n from 2e3 (the study scenes) to 2e8 at
+// the automatic step t_c/50, gamma_n scaled with sqrt(k_n) so that every
+// case has the paper's restitution (gamma_n = 50 at k_n = 2e6: e = 0.96).
+// The errors are those of the default step (AtTheDefaultStepTheErrorIsStillSmall)
+// at every stiffness: the step scales with t_c, so the collision is resolved
+// by the same 50 steps whatever k_n; double precision is far from its limit
+// (the overlap at 2e8 is ~1e-4 d on positions ~1 d: 12 significant digits left).
+TEST(HeadOn, StiffnessFrom2e3To2e8AtTheAutomaticStep) {
+  const double e_paper = [] {
+    ContactParams c;
+    c.kn = 2e6;
+    c.gamma_n = 50.0;
+    return std::exp(-0.5 * c.gamma_n * jamix::dem::collision_time(c, 0.5));
+  }();
+  for (double kn : {2e3, 2e4, 2e5, 2e6, 2e7, 2e8}) {
+    ContactParams c;
+    c.kn = kn;
+    c.gamma_n = 50.0 * std::sqrt(kn / 2e6);
+    const double tc = jamix::dem::collision_time(c, 0.5);
+    const double e = std::exp(-0.5 * c.gamma_n * tc);
+    EXPECT_NEAR(e, e_paper, 1e-12) << "the scaling keeps the restitution";
+    const Collision got = collide(c, false, jamix::dem::kDefaultStepsPerCollision);
+    std::printf("k_n %.0e, dt = t_c/50: t_c %.3e (rel err %.1e), e %.5f (rel err %.1e)\n", kn, tc,
+                got.contact_time / tc - 1.0, e, got.restitution / e - 1.0);
+    EXPECT_NEAR(got.restitution / e, 1.0, 5e-3) << "k_n " << kn;
+    EXPECT_NEAR(got.contact_time / tc, 1.0, 0.02 + 1e-3) << "k_n " << kn;
+  }
+}
+
 TEST(EnergyConservation, UndampedCollisionKeepsKineticEnergy) {
   for (double kn : {2e4, 2e5, 2e6, 2e7}) {
     ContactParams c;
@@ -148,9 +177,10 @@ TEST(EnergyConservation, UndampedCollisionKeepsKineticEnergy) {
 // 2/3 v0 for a disk (I = 1/2 m R^2). The floor is one frozen grain of radius
 // 1000 d: over the ~0.5 d the grain travels its surface tilts by < 1e-3 rad,
 // changing the final speed by far less than the 1 % tolerance.
-double rolling_speed_ratio(Dimension dim) {
+double rolling_speed_ratio(Dimension dim, double mu = 0.5) {
   WorldDef def;
   def.dimension = dim;
+  def.contact.mu = mu;
   def.dt = 1e-4;
   def.max_diameter = 2000.0;
   def.domain_lo = Vec3(-10, -10, -10);
@@ -181,12 +211,26 @@ double rolling_speed_ratio(Dimension dim) {
   std::printf("%s: rolling speed / v0 = %.5f\n", dim == Dimension::Three ? "sphere" : "disk", v / v0);
   // Rolling without slipping: the contact point is at rest.
   const double slip = v + w.state().angular_velocity[slot][1] * -0.5;  // v_x - w_y R, contact below centre
-  EXPECT_LT(std::fabs(slip), 0.01 * v);
+  if (mu > 0.0) {
+    EXPECT_LT(std::fabs(slip), 0.01 * v);
+  } else {
+    // No friction: nothing spins the grain up; it slides on for ever.
+    EXPECT_LT(w.state().angular_velocity[slot].norm(), 1e-9);
+  }
   return v / v0;
 }
 
 TEST(Rolling, SphereEndsAtFiveSevenths) {
   EXPECT_NEAR(rolling_speed_ratio(Dimension::Three), 5.0 / 7.0, 0.01 * 5.0 / 7.0);  // issue: within 1 %
+}
+
+// Friction extremes (issue 8): the final rolling speed does not depend on mu
+// (only how soon it is reached, 2 v0 / (7 mu g)); with mu = 0 the grain keeps
+// sliding at v0, sped up only by the 1000 d floor's slope as it slides off
+// the top (about g x 1.25e-3 x 2.5 tau ~ 3e-3 v0; measured 1.0025, inside 1 %).
+TEST(Rolling, FrictionExtremes) {
+  EXPECT_NEAR(rolling_speed_ratio(Dimension::Three, 1.0), 5.0 / 7.0, 0.01 * 5.0 / 7.0);
+  EXPECT_NEAR(rolling_speed_ratio(Dimension::Three, 0.0), 1.0, 0.01);
 }
 
 TEST(Rolling, DiskEndsAtTwoThirds) {

@@ -1,6 +1,7 @@
 // Tracer iteration and the mixing index M per cycle.
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cmath>
 #include <memory>
 
@@ -239,4 +240,34 @@ TEST(Mixing, SetupValidationAndWarnings) {
   EXPECT_THROW(iterate_tracers(stepper2, equal, TracerOptions{20000, 1, 1}), jamix::InputError);
   // Too few tracers to populate every box with its own colour.
   EXPECT_THROW(iterate_tracers(stepper, equal, TracerOptions{3, 1, 1}), jamix::InputError);
+}
+
+// Issue 8: a map iterated for 1e6 cycles loses no tracer (every one stays in
+// [0, L], none turns NaN) and still measures what it should: the slope-2
+// tent's invariant density is uniform, so late M averages the fully mixed
+// value. 100 tracers keep this a few seconds; the kernel and the smooth map with
+// spread (reflected at the walls) both run the full million.
+TEST(Mixing, AMillionCyclesLoseNoTracer) {
+  const MixingSetup setup = midpoint_setup();
+  const double L = setup.geometry.width();
+  TracerOptions opt;
+  opt.tracers = 100;
+  opt.cycles = 1000000;
+  const TransferKernel k = tent_kernel(L, 70);
+  const KernelStepper kernel(k);
+  const SmoothMapStepper smooth(identity_with_spread(L, 2.0), L, true);
+  const double M_mixed = mixing_index(fully_mixed_phi(setup));
+  for (const TracerStepper* stepper : {static_cast<const TracerStepper*>(&kernel), static_cast<const TracerStepper*>(&smooth)}) {
+    const MixingHistory h = iterate_tracers(*stepper, setup, opt);
+    ASSERT_EQ(h.in_domain.size(), static_cast<std::size_t>(opt.cycles) + 1);
+    EXPECT_EQ(*std::min_element(h.in_domain.begin(), h.in_domain.end()), opt.tracers);
+    EXPECT_EQ(*std::max_element(h.in_domain.begin(), h.in_domain.end()), opt.tracers);
+    // Mean of M over the last 1e5 cycles: each M has a counting error of ~0.2
+    // with 100 tracers (about 7 per box); the samples decorrelate within a few
+    // cycles for the tent and within L^2 / (pi^2 sigma^2) ~ 300 cycles for a
+    // 2 d spread across 105 d, so the mean is good to ~0.01; tolerance 0.05.
+    double sum = 0.0;
+    for (std::size_t n = h.M.size() - 100000; n < h.M.size(); ++n) sum += h.M[n];
+    EXPECT_NEAR(sum / 100000.0, M_mixed, 0.05);
+  }
 }

@@ -21,41 +21,16 @@ namespace {
 namespace fs = std::filesystem;
 using namespace jamix::study;
 
-// 2D, three orifices of 5 d (disks clog below ~5 d), ~210 grains, 8 d
-// column, soft grains, every grain put back on the surface where it left.
-// 120 tau is about 13 passes per grain (about 6 s here).
-constexpr const char* kScene = R"(name = "tiny_multipass"
-seed = 3
-[silo]
-orifices = 3
-orifice_width = 5.0
-spacing = 8.0
-edge = 5.0
-thickness = 0.0
-fill_height = 8.0
-feed = "multipass"
-[contact]
-kn = 2e4
-[integration]
-duration = 120.0
-[protocol]
-kind = "open"
-[fill]
-ke_threshold = 1e-4
-[mixing]
-heights = [3.0]
-box_width = 8.0
-[output]
-picture_width = 200
-)";
-
+// scenes/tiny_multipass.toml: 2D, three orifices of 5 d, ~210 grains, 8 d
+// column, every grain put back on the surface where it left; 120 tau is
+// about 13 passes per grain (about 6 s here). docs/mapping.md runs the same.
 class MapAgainstDem : public ::testing::Test {
  protected:
   static void SetUpTestSuite() {
     dir_ = new fs::path(fs::temp_directory_path() / ("jamix_test_map_" + std::to_string(::getpid())));
     fs::remove_all(*dir_);
     fs::create_directories(*dir_);
-    const Scene scene = parse_scene(kScene, "tiny_multipass.toml");
+    const Scene scene = read_scene_file(std::string(JAMIX_SOURCE_DIR) + "/scenes/tiny_multipass.toml");
     RunConfig c;
     c.out = dir_->string();
     c.quiet = true;

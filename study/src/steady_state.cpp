@@ -253,6 +253,25 @@ SteadyStateResult steady_state(std::span<const double> drops, std::span<const do
   r.M_s = w.mean;
   r.window_from = gx[best_i];
   r.window_to = gx[best_j];
+  {
+    std::vector<double> in_window;
+    for (std::size_t k = 0; k < drops.size(); ++k)
+      if (drops[k] >= gx[best_i] && drops[k] <= gx[best_j]) in_window.push_back(values[k]);
+    constexpr std::size_t kBlocks = 4;
+    const std::size_t per = in_window.size() / kBlocks;
+    if (per >= 2) {
+      double means[kBlocks], mean = 0.0;
+      for (std::size_t b = 0; b < kBlocks; ++b) {
+        means[b] = 0.0;
+        for (std::size_t k = b * per; k < (b + 1) * per; ++k) means[b] += in_window[k];
+        means[b] /= static_cast<double>(per);
+        mean += means[b] / kBlocks;
+      }
+      double var = 0.0;
+      for (double m : means) var += (m - mean) * (m - mean) / (kBlocks - 1);
+      r.M_s_error = std::sqrt(var / kBlocks);
+    }
+  }
   return r;
 }
 
@@ -327,6 +346,7 @@ std::string steady_state_json(const SteadyStateResult& r, const SteadyStateDef& 
   nlohmann::ordered_json j;
   j["steady"] = r.steady;
   j["M_s"] = r.M_s ? nlohmann::ordered_json(*r.M_s) : nlohmann::ordered_json(nullptr);
+  j["M_s_error"] = r.M_s_error ? nlohmann::ordered_json(*r.M_s_error) : nlohmann::ordered_json(nullptr);
   j["window"] = r.steady ? nlohmann::ordered_json::array({*r.window_from, *r.window_to})
                          : nlohmann::ordered_json(nullptr);
   j["points"] = r.points;

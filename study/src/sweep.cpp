@@ -137,7 +137,7 @@ void report(const SinglePassStudyDef& def, const std::vector<Variant>& vs, std::
   // steady.csv and table.md
   {
     std::ofstream csv(fs::path(def.out) / "steady.csv");
-    csv << "variant,T,height,M_s,window_from,window_to,points\n";
+    csv << "variant,T,height,M_s,M_s_error,window_from,window_to,points\n";
     std::ofstream md(fs::path(def.out) / "table.md");
     md << "| variant | T [d] |";
     for (const auto& h : done.front().curve.heights) md << " M_s " << h.substr(2) << " |";
@@ -148,11 +148,14 @@ void report(const SinglePassStudyDef& def, const std::vector<Variant>& vs, std::
       md << "| " << d.v->name << " | " << (d.v->T >= 0 ? fmt::format("{:g}", d.v->T) : "random") << " |";
       for (std::size_t k = 0; k < d.steady.size(); ++k) {
         const auto& r = d.steady[k];
-        csv << fmt::format("{},{},{},{},{},{},{}\n", d.v->name, d.v->T >= 0 ? fmt::format("{:g}", d.v->T) : "random",
+        csv << fmt::format("{},{},{},{},{},{},{},{}\n", d.v->name, d.v->T >= 0 ? fmt::format("{:g}", d.v->T) : "random",
                            d.curve.heights[k].substr(3), r.M_s ? fmt::format("{:.5f}", *r.M_s) : "",
+                           r.M_s_error ? fmt::format("{:.5f}", *r.M_s_error) : "",
                            r.window_from ? fmt::format("{:.1f}", *r.window_from) : "",
                            r.window_to ? fmt::format("{:.1f}", *r.window_to) : "", r.points);
-        md << (r.M_s ? fmt::format(" {:.3f} |", *r.M_s) : " (no steady state) |");
+        md << (!r.M_s         ? std::string(" (no steady state) |")
+               : r.M_s_error ? fmt::format(" {:.3f} ± {:.3f} |", *r.M_s, *r.M_s_error)
+                             : fmt::format(" {:.3f} |", *r.M_s));
       }
       md << "\n";
     }

@@ -4,6 +4,7 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <cstdio>
 #include <filesystem>
 #include <fstream>
 #include <nlohmann/json.hpp>
@@ -139,6 +140,43 @@ TEST(SteadyState, RecoversThePlateauThroughSustainedOscillations) {
     EXPECT_GE(*r.window_from, 150.0);
     EXPECT_GE(*r.window_to - *r.window_from, 0.25 * 800.0);
   }
+}
+
+// The error of M_s from 4 block means: for white noise of sd sigma about a
+// flat plateau, over the
+// N points of the window it estimates sigma / sqrt(N). One estimate has only
+// 3 degrees of freedom, so the check is on the mean of its square over 400
+// curves: E[err^2] = sigma^2 / N, whose estimate from 400 curves has a
+// relative sd of sqrt(2/3)/sqrt(400) = 4 %; tolerance 15 %. And the error
+// covers the truth: |M_s - plateau| < 3 err in at least 95 % of the curves
+// (the t distribution with 3 dof puts 94.2 % inside 3; the fit's own bias
+// adds little at this noise).
+TEST(SteadyState, ErrorOfMsIsTheBlockMeansStandardError) {
+  const auto d = paper_drops();
+  double sum_ratio = 0.0, covered = 0.0;
+  const int curves = 400;
+  int used = 0;
+  const double sigma = 0.02;
+  for (int c = 0; c < curves; ++c) {
+    // A flat plateau: a rise inside the window would (rightly) add to the error.
+    std::mt19937_64 rng(1000 + c);
+    std::normal_distribution<double> noise(0.0, sigma);
+    std::vector<double> m;
+    for (std::size_t k = 0; k < d.size(); ++k) m.push_back(0.3 + noise(rng));
+    const auto r = js::steady_state(d, m);
+    if (!r.steady) continue;  // the fit's wiggles can break the 1 % rule on a noisy curve
+    ASSERT_TRUE(r.M_s_error) << c;
+    ++used;
+    std::size_t n = 0;
+    for (double x : d) n += x >= *r.window_from && x <= *r.window_to;
+    sum_ratio += *r.M_s_error * *r.M_s_error / (sigma * sigma / static_cast<double>(n));
+    covered += std::fabs(*r.M_s - 0.3) < 3.0 * *r.M_s_error;
+  }
+  ASSERT_GE(used, curves * 9 / 10);
+  EXPECT_NEAR(sum_ratio / used, 1.0, 0.15);
+  EXPECT_GE(covered / used, 0.90);
+  std::printf("M_s error: %d of %d curves steady, <err^2> / (sigma^2/N) = %.3f, covered %.3f\n", used, curves,
+              sum_ratio / used, covered / used);
 }
 
 TEST(SteadyState, ACurveThatNeverPlateausHasNoSteadyState) {

@@ -113,13 +113,30 @@ void report(const SinglePassStudyDef& def, const std::vector<Variant>& vs, std::
     const Variant* v;
     Curve curve;
     std::vector<SteadyStateResult> steady;  // per height
+    std::string ended_early;                // why the run stopped short of the study's drop (empty: it did not)
   };
   std::vector<Done> done;
   for (const Variant& v : vs) {
     const fs::path dir = fs::path(def.out) / v.name;
     if (!fs::exists(dir / "summary.json") || !fs::exists(dir / "mixing.csv")) continue;
-    Done d{&v, read_mixing(dir / "mixing.csv"), {}};
+    Done d{&v, read_mixing(dir / "mixing.csv"), {}, {}};
+    {
+      std::ifstream in(dir / "summary.json");
+      const auto summary = nlohmann::json::parse(in);
+      const double drop = summary.value("drop", 0.0), target = v.scene.drop.value_or(0.0);
+      // A run that stopped well short of the common drop (every orifice
+      // jammed) has no steady state to compare, whatever its fit says.
+      if (target > 0.0 && drop < 0.9 * target)
+        d.ended_early = fmt::format("ended at drop {:.3g} d of {:g}: {}", drop, target,
+                                    summary.value("ended_because", std::string("?")));
+    }
     for (const auto& M : d.curve.M) {
+      if (!d.ended_early.empty()) {
+        SteadyStateResult none;
+        none.reason = d.ended_early;
+        d.steady.push_back(none);
+        continue;
+      }
       SteadyStateDef sd;
       sd.spread = Spread::Absolute;  // M near 0 high up: a relative spread is meaningless there
       try {
@@ -153,12 +170,15 @@ void report(const SinglePassStudyDef& def, const std::vector<Variant>& vs, std::
                            r.M_s_error ? fmt::format("{:.5f}", *r.M_s_error) : "",
                            r.window_from ? fmt::format("{:.1f}", *r.window_from) : "",
                            r.window_to ? fmt::format("{:.1f}", *r.window_to) : "", r.points);
-        md << (!r.M_s         ? std::string(" (no steady state) |")
+        md << (!d.ended_early.empty() ? std::string(" (ended early) |")
+               : !r.M_s         ? std::string(" (no steady state) |")
                : r.M_s_error ? fmt::format(" {:.3f} ± {:.3f} |", *r.M_s, *r.M_s_error)
                              : fmt::format(" {:.3f} |", *r.M_s));
       }
       md << "\n";
     }
+    for (const Done& d : done)
+      if (!d.ended_early.empty()) md << "\n" << d.v->name << ": " << d.ended_early << "\n";
   }
   // Fig. 2c / 4: M at the lowest height against the mean drop, with the fits dashed.
   {

@@ -254,9 +254,15 @@ JamStatistics analyze_runs(const std::vector<RunRecord>& runs, const JamStatsDef
     std::vector<std::vector<double>> exits(n);
     for (const EffluxRecord& r : run.efflux) exits[r.orifice - 1].push_back(r.t);
     for (auto& v : exits) std::sort(v.begin(), v.end());
-    auto exits_in = [&](int k, double from, double to) {  // rows of orifice k with from <= t <= to
+    // Rows of orifice k with from <= t <= to. efflux.csv holds times to 10
+    // significant digits and events.jsonl to 17, so an avalanche of one grain
+    // (unjam and jam at the same exit) would count 0 grains with exact bounds:
+    // the bounds are widened by 1e-9 relative (exits are at least a step, >= 1e-5
+    // tau, apart, so no other exit is taken in).
+    auto exits_in = [&](int k, double from, double to) {
       const auto& v = exits[k];
-      return static_cast<long>(std::upper_bound(v.begin(), v.end(), to) - std::lower_bound(v.begin(), v.end(), from));
+      const double lo = from - 1e-9 * std::max(1.0, std::fabs(from)), hi = to + 1e-9 * std::max(1.0, std::fabs(to));
+      return static_cast<long>(std::upper_bound(v.begin(), v.end(), hi) - std::lower_bound(v.begin(), v.end(), lo));
     };
 
     std::vector<OrificeState> state(n, OrificeState::Flowing);

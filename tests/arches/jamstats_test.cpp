@@ -1,4 +1,5 @@
 // Estimators and the jamming-statistics pipeline.
+#include <fmt/format.h>
 #include <gtest/gtest.h>
 
 #include <cmath>
@@ -197,6 +198,24 @@ TEST(JamStats, HandTimelineExactNumbers) {
   EXPECT_EQ(o2["jam"][0]["events"], 0);
   EXPECT_EQ(o2["jam"][2]["exposure"], 0.0);  // no second neighbour: never observed
   EXPECT_TRUE(o2["jam"][2]["rate"].is_null());
+}
+
+// An avalanche of one grain: the exit that unjams is also the last before
+// the next jam. Events carry 17 digits, efflux.csv 10 (as jamix writes
+// them): the grain must still be counted (a run of mp_random had size 0).
+TEST(JamStats, OneGrainAvalancheAcrossTheFilesPrecision) {
+  RunRecord run;
+  run.name = "one_grain";
+  run.orifices = 1;
+  run.t_start = 0.0;
+  run.t_end = 130.0;
+  const double t_exit = 114.18545314507305;
+  run.events = {ev(108.595, EventKind::Jam, 1), ev(t_exit, EventKind::Unjam, 1), ev(t_exit, EventKind::Jam, 1)};
+  run.efflux = {exit_at(100.0, 1), exit_at(108.595, 1), exit_at(std::stod(fmt::format("{:.10g}", t_exit)), 1)};
+  const JamStatistics s = analyze_runs({run});
+  ASSERT_EQ(s.avalanches.size(), 2u);
+  EXPECT_EQ(s.avalanches[0].size, 2);  // [0, 108.595]
+  EXPECT_EQ(s.avalanches[1].size, 1);  // the one grain
 }
 
 TEST(JamStats, InconsistentEventSequenceIsAnInputError) {

@@ -41,6 +41,8 @@ void SiloRunDef::validate() const {
   if (!(valve.height > 0.0))
     throw InputError(fmt::format("valve.height = {} d: must be positive (the paper freezes 5 d)", valve.height));
   if (!(fall_zone > 0.0)) throw InputError(fmt::format("fall zone = {} d: must be positive", fall_zone));
+  if (!(settle_search >= 0.0 && settle_search <= 5.0))
+    throw InputError(fmt::format("settle_search = {} d: must lie in [0, 5] (0: insert exactly at the exit x)", settle_search));
   if (!(exit_depth >= 1.0))
     throw InputError(fmt::format("exit depth = {} d: must be >= 1 d so a grain has cleared the floor", exit_depth));
   if (!(max_overlap > 0.0 && max_overlap < 1.0))
@@ -108,7 +110,7 @@ void Silo::stage_exits() {
       case FeedMode::Multipass:
         // The same grain, back at the free surface at the x where it left
         // (reinsert = fall is stage_exits_periodic).
-        insert_at_surface(i, x[0], x[1]);
+        insert_at_surface(i, x[0], x[1], 0.0, build_.geometry.width());
         break;
       case FeedMode::SinglePass: {
         // A new grain of the same colour (and size, keeping the size
@@ -121,7 +123,7 @@ void Silo::stage_exits() {
         std::uniform_real_distribution<double> ux(lo + r, hi - r), uy(0.0, g.is_2d() ? 0.0 : g.thickness);
         const double nx = ux(rng_), ny = uy(rng_);
         world_.renew(i, world_.take_next_id(), e.color);
-        insert_at_surface(i, nx, ny);
+        insert_at_surface(i, nx, ny, lo, hi);  // settles within its band
         break;
       }
     }
@@ -163,7 +165,8 @@ void Silo::stage_exits_periodic() {
 // grew by metres (tests/dem/test_silo.cpp, ReinsertionRestsOnThePile).
 // Grains in flight are still never overlapped: the grain is lifted clear of
 // any that occupies the spot on the pile.
-double Silo::resting_height(double x, double y, double r, std::int64_t skip_slot) const {
+double Silo::resting_height(double x, double y, double r, std::int64_t skip_slot, bool* supported,
+                            bool count_flying) const {
   const ParticleState& s = world_.state();
   const Vec3 g = world_.def().gravity;
   const double py = world_.def().period_y;
@@ -177,7 +180,10 @@ double Silo::resting_height(double x, double y, double r, std::int64_t skip_slot
     if (s.inv_mass[j] == 0.0) return false;  // walls, frozen grains
     return (s.force[j] - s.mass[j] * g).norm() <= 1e-9 * s.mass[j];
   };
+  // Below the floor top a mobile grain is on its way out, not part of the pile.
+  auto leaving = [&](std::size_t j) { return s.inv_mass[j] != 0.0 && s.position[j][2] < 0.0; };
   double z = r;  // at least on the floor
+  bool on_something = false;
   std::vector<std::size_t> flying;
   for (std::size_t j = 0; j < s.size(); ++j) {
     if (static_cast<std::int64_t>(j) == skip_slot) continue;
@@ -185,13 +191,15 @@ double Silo::resting_height(double x, double y, double r, std::int64_t skip_slot
     if (std::fabs(x - s.position[j][0]) >= reach) continue;
     const double h2 = horizontal_sq(j);
     if (h2 >= reach * reach) continue;
-    if (in_flight(j)) {
+    if (leaving(j) || (!count_flying && in_flight(j))) {
       flying.push_back(j);
       continue;
     }
     // Resting on j: centre distance exactly r + r_j.
     z = std::max(z, s.position[j][2] + std::sqrt(reach * reach - h2));
+    on_something = true;
   }
+  if (supported) *supported = on_something;
   z += run_.insert_clearance;
   // Lift clear of grains in flight that overlap the spot (each lift can
   // only meet another grain above, so at most flying.size() rounds).
@@ -211,11 +219,28 @@ double Silo::resting_height(double x, double y, double r, std::int64_t skip_slot
   return z;
 }
 
-void Silo::insert_at_surface(std::uint32_t slot, double x, double y) {
+void Silo::insert_at_surface(std::uint32_t slot, double x, double y, double lo, double hi) {
   const double r = world_.state().radius[slot];
-  const SiloGeometry& g = build_.geometry;
-  x = std::clamp(x, r, g.width() - r);  // keep clear of the walls
-  const double z = resting_height(x, y, r, slot);
+  x = std::clamp(x, lo + r, hi - r);  // keep clear of the walls (and inside the band)
+  // The lowest of 9 spots within settle_search of x (x itself first, so a
+  // flat surface keeps the grain at x): a peak sheds the grain to a hollow.
+  // Only spots resting on something count: over an orifice's crater every
+  // grain within reach may be in free fall, and a spot with nothing under it
+  // would drop the grain straight out.
+  bool supported = false;
+  double z = resting_height(x, y, r, slot, &supported);
+  if (run_.settle_search > 0.0) {
+    const double x0 = x;
+    for (int k : {-1, 1, -2, 2, -3, 3, -4, 4}) {
+      const double xc = std::clamp(x0 + 0.25 * k * run_.settle_search, lo + r, hi - r);
+      bool on_something = false;
+      const double zc = resting_height(xc, y, r, slot, &on_something);
+      if (on_something && (!supported || zc < z - 1e-9)) z = zc, x = xc, supported = true;
+    }
+  }
+  // Nothing but grains in flight under any spot: rest on the highest of them
+  // (a rare, momentary state; never drop a grain through an empty column).
+  if (!supported) z = resting_height(x, y, r, slot, nullptr, /*count_flying=*/true);
   world_.place(slot, Vec3(x, y, z), Vec3::Zero());
   const InsertEvent e{world_.time(), world_.info().id[slot], world_.info().color[slot], world_.state().position[slot],
                       run_.feed == FeedMode::Multipass};

@@ -51,25 +51,32 @@ std::vector<GrainPasses> grains_with_start(const mapping::PassFile& f) {
   return out;
 }
 
-// x of every grain after its n-th pass (n = 0: where it started), with its colour.
-std::vector<std::pair<double, int>> positions_after(const mapping::PassFile& f, const std::vector<GrainPasses>& grains,
-                                                    int n) {
-  std::vector<std::pair<double, int>> xs;
+// Every grain that has made at least max(n, 1) passes: its x after the n-th
+// (n = 0: where it started), its x at the start, and its colour.
+struct GrainAt {
+  double x, x_start;
+  int color;
+};
+std::vector<GrainAt> positions_after(const mapping::PassFile& f, const std::vector<GrainPasses>& grains, int n) {
+  std::vector<GrainAt> xs;
   for (const GrainPasses& g : grains) {
     if (static_cast<int>(g.passes.size()) < std::max(n, 1)) continue;
-    xs.emplace_back(n == 0 ? f.passes[g.passes.front()].x_entry : f.passes[g.passes[n - 1]].x_exit, g.color);
+    const double x0 = f.passes[g.passes.front()].x_entry;
+    xs.push_back({n == 0 ? x0 : f.passes[g.passes[n - 1]].x_exit, x0, g.color});
   }
   return xs;
 }
 
-// Own-colour counts per box, each position weighted by `weight`.
-std::vector<double> box_counts(const std::vector<std::pair<double, int>>& xs, const mapping::MixingSetup& setup) {
+// Own-colour counts per box, at x (or, with at_start, at x_start).
+std::vector<double> box_counts(const std::vector<GrainAt>& xs, const mapping::MixingSetup& setup, bool at_start = false) {
   const auto& g = setup.geometry;
   std::vector<double> count(g.orifices, 0.0);
-  for (const auto& [x, c] : xs) {
-    if (c < 0 || c >= g.orifices) continue;
-    const double lo = g.orifice_center(c + 1) - 0.5 * setup.box_width, hi = g.orifice_center(c + 1) + 0.5 * setup.box_width;
-    if (x >= lo && x < hi) count[c] += 1.0;
+  for (const GrainAt& p : xs) {
+    if (p.color < 0 || p.color >= g.orifices) continue;
+    const double x = at_start ? p.x_start : p.x;
+    const double lo = g.orifice_center(p.color + 1) - 0.5 * setup.box_width;
+    const double hi = g.orifice_center(p.color + 1) + 0.5 * setup.box_width;
+    if (x >= lo && x < hi) count[p.color] += 1.0;
   }
   return count;
 }
@@ -91,15 +98,18 @@ std::pair<double, double> mixing_from_counts(const std::vector<double>& count, c
 
 // M after each grain's n-th pass, from the DEM's own pass records and measured
 // as the map measures it (boxes in x): x_0 is where the grain started (its
-// first pass's entry), x_n its exit after pass n. Stops where fewer than 50
-// grains have made n passes.
+// first pass's entry), x_n its exit after pass n. phi_i compares the grains
+// that have made n passes with where the same grains started, so a
+// shrinking population does not read as mixing. Grains cycle at different
+// rates (short paths over flowing orifices, long ones near walls and closed
+// valves), so the grains that have made many passes are a biased sample:
+// the series stops where fewer than half of the grains (or 50) have made n.
 void dem_mixing_per_pass(const mapping::PassFile& f, const std::vector<GrainPasses>& grains,
                          const mapping::MixingSetup& setup, int max_n, MapComparison& r) {
-  const std::vector<double> n0 = box_counts(positions_after(f, grains, 0), setup);
   for (int n = 0; n <= max_n; ++n) {
     const auto xs = positions_after(f, grains, n);
-    if (xs.size() < 50) break;
-    const auto [M, err] = mixing_from_counts(box_counts(xs, setup), n0);
+    if (xs.size() < 50 || 2 * xs.size() < grains.size()) break;
+    const auto [M, err] = mixing_from_counts(box_counts(xs, setup), box_counts(xs, setup, true));
     r.M_dem.push_back(M);
     r.M_dem_err.push_back(err);
     r.dem_grains.push_back(xs.size());
@@ -116,19 +126,19 @@ std::vector<double> predict_from_dem(const mapping::TracerStepper& stepper, cons
   std::vector<double> M(max_n + 1, std::numeric_limits<double>::quiet_NaN());
   const auto start = positions_after(f, grains, K);
   if (start.empty()) return M;
-  std::vector<double> n0 = box_counts(positions_after(f, grains, 0), setup);
   const std::size_t replicas = std::max<std::size_t>(1, tracers / start.size());
+  std::vector<double> n0 = box_counts(start, setup, true);  // the same grains where they started
   for (double& v : n0) v *= static_cast<double>(replicas);
-  std::vector<double> x;
-  std::vector<int> color;
+  std::vector<GrainAt> moved;
   for (std::size_t rep = 0; rep < replicas; ++rep)
-    for (const auto& [xi, c] : start) x.push_back(std::clamp(xi, 0.0, stepper.width())), color.push_back(c);
+    for (const GrainAt& g : start) moved.push_back({std::clamp(g.x, 0.0, stepper.width()), g.x_start, g.color});
+  std::vector<double> x(moved.size());
+  for (std::size_t k = 0; k < x.size(); ++k) x[k] = moved[k].x;
   std::mt19937_64 rng(seed);
-  std::vector<std::pair<double, int>> xs(x.size());
   for (int n = K; n <= max_n; ++n) {
     if (n > K) stepper.advance(x, static_cast<std::size_t>(n - 1), rng);
-    for (std::size_t k = 0; k < x.size(); ++k) xs[k] = {x[k], color[k]};
-    M[n] = mixing_from_counts(box_counts(xs, setup), n0).first;
+    for (std::size_t k = 0; k < x.size(); ++k) moved[k].x = x[k];
+    M[n] = mixing_from_counts(box_counts(moved, setup), n0).first;
   }
   return M;
 }
@@ -165,6 +175,9 @@ MapComparison compare_map_with_dem(const MapComparisonDef& def) {
   // One sample per complete pass that began at the free surface (a first
   // pass began inside the fill and is not a cycle of the map); with
   // learn_passes = K only each grain's passes 2..K+1 (the first cycles).
+  // A sample maps the previous exit to this exit: the grain settles on the
+  // surface within silo.settle_search of where it left, and that shift is
+  // part of the cycle the map must reproduce.
   std::map<std::int64_t, std::vector<std::size_t>> by_grain;
   for (std::size_t k = 0; k < passes.passes.size(); ++k) by_grain[passes.passes[k].id].push_back(k);
   std::vector<mapping::MapSample> samples;
@@ -175,7 +188,8 @@ MapComparison compare_map_with_dem(const MapComparisonDef& def) {
       const std::size_t k = ks[o];
       if (passes.first[k]) continue;
       if (def.learn_passes > 0 && static_cast<int>(o) > def.learn_passes) break;
-      samples.push_back({std::clamp(passes.passes[k].x_entry, 0.0, L), std::clamp(passes.passes[k].x_exit, 0.0, L),
+      const double from = o > 0 ? passes.passes[ks[o - 1]].x_exit : passes.passes[k].x_entry;
+      samples.push_back({std::clamp(from, 0.0, L), std::clamp(passes.passes[k].x_exit, 0.0, L),
                          passes.passes[k].state});
     }
   }

@@ -26,7 +26,7 @@ const std::vector<std::pair<std::string, std::vector<std::string>>>& schema() {
   static const std::vector<std::pair<std::string, std::vector<std::string>>> s = {
       {"", {"seed", "name"}},
       {"silo", {"orifices", "orifice_width", "spacing", "edge", "thickness", "fill_height", "feed", "exit_depth",
-                "reinsert"}},
+                "reinsert", "settle_search"}},
       {"particles", {"polydispersity"}},
       {"contact", {"kn", "gamma_n", "gamma_t", "mu", "kt_over_kn", "dampflag"}},
       {"integration", {"dt", "duration", "drop", "skin"}},
@@ -276,6 +276,8 @@ Scene parse_scene(const std::string& text, const std::string& source, const std:
                  : feed == "none"    ? dem::FeedMode::None
                                      : dem::FeedMode::SinglePass;
     s.run.exit_depth = t.number("exit_depth", s.run.exit_depth, "depth below the floor top at which a grain has left");
+    s.run.settle_search = t.number("settle_search", s.run.settle_search,
+                                   "distance [d] within which a (re)inserted grain settles into the lowest spot");
     s.run.reinsert = t.choice("reinsert", "surface", {"surface", "fall"}) == "fall" ? dem::Reinsert::Fall
                                                                                    : dem::Reinsert::Surface;
     t.finish(keys_of("silo"));
@@ -482,7 +484,7 @@ nlohmann::json Scene::to_json() const {
        {{"orifices", g.orifices}, {"orifice_width", g.orifice_width}, {"spacing", g.spacing}, {"edge", g.edge},
         {"thickness", g.thickness}, {"width", g.width()}, {"fill_height", silo.fill_height},
         {"feed", dem::feed_mode_name(run.feed)}, {"exit_depth", run.exit_depth},
-        {"reinsert", run.reinsert == dem::Reinsert::Fall ? "fall" : "surface"}}},
+        {"reinsert", run.reinsert == dem::Reinsert::Fall ? "fall" : "surface"}, {"settle_search", run.settle_search}}},
       {"particles", {{"polydispersity", silo.polydispersity}}},
       {"contact",
        {{"kn", contact.kn}, {"gamma_n", contact.gamma_n}, {"gamma_t", contact.gamma_t}, {"mu", contact.mu},
@@ -517,6 +519,7 @@ std::string Scene::fill_hash() const {
   key["silo"].erase("feed");  // the feed starts after the fill
   key["silo"].erase("exit_depth");
   key["silo"].erase("reinsert");
+  key["silo"].erase("settle_search");
   return fmt::format("{:016x}", fnv1a(key.dump()));
 }
 

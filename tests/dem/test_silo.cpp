@@ -27,7 +27,7 @@ SiloBuildDef small_build() {
   return b;
 }
 
-Silo settled_silo(FeedMode feed, std::uint64_t seed = 5) {
+Silo settled_silo(FeedMode feed, std::uint64_t seed = 5, double settle_search = SiloRunDef{}.settle_search) {
   const SiloBuildDef b = small_build();
   WorldDef wd = silo_world_def(b, initial_column_height(b));
   wd.contact.kn = 2e4;
@@ -38,6 +38,7 @@ Silo settled_silo(FeedMode feed, std::uint64_t seed = 5) {
   w.run(40000);  // 8 tau of sedimentation onto the plugged floor
   SiloRunDef run;
   run.feed = feed;
+  run.settle_search = settle_search;
   Silo silo(std::move(w), b, run, layout, seed);
   silo.remove_plugs();
   return silo;
@@ -110,20 +111,32 @@ TEST(Silo, SinglePassKeepsEveryColourAndNeverOverlaps) {
   }
 }
 
+// The same grain goes back on the surface at the x where it left: exactly
+// with settle_search = 0, within settle_search (1 d) by default.
 TEST(Silo, MultipassPutsTheSameGrainBackWhereItLeft) {
-  Silo silo = settled_silo(FeedMode::Multipass);
-  std::set<std::int64_t> ids0(silo.world().info().id.begin(), silo.world().info().id.end());
-  Log log;
-  silo.subscribe(&log);
-  silo.run(30000);
-  ASSERT_GT(log.inserts.size(), 20u);
-  std::set<std::int64_t> ids1(silo.world().info().id.begin(), silo.world().info().id.end());
-  EXPECT_EQ(ids0, ids1);
-  for (std::size_t k = 0; k < log.inserts.size(); ++k) {
-    EXPECT_EQ(log.inserts[k].id, log.efflux[k].id);
-    EXPECT_TRUE(log.inserts[k].reinserted);
-    EXPECT_NEAR(log.inserts[k].position[0], log.efflux[k].x_exit, 1e-12);
-    EXPECT_GT(log.inserts[k].position[2], 3.0);  // at the free surface, not at the floor
+  for (double search : {0.0, 1.0}) {
+    Silo silo = settled_silo(FeedMode::Multipass, 5, search);
+    std::set<std::int64_t> ids0(silo.world().info().id.begin(), silo.world().info().id.end());
+    Log log;
+    silo.subscribe(&log);
+    silo.run(30000);
+    ASSERT_GT(log.inserts.size(), 20u);
+    std::set<std::int64_t> ids1(silo.world().info().id.begin(), silo.world().info().id.end());
+    EXPECT_EQ(ids0, ids1);
+    int moved = 0;
+    for (std::size_t k = 0; k < log.inserts.size(); ++k) {
+      EXPECT_EQ(log.inserts[k].id, log.efflux[k].id);
+      EXPECT_TRUE(log.inserts[k].reinserted);
+      const double dx = std::fabs(log.inserts[k].position[0] - log.efflux[k].x_exit);
+      EXPECT_LE(dx, search + 1e-12) << "settle_search " << search;
+      moved += dx > 1e-12;
+      // On the pile, not at the floor: the crater over an orifice of this
+      // tiny silo dips to about 2 d, the rest of the surface lies near 8 d.
+      EXPECT_GT(log.inserts[k].position[2], 1.5);
+    }
+    if (search > 0.0) {
+      EXPECT_GT(moved, 0) << "the search never moved a grain: is it on?";
+    }
   }
 }
 

@@ -1,8 +1,8 @@
 // The DEM against its learned map (study/map_compare.hpp) on a small
-// multipass silo: the map learned from the run's passes predicts the DEM's
-// own M per cycle within its sampling error, a map that does not mix fails
-// the same check, and learning from only the first cycles is reported with
-// its (larger) error and the cost of both.
+// multipass silo: the map learned from the run's passes, or from only its
+// first two cycles, predicts the DEM's own M per cycle within its sampling
+// error, a map that does not mix fails the same check, and the cost of both
+// is measured.
 #include <gtest/gtest.h>
 #include <unistd.h>
 
@@ -86,10 +86,9 @@ TEST_F(MapAgainstDem, MapLearnedFromAllPassesPredictsTheDemWithinItsError) {
   EXPECT_LT(r.map_iterate_s / def.cycles, 0.1 * r.dem_wall_s / r.dem_cycles);
 }
 
-// Learning from the first two surface passes only (passes 2 and 3) and
-// predicting from pass 2: in this small silo the first cycles mix less than
-// the later ones (docs/mapping.md), so the error is larger than with all
-// passes; it is still far smaller than the non-mixing map's.
+// Learning from the first two surface passes only (passes 2 and 3, 2 of the
+// 13 cycles' data) and predicting from pass 2 to pass 10: the same per-cycle
+// 3 standard errors, and the frozen map again fails them.
 TEST_F(MapAgainstDem, MapLearnedFromTheFirstCyclesIsReportedWithItsError) {
   MapComparisonDef def;
   def.run_dir = dir_->string();
@@ -104,7 +103,8 @@ TEST_F(MapAgainstDem, MapLearnedFromTheFirstCyclesIsReportedWithItsError) {
   EXPECT_EQ(e.cycles, 8);
   std::printf("map (passes 2-3) vs DEM, cycles 3..10: max |dM| %.3f, max z %.2f; frozen map: %.3f\n", e.max_abs,
               e.max_z, frozen.max_abs);
-  EXPECT_LT(e.max_abs, 0.75 * frozen.max_abs);
+  EXPECT_LT(e.max_z, 3.0) << "max |dM| = " << e.max_abs;
+  EXPECT_GT(frozen.max_z, 3.0);
   // Fewer samples than from all passes: two per grain at most.
   EXPECT_LE(r.samples, 2 * r.dem_grains.front());
 }

@@ -45,6 +45,11 @@ struct SiloRunDef {
   Reinsert reinsert = Reinsert::Surface; ///< multipass only
   double fall_zone = 3.0;                ///< [d] reinsert = fall: the bottom of the periodic domain is this far below the exit depth
   double insert_clearance = 0.05;        ///< [d] gap left above the pile when a grain is (re)inserted
+  /// [d] a (re)inserted grain settles into the lowest resting spot within
+  /// this distance of its x (9 spots tried); 0 puts it exactly at x. Without
+  /// it, multipass grains leaving one orifice at ~8 per tau are stacked on
+  /// each other's tops and stand as towers over the orifice.
+  double settle_search = 1.0;
   double max_overlap = 0.25;             ///< [-] blow-up guard: largest overlap allowed, as a fraction of r_i + r_j
   int exit_check_every = 10;             ///< [steps] how often exits are looked for
 
@@ -147,10 +152,14 @@ class Silo {
  private:
   void stage_exits();
   void stage_exits_periodic();
-  void insert_at_surface(std::uint32_t slot, double x, double y);
+  /// Puts the grain on the pile near (x, y), searching x' within settle_search inside [lo, hi] [d].
+  void insert_at_surface(std::uint32_t slot, double x, double y, double lo, double hi);
   /// Height at which a grain of radius r centred at (x, y) rests on the pile
-  /// without overlapping any grain (plus the clearance).
-  double resting_height(double x, double y, double r, std::int64_t skip_slot) const;
+  /// without overlapping any grain (plus the clearance); *supported (when
+  /// given) says whether a grain or wall of the pile lies under it. With
+  /// count_flying, grains in flight count as the pile too.
+  double resting_height(double x, double y, double r, std::int64_t skip_slot, bool* supported = nullptr,
+                        bool count_flying = false) const;
 
   World world_;
   SiloBuildDef build_;

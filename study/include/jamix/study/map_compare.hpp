@@ -39,9 +39,11 @@ struct MapComparison {
   mapping::PairSeparation pairs;
 
   /// M after each grain's n-th pass (n = 0..), from the DEM's pass records,
-  /// with boxes and bands as the map measures them; M_dem_err its binomial
-  /// standard error (box counts as independent draws); stops where fewer
-  /// than 50 grains have made n passes.
+  /// with boxes and bands as the map measures them, over the grains that
+  /// have made n passes against where the same grains started; M_dem_err its
+  /// binomial standard error (box counts as independent draws). Stops where
+  /// fewer than half of the grains that ever left (or 50) have made n passes:
+  /// beyond that the fast-cycling grains are a biased sample.
   std::vector<double> M_dem, M_dem_err;
   std::vector<std::size_t> dem_grains;
   /// Predictions start from the DEM's own positions after pass K =

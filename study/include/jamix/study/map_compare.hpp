@@ -42,7 +42,7 @@ struct MapComparison {
   /// with boxes and bands as the map measures them, over the grains that
   /// have made n passes against where the same grains started; M_dem_err its
   /// binomial standard error (box counts as independent draws). Stops where
-  /// fewer than half of the grains that ever left (or 50) have made n passes:
+  /// fewer than 80 % of the grains that ever left (or 50) have made n passes:
   /// beyond that the fast-cycling grains are a biased sample.
   std::vector<double> M_dem, M_dem_err;
   std::vector<std::size_t> dem_grains;

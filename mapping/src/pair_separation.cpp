@@ -4,7 +4,6 @@
 
 #include <algorithm>
 #include <cmath>
-#include <map>
 #include <numeric>
 
 #include "jamix/dem/errors.hpp"
@@ -28,14 +27,11 @@ PairSeparation pair_separation(std::span<const PassRecord> passes, const std::ve
   if (first.size() != passes.size())
     throw InputError(fmt::format("pair separation: {} 'first' flags for {} passes", first.size(), passes.size()));
   // Each grain's passes in time order, and where each pass sits in its grain's list.
-  std::map<std::int64_t, std::vector<std::size_t>> by_grain;
-  for (std::size_t k = 0; k < passes.size(); ++k) by_grain[passes[k].id].push_back(k);
+  const std::vector<std::vector<std::size_t>> by_grain = passes_by_grain(passes);
   std::vector<const std::vector<std::size_t>*> grain_of(passes.size());
   std::vector<std::size_t> order_of(passes.size());
-  for (auto& [id, ks] : by_grain) {
-    std::sort(ks.begin(), ks.end(), [&](std::size_t a, std::size_t b) { return passes[a].t_entry < passes[b].t_entry; });
+  for (const auto& ks : by_grain)
     for (std::size_t o = 0; o < ks.size(); ++o) grain_of[ks[o]] = &ks, order_of[ks[o]] = o;
-  }
   std::vector<std::size_t> surface;  // passes that began at the free surface, by entry time
   for (std::size_t k = 0; k < passes.size(); ++k)
     if (!first[k]) surface.push_back(k);

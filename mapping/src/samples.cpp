@@ -3,6 +3,7 @@
 #include <fmt/format.h>
 
 #include <algorithm>
+#include <map>
 #include <charconv>
 #include <cmath>
 #include <fstream>
@@ -38,6 +39,18 @@ std::vector<MapSample> samples_from_passes(std::span<const PassRecord> passes) {
   std::vector<MapSample> out;
   out.reserve(passes.size());
   for (std::size_t k : order) out.push_back({passes[k].x_entry, passes[k].x_exit, passes[k].state});
+  return out;
+}
+
+std::vector<std::vector<std::size_t>> passes_by_grain(std::span<const PassRecord> passes) {
+  std::map<std::int64_t, std::vector<std::size_t>> by_grain;
+  for (std::size_t k = 0; k < passes.size(); ++k) by_grain[passes[k].id].push_back(k);
+  std::vector<std::vector<std::size_t>> out;
+  out.reserve(by_grain.size());
+  for (auto& [id, ks] : by_grain) {
+    std::sort(ks.begin(), ks.end(), [&](std::size_t a, std::size_t b) { return passes[a].t_entry < passes[b].t_entry; });
+    out.push_back(std::move(ks));
+  }
   return out;
 }
 

@@ -7,7 +7,6 @@
 #include <cmath>
 #include <filesystem>
 #include <fstream>
-#include <map>
 #include <nlohmann/json.hpp>
 #include <random>
 
@@ -39,12 +38,10 @@ struct GrainPasses {
   std::vector<std::size_t> passes;  // indices into PassFile::passes
 };
 
-std::vector<GrainPasses> grains_with_start(const mapping::PassFile& f) {
-  std::map<std::int64_t, std::vector<std::size_t>> by_grain;
-  for (std::size_t k = 0; k < f.passes.size(); ++k) by_grain[f.passes[k].id].push_back(k);
+std::vector<GrainPasses> grains_with_start(const mapping::PassFile& f,
+                                           const std::vector<std::vector<std::size_t>>& by_grain) {
   std::vector<GrainPasses> out;
-  for (auto& [id, ks] : by_grain) {
-    std::sort(ks.begin(), ks.end(), [&](std::size_t a, std::size_t b) { return f.passes[a].t_entry < f.passes[b].t_entry; });
+  for (const auto& ks : by_grain) {
     if (!f.first[ks.front()]) continue;
     out.push_back({f.passes[ks.front()].color, ks});
   }
@@ -180,12 +177,9 @@ MapComparison compare_map_with_dem(const MapComparisonDef& def) {
   // A sample maps the previous exit to this exit: the grain settles on the
   // surface within silo.settle_search of where it left, and that shift is
   // part of the cycle the map must reproduce.
-  std::map<std::int64_t, std::vector<std::size_t>> by_grain;
-  for (std::size_t k = 0; k < passes.passes.size(); ++k) by_grain[passes.passes[k].id].push_back(k);
+  const std::vector<std::vector<std::size_t>> by_grain = mapping::passes_by_grain(passes.passes);
   std::vector<mapping::MapSample> samples;
-  for (auto& [id, ks] : by_grain) {
-    std::sort(ks.begin(), ks.end(),
-              [&](std::size_t a, std::size_t b) { return passes.passes[a].t_entry < passes.passes[b].t_entry; });
+  for (const auto& ks : by_grain) {
     for (std::size_t o = 0; o < ks.size(); ++o) {
       const std::size_t k = ks[o];
       if (passes.first[k]) continue;
@@ -221,7 +215,7 @@ MapComparison compare_map_with_dem(const MapComparisonDef& def) {
   r.map_learn_s = seconds_since(t_learn);
 
   mapping::MixingSetup setup{geometry, mapping::bands_between_orifices(geometry), box_width};
-  const std::vector<GrainPasses> grains_list = grains_with_start(passes);
+  const std::vector<GrainPasses> grains_list = grains_with_start(passes, by_grain);
   dem_mixing_per_pass(passes, grains_list, setup, def.cycles, r);
   // The first pass starts inside the fill, not at the surface, so it is no
   // cycle of the map: predictions start from the DEM's state after pass K.

@@ -53,6 +53,24 @@ struct Log : SiloObserver {
   void on_valve(const ValveEvent& e) override { valves.push_back(e); }
 };
 
+// Watches every (re)insertion: how close the new grain came to any other
+// (centre distance / radii sum; >= 1 means it touches nothing) and how high
+// it was put.
+struct InsertionCheck : SiloObserver {
+  explicit InsertionCheck(const Silo& s) : silo(&s) {}
+  const Silo* silo;
+  double worst = 1.0;    // smallest centre distance / radii sum at insertion
+  double highest = 0.0;  // [d] highest insertion
+  void on_insert(const InsertEvent& e) override {
+    const auto& s = silo->world().state();
+    const auto slot = silo->world().slot_of(e.id);
+    for (std::size_t j = 0; j < s.size(); ++j)
+      if (static_cast<std::int64_t>(j) != slot)
+        worst = std::min(worst, (s.position[j] - e.position).norm() / (s.radius[j] + s.radius[slot]));
+    highest = std::max(highest, e.position[2]);
+  }
+};
+
 std::map<int, int> color_counts(const World& w) {
   std::map<int, int> c;
   for (std::size_t i = 0; i < w.size(); ++i)
@@ -82,18 +100,7 @@ TEST(Silo, GrainsLeaveThroughTheNearestOrifice) {
 TEST(Silo, SinglePassKeepsEveryColourAndNeverOverlaps) {
   Silo silo = settled_silo(FeedMode::SinglePass);
   const auto counts0 = color_counts(silo.world());
-  struct Check : SiloObserver {
-    const Silo* silo;
-    double worst = 1.0;  // smallest centre distance / radii sum at insertion
-    void on_insert(const InsertEvent& e) override {
-      const auto& s = silo->world().state();
-      const auto slot = silo->world().slot_of(e.id);
-      for (std::size_t j = 0; j < s.size(); ++j)
-        if (static_cast<std::int64_t>(j) != slot)
-          worst = std::min(worst, (s.position[j] - e.position).norm() / (s.radius[j] + s.radius[slot]));
-    }
-  } check;
-  check.silo = &silo;
+  InsertionCheck check(silo);
   Log log;
   silo.subscribe(&log);
   silo.subscribe(&check);
@@ -147,20 +154,7 @@ TEST(Silo, MultipassPutsTheSameGrainBackWhereItLeft) {
 // in flight, and the pile stays near the fill height.
 TEST(Silo, ReinsertionRestsOnThePile) {
   Silo silo = settled_silo(FeedMode::Multipass);
-  struct Check : SiloObserver {
-    const Silo* silo;
-    double worst = 1.0;  // smallest centre distance / radii sum at insertion
-    double highest = 0.0;
-    void on_insert(const InsertEvent& e) override {
-      const auto& s = silo->world().state();
-      const auto slot = silo->world().slot_of(e.id);
-      for (std::size_t j = 0; j < s.size(); ++j)
-        if (static_cast<std::int64_t>(j) != slot)
-          worst = std::min(worst, (s.position[j] - e.position).norm() / (s.radius[j] + s.radius[slot]));
-      highest = std::max(highest, e.position[2]);
-    }
-  } check;
-  check.silo = &silo;
+  InsertionCheck check(silo);
   silo.subscribe(&check);
   silo.run(200000);  // 40 tau: about 4 passes per grain
   std::uint64_t exits = 0;

@@ -39,6 +39,10 @@ struct MapSample {
 /// grain id and then entry time, so each grain's passes form a chained orbit.
 std::vector<MapSample> samples_from_passes(std::span<const PassRecord> passes);
 
+/// Each grain's passes as indices into `passes`, in entry-time order; the
+/// grains in increasing id.
+std::vector<std::vector<std::size_t>> passes_by_grain(std::span<const PassRecord> passes);
+
 /// Reads samples from CSV text: a header line naming the columns, then one
 /// sample per line. Required columns `x` and `x_next`, optional `state` (a
 /// non-negative integer); any order, other columns ignored; blank lines and

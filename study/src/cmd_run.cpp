@@ -1,6 +1,7 @@
 #include <ostream>
 
 #include "jamix/study/commands.hpp"
+#include "jamix/study/fidelity.hpp"
 #include "jamix/study/run.hpp"
 #include "jamix/study/scene.hpp"
 
@@ -16,7 +17,7 @@ int run_command(const RunOptions& options, std::ostream& log) {
   config.threads = options.threads;
   config.fill_cache = options.fill_cache;
   config.quiet = options.quiet;
-  return run_scene(scene, config, log);
+  return run_resolved(resolve_fidelity(scene, log), config, log);
 }
 
 }  // namespace jamix::study

@@ -10,6 +10,7 @@
 #include "jamix/dem/errors.hpp"
 #include "jamix/mapping/command.hpp"
 #include "jamix/study/commands.hpp"
+#include "jamix/study/fidelity.hpp"
 #include "jamix/study/steady_state.hpp"
 #include "jamix/study/sweep.hpp"
 
@@ -92,6 +93,28 @@ int main(int argc, char** argv) {
   map_learn->add_option("--cycles", map_cycles, "Cycles to predict (default 12)")->check(CLI::Range(1, 100000));
   map_learn->add_option("--learn-passes", map_learn_passes, "Learn only from each grain's passes 2..K+1 (default: all)");
 
+  jamix::study::FidelityDef fidelity;
+  std::string fidelity_shard = "0/1";
+  CLI::App* fidelity_cmd = app.add_subcommand(
+      "fidelity", "Run a scene at each level of the fidelity ladder; table of cost and error against the best level");
+  fidelity_cmd->add_option("scene", fidelity.scene, "Scene file (TOML)")->required();
+  fidelity_cmd->add_option("--out", fidelity.out, "Folder: <level>/seed<k>/ runs and fidelity.json, .md, .png")->required();
+  fidelity_cmd->add_option("--seeds", fidelity.seeds, "Seeds per level (default 1 2 3)")->expected(1, -1);
+  fidelity_cmd->add_option("--levels", fidelity.levels, "Levels to run (default all): paper soft_2e5 soft_2e4 "
+                                                       "short_column disks_2d kinematic map")->expected(1, -1);
+  fidelity_cmd->add_option("--budget", fidelity.budget_s, "Skip a level whose estimated CPU s per run exceeds this (default 3600)");
+  fidelity_cmd->add_option("--short-column", fidelity.ladder.short_column, "Column height of the short_column level [d] (default 30)");
+  fidelity_cmd->add_option("--shard", fidelity_shard, "i/n: run the DEM runs with index % n == i (default 0/1)");
+  fidelity_cmd->add_flag("--report-only", fidelity.report_only, "Only write the table from finished runs");
+  fidelity_cmd->add_option("--threads", fidelity.run.threads, "Engine threads per run")->check(CLI::Range(1, 256));
+  fidelity_cmd->add_option("--fill-cache", fidelity.run.fill_cache, "Folder of saved fills");
+  fidelity_cmd->add_flag("--quiet", fidelity.run.quiet, "No progress lines");
+
+  std::vector<std::string> plan_set;
+  CLI::App* plan_cmd = app.add_subcommand("plan", "Say which fidelity level a scene would run at, why, and what it computes");
+  plan_cmd->add_option("scene", scene, "Scene file (TOML)")->required();
+  plan_cmd->add_option("--set", plan_set, "Override a scene key, as for run (repeatable)");
+
   CLI::App* lyapunov_cmd = app.add_subcommand("lyapunov", "Lyapunov exponent of a 1D map learned from samples");
   lyapunov_cmd->add_option("--samples", csv, "CSV with columns x,x_next (optional state)")->required();
 
@@ -111,6 +134,12 @@ int main(int argc, char** argv) {
     if (*steady_cmd) return st::steady_command(csv, std::cout);
     if (*lyapunov_cmd) return jamix::mapping::lyapunov_command(csv, std::cout);
     if (*map_learn) return jamix::study::map_learn_command(map_dir, map_cells, map_cycles, map_learn_passes, std::cout);
+    if (*fidelity_cmd) {
+      if (std::sscanf(fidelity_shard.c_str(), "%d/%d", &fidelity.shard_index, &fidelity.shard_count) != 2)
+        throw jamix::InputError(fmt::format("--shard {}: expected i/n, e.g. 0/2", fidelity_shard));
+      return st::fidelity_study(fidelity, std::cerr);
+    }
+    if (*plan_cmd) return st::plan_command(st::read_scene_file(scene, plan_set), std::cout);
     if (*single_cmd) {
       if (std::sscanf(shard.c_str(), "%d/%d", &study.shard_index, &study.shard_count) != 2)
         throw jamix::InputError(fmt::format("--shard {}: expected i/n, e.g. 0/4", shard));

@@ -4,7 +4,7 @@ namespace jamix::study {
 
 Controller::Controller(const ProtocolDef& def) : def_(def), done_(def.schedule.size(), false) {}
 
-void Controller::set_period(dem::Silo& silo, int p) {
+void Controller::set_period(Valves& silo, int p) {
   // Even periods close the first orifice, odd ones the second: open first so
   // that both are never closed together.
   const int closed = def_.switch_orifices[p % 2], opened = def_.switch_orifices[(p + 1) % 2];
@@ -13,12 +13,12 @@ void Controller::set_period(dem::Silo& silo, int p) {
   period_ = p;
 }
 
-void Controller::start(dem::Silo& silo) {
+void Controller::start(Valves& silo) {
   if (def_.kind == ProtocolKind::Controlled) set_period(silo, 0);
   update(silo, 0.0, 0.0);
 }
 
-void Controller::update(dem::Silo& silo, double t, double drop) {
+void Controller::update(Valves& silo, double t, double drop) {
   switch (def_.kind) {
     case ProtocolKind::Open:
     case ProtocolKind::Random:

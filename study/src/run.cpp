@@ -26,6 +26,7 @@
 #include "jamix/study/progress.hpp"
 #include "jamix/study/protocol.hpp"
 #include "jamix/study/record_file.hpp"
+#include "recorder.hpp"
 
 namespace jamix::study {
 
@@ -36,84 +37,6 @@ using Clock = std::chrono::steady_clock;
 constexpr int kCheckpointVersion = 1;
 
 double seconds_since(Clock::time_point t0) { return std::chrono::duration<double>(Clock::now() - t0).count(); }
-
-/// Records what the silo publishes: efflux rows, multipass passes, and the
-/// event log, which the jam monitor writes (valve events pass through it, so
-/// it knows when an orifice is closed rather than jammed).
-class Recorder : public dem::SiloObserver {
- public:
-  Recorder(int orifices, bool multipass, const arches::JamDetectorDef& jam)
-      : exit_times(orifices), open_since(orifices, -1.0), monitor(orifices, jam, 0.0), multipass_(multipass) {}
-
-  /// Writes what the monitor has found since the last call; `grains` is added
-  /// to valve events (how many grains the valve froze or released).
-  void write_events(int valve_grains = -1) {
-    for (arches::Event& ev : monitor.take_events()) {
-      if (valve_grains >= 0 && (ev.kind == arches::EventKind::ValveOpen || ev.kind == arches::EventKind::ValveClose))
-        ev.extra["grains"] = valve_grains;
-      if (ev.kind == arches::EventKind::Jam) ++jams;
-      std::ostringstream line;
-      arches::write_event_line(line, ev);
-      events.write(line.str());
-    }
-  }
-
-  void on_efflux(const dem::EffluxEvent& e) override {
-    efflux.write(fmt::format("{:.10g},{},{},{},{:.10g}\n", e.t, e.id, e.orifice, e.color, e.x_exit));
-    exit_times[e.orifice - 1].push_back(e.t);
-    monitor.on_efflux(e.t, e.orifice);
-    write_events();
-    if (!multipass_) return;
-    auto it = entries.find(e.id);
-    if (it == entries.end()) return;
-    passes.write(fmt::format("{},{},{:.10g},{:.10g},{:.10g},{:.10g},{},{}\n", e.id, e.color, it->second.t, e.t,
-                             it->second.x, e.x_exit, state_during(it->second.t, e.t), it->second.first ? 1 : 0));
-    entries.erase(it);
-  }
-  void on_insert(const dem::InsertEvent& e) override {
-    if (multipass_) entries[e.id] = {e.position[0], e.t, false};
-  }
-  void on_valve(const dem::ValveEvent& e) override {
-    monitor.on_valve(e.t, e.orifice, e.open);
-    write_events(e.grains);
-    if (!e.open) {
-      open_since[e.orifice - 1] = e.t;
-    } else if (open_since[e.orifice - 1] >= 0.0) {
-      closures.push_back({e.orifice, open_since[e.orifice - 1], e.t});
-      open_since[e.orifice - 1] = -1.0;
-    }
-  }
-
-  /// Bit k-1 set when orifice k was closed at some time during [t0, t1].
-  std::uint32_t state_during(double t0, double t1) const {
-    std::uint32_t s = 0;
-    for (const Closure& c : closures)
-      if (c.from < t1 && c.to > t0) s |= 1u << (c.orifice - 1);
-    for (std::size_t k = 0; k < open_since.size(); ++k)
-      if (open_since[k] >= 0.0 && open_since[k] < t1) s |= 1u << k;
-    return s;
-  }
-
-  struct Entry {
-    double x, t;
-    bool first;
-  };
-  struct Closure {
-    int orifice;
-    double from, to;
-  };
-
-  RecordFile efflux, events, passes;
-  std::vector<std::vector<double>> exit_times;
-  std::map<std::int64_t, Entry> entries;
-  std::vector<Closure> closures;
-  std::vector<double> open_since;
-  arches::JamMonitor monitor;
-  long jams = 0;
-
- private:
-  bool multipass_;
-};
 
 class Runner {
  public:
@@ -145,6 +68,7 @@ class Runner {
     return {scene_.jamming.jam_time, scene_.jamming.settled_kinetic_energy};
   }
   void check_jams();
+  bool records_passes() const { return scene_.run.feed == dem::FeedMode::Multipass && scene_.observe.passes; }
   nlohmann::json scene_key() const {
     nlohmann::json j = scene_.to_json();
     j.erase("output");
@@ -274,10 +198,10 @@ void Runner::begin_discharge() {
   phase_ = "discharge";
 
   const int n = scene_.silo.geometry.orifices;
-  recorder_ = std::make_unique<Recorder>(n, scene_.run.feed == dem::FeedMode::Multipass, jam_def());
+  recorder_ = std::make_unique<Recorder>(n, records_passes(), jam_def());
   recorder_->efflux.create(path("efflux.csv"), "t,id,orifice,color,x_exit\n");
   recorder_->events.create(path("events.jsonl"), "");
-  if (scene_.run.feed == dem::FeedMode::Multipass) {
+  if (records_passes()) {
     recorder_->passes.create(path("passes.csv"), "id,color,t_entry,t_exit,x_entry,x_exit,state,first\n");
     const auto& s = world.state();
     for (std::size_t i = 0; i < s.size(); ++i)
@@ -285,7 +209,7 @@ void Runner::begin_discharge() {
   }
   silo_->subscribe(recorder_.get());
 
-  if (scene_.mixing.enabled) {
+  if (scene_.observe.mixing) {
     const auto& s = world.state();
     mixing_initial_pos_ = s.position;
     mixing_initial_color_.assign(world.info().color.begin(), world.info().color.end());
@@ -299,7 +223,10 @@ void Runner::begin_discharge() {
     mixing_file_.create(path("mixing.csv"), header + "\n");
   }
   controller_ = std::make_unique<Controller>(scene_.protocol);
-  controller_->start(*silo_);
+  {
+    SiloValves valves(*silo_);
+    controller_->start(valves);
+  }
   write_snapshot("initial");
   write_picture(path("pictures/silo_initial.png"));
   if (mixer_) write_mixing_row();
@@ -330,12 +257,14 @@ void Runner::write_mixing_row() {
 }
 
 void Runner::write_snapshot(const std::string& tag) {
+  if (!scene_.observe.snapshots) return;
   fs::create_directories(path("snapshots"));
   std::ofstream f(path("snapshots/silo_" + tag + ".dump"));
   dem::write_lammps_dump(f, silo_->world().snapshot());
 }
 
 void Runner::write_picture(const std::string& file) {
+  if (!scene_.observe.snapshots) return;
   fs::create_directories(fs::path(file).parent_path());
   SiloRenderDef def;
   def.width_px = scene_.output.picture_width;
@@ -354,8 +283,11 @@ void Runner::sample() {
   vz_integral_ += vz * (t - last_sample_t_);
   last_sample_t_ = t;
   ++samples_;
-  controller_->update(*silo_, t, drop_);
-  if (scene_.jamming.enabled && t + 1e-9 >= next_jam_check_k_ * scene_.jamming.check_every) {
+  {
+    SiloValves valves(*silo_);
+    controller_->update(valves, t, drop_);
+  }
+  if (scene_.observe.events && t + 1e-9 >= next_jam_check_k_ * scene_.jamming.check_every) {
     check_jams();
     ++next_jam_check_k_;
   }
@@ -506,8 +438,9 @@ void Runner::finish() {
   log_ << "jamix: flow rate per orifice [grains/tau]" << flows << "\n";
   if (!ended_because_.empty()) log_ << "jamix: the run ended early: " << ended_because_ << "\n";
   if (recorder_->jams > 0) log_ << fmt::format("jamix: {} jams (events.jsonl; statistics: jamix jamstats {})\n", recorder_->jams, out_);
-  log_ << fmt::format("jamix: wrote {}/summary.json, efflux.csv, events.jsonl{}, snapshots/, pictures/\n", out_,
-                      mixer_ ? ", mixing.csv" : "");
+  log_ << fmt::format("jamix: wrote {}/summary.json, efflux.csv, events.jsonl{}{}{}\n", out_,
+                      mixer_ ? ", mixing.csv" : "", recorder_->passes.is_open() ? ", passes.csv" : "",
+                      scene_.observe.snapshots ? ", snapshots/, pictures/" : "");
 }
 
 void Runner::checkpoint() {
@@ -613,11 +546,11 @@ void Runner::resume() {
   discharge_grain_steps_ = r.at("grain_steps");
 
   const int n = scene_.silo.geometry.orifices;
-  recorder_ = std::make_unique<Recorder>(n, scene_.run.feed == dem::FeedMode::Multipass, jam_def());
+  recorder_ = std::make_unique<Recorder>(n, records_passes(), jam_def());
   const auto& files = r.at("files");
   recorder_->efflux.reopen(path("efflux.csv"), files.at("efflux"));
   recorder_->events.reopen(path("events.jsonl"), files.at("events"));
-  if (scene_.run.feed == dem::FeedMode::Multipass) recorder_->passes.reopen(path("passes.csv"), files.at("passes"));
+  if (records_passes()) recorder_->passes.reopen(path("passes.csv"), files.at("passes"));
   for (const auto& e : r.at("entries")) recorder_->entries[e[0].get<std::int64_t>()] = {e[1], e[2], e[3]};
   for (const auto& cl : r.at("closures")) recorder_->closures.push_back({cl[0], cl[1], cl[2]});
   recorder_->open_since = r.at("open_since").get<std::vector<double>>();
@@ -638,7 +571,7 @@ void Runner::resume() {
   silo_->subscribe(recorder_.get());
   controller_ = std::make_unique<Controller>(scene_.protocol);
   controller_->restore(r.at("controller"));
-  if (scene_.mixing.enabled) {
+  if (scene_.observe.mixing) {
     dem::ByteReader mix(c.at("mixing_initial"), "mixing_initial");
     mixing_initial_pos_ = mix.get_vector<Vec3>();
     const auto colors = mix.get_vector<std::int32_t>();

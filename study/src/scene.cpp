@@ -13,6 +13,7 @@
 #include "jamix/dem/errors.hpp"
 #include "jamix/dem/particles.hpp"
 #include "jamix/dem/time_step.hpp"
+#include "jamix/study/fidelity.hpp"
 
 namespace jamix::study {
 
@@ -24,7 +25,7 @@ namespace {
 // docs (docs/scenes.md) follow.
 const std::vector<std::pair<std::string, std::vector<std::string>>>& schema() {
   static const std::vector<std::pair<std::string, std::vector<std::string>>> s = {
-      {"", {"seed", "name"}},
+      {"", {"seed", "name", "fidelity", "fidelity_table"}},
       {"silo", {"orifices", "orifice_width", "spacing", "edge", "thickness", "fill_height", "feed", "exit_depth",
                 "reinsert", "settle_search"}},
       {"particles", {"polydispersity"}},
@@ -34,8 +35,10 @@ const std::vector<std::pair<std::string, std::vector<std::string>>>& schema() {
       {"fill", {"ke_threshold", "max_time"}},
       {"valve", {"width", "height"}},
       {"output", {"snapshot_every", "picture_every", "checkpoint_every", "sample_every", "picture_width"}},
-      {"mixing", {"enabled", "heights", "box_height", "box_width", "every"}},
-      {"jamming", {"enabled", "jam_time", "settled_kinetic_energy", "check_every", "stop_when_all_jammed"}},
+      {"mixing", {"heights", "box_height", "box_width", "every"}},
+      {"jamming", {"jam_time", "settled_kinetic_energy", "check_every", "stop_when_all_jammed"}},
+      {"observe", {"flow", "events", "mixing", "passes", "snapshots", "tolerance"}},
+      {"kinematic", {"diffusion_length", "grain_diffusion", "flow_rate", "grains_per_area", "markov_rates", "dt", "cell"}},
   };
   return s;
 }
@@ -161,6 +164,13 @@ class Section {
   std::set<std::string> used_;
 };
 
+/// A switch that moved to [observe]: one concept, one name.
+void moved_switch(Section& t, const std::string& key, const std::string& now) {
+  if (const toml::node* n = t.find(key))
+    throw InputError(fmt::format("{}{} = {}: this switch is now {} (a scene says in [observe] what it observes)",
+                                 "", t.key_name(key), show(*n), now));
+}
+
 const std::vector<std::string>& keys_of(const std::string& section) {
   for (const auto& [name, keys] : schema())
     if (name == section) return keys;
@@ -257,6 +267,17 @@ Scene parse_scene(const std::string& text, const std::string& source, const std:
   if (const toml::node* n = top.find("name")) {
     if (!n->is_string()) top.fail(*n, "name", "must be a string");
     s.name = n->as_string()->get();
+  }
+  {
+    std::vector<std::string> allowed{"scene", "auto"};
+    for (const FidelityLevel& l : fidelity_levels()) allowed.push_back(l.name);
+    s.fidelity = top.choice("fidelity", s.fidelity, allowed);
+  }
+  if (const toml::node* n = top.find("fidelity_table")) {
+    if (!n->is_string()) top.fail(*n, "fidelity_table", "must be a path to a fidelity.json written by jamix fidelity");
+    std::filesystem::path p(n->as_string()->get());
+    if (p.is_relative() && source.rfind("built-in:", 0) != 0) p = std::filesystem::path(source).parent_path() / p;
+    s.fidelity_table = p.lexically_normal().string();
   }
   top.finish(keys_of(""));
 
@@ -379,7 +400,7 @@ Scene parse_scene(const std::string& text, const std::string& source, const std:
   {
     Section t = section("mixing");
     auto& m = s.mixing;
-    m.enabled = t.boolean("enabled", m.enabled);
+    moved_switch(t, "enabled", "observe.mixing");
     m.heights = t.numbers("heights", m.heights, "box centre heights in d (paper: 4, 6, 8, 30, 110)");
     m.box_height = t.number("box_height", m.box_height, "box height h in d (paper: 4)");
     m.box_width = t.number("box_width", m.box_width, "box width l in d (paper: 18)");
@@ -389,13 +410,52 @@ Scene parse_scene(const std::string& text, const std::string& source, const std:
   {
     Section t = section("jamming");
     auto& j = s.jamming;
-    j.enabled = t.boolean("enabled", j.enabled);
+    moved_switch(t, "enabled", "observe.events");
     j.jam_time = t.number("jam_time", j.jam_time, "quiet time in tau before a blocked orifice counts as jammed");
     j.settled_kinetic_energy =
         t.number("settled_kinetic_energy", j.settled_kinetic_energy, "mean kinetic energy per grain in m g d");
     j.check_every = t.number("check_every", j.check_every, "tau between arch checks of quiet orifices");
     j.stop_when_all_jammed = t.boolean("stop_when_all_jammed", j.stop_when_all_jammed);
     t.finish(keys_of("jamming"));
+  }
+  {
+    Section t = section("observe");
+    auto& o = s.observe;
+    o.flow = t.boolean("flow", o.flow);
+    o.events = t.boolean("events", o.events);
+    o.mixing = t.boolean("mixing", o.mixing);
+    o.passes = t.boolean("passes", o.passes);
+    o.snapshots = t.boolean("snapshots", o.snapshots);
+    if (const toml::node* n = t.find("tolerance")) {
+      const toml::table* tol = n->as_table();
+      if (!tol) t.fail(*n, "tolerance", "must be a table, e.g. [observe.tolerance] flow_rate = 0.05");
+      Section r(tol, "observe.tolerance", source);
+      for (const std::string& name : fidelity_observables())
+        if (auto v = r.optional_number(name, "the largest error tolerated (>= 0), in the observable's unit")) {
+          if (!(*v >= 0.0))
+            throw InputError(fmt::format("{}: observe.tolerance.{} = {}: must be >= 0", source, name, *v));
+          o.tolerance.emplace_back(name, *v);
+        }
+      r.finish(fidelity_observables());
+    }
+    t.finish(keys_of("observe"));
+  }
+  {
+    Section t = section("kinematic");
+    auto& k = s.kinematic;
+    k.diffusion_length = t.number("diffusion_length", k.diffusion_length, "B in d (Nedderman & Tuzun: 2 to 3 d)");
+    k.grain_diffusion = t.number("grain_diffusion", k.grain_diffusion, "b_p in d, <dx^2> = 2 b_p |dz|");
+    k.flow_rate = t.numbers("flow_rate", k.flow_rate, "grains per tau per orifice while flowing");
+    k.grains_per_area = t.number("grains_per_area", k.grains_per_area, "grains per d^2 of the x-z plane (0 = estimate)");
+    if (const toml::node* n = t.find("markov_rates")) {
+      if (!n->is_string()) t.fail(*n, "markov_rates", "must be a path to a markov_rates.json written by jamix jamstats");
+      std::filesystem::path p(n->as_string()->get());
+      if (p.is_relative() && source.rfind("built-in:", 0) != 0) p = std::filesystem::path(source).parent_path() / p;
+      k.markov_rates = p.lexically_normal().string();
+    }
+    k.dt = t.number("dt", k.dt, "time step in tau");
+    k.cell = t.number("cell", k.cell, "velocity grid spacing in d");
+    t.finish(keys_of("kinematic"));
   }
   s.validate();
   return s;
@@ -431,8 +491,9 @@ void Scene::validate() const {
     throw InputError(fmt::format("integration: give duration (tau) or drop (d) for how long to discharge; protocol "
                                  "\"{}\" has no natural end",
                                  protocol_name(protocol.kind)));
-  if (mixing.enabled) {
-    if (mixing.heights.empty()) throw InputError("mixing.heights is empty: give at least one height or enabled = false");
+  if (observe.mixing) {
+    if (mixing.heights.empty())
+      throw InputError("mixing.heights is empty: give at least one height or observe.mixing = false");
     for (double h : mixing.heights)
       if (!(h > 0.5 * mixing.box_height) || h + 0.5 * mixing.box_height > silo.fill_height)
         throw InputError(fmt::format("mixing.heights contains {} d: a box of height {} d must lie between the floor "
@@ -500,13 +561,25 @@ nlohmann::json Scene::to_json() const {
         {"checkpoint_every", output.checkpoint_every}, {"sample_every", output.sample_every},
         {"picture_width", output.picture_width}}},
       {"mixing",
-       {{"enabled", mixing.enabled}, {"heights", mixing.heights}, {"box_height", mixing.box_height},
+       {{"heights", mixing.heights}, {"box_height", mixing.box_height},
         {"box_width", mixing.box_width}, {"every", mixing.every}}},
       {"jamming",
-       {{"enabled", jamming.enabled}, {"jam_time", jamming.jam_time},
+       {{"jam_time", jamming.jam_time},
         {"settled_kinetic_energy", jamming.settled_kinetic_energy}, {"check_every", jamming.check_every},
         {"stop_when_all_jammed", jamming.stop_when_all_jammed}}},
   };
+  {
+    nlohmann::json tol = nlohmann::json::object();
+    for (const auto& [name, v] : observe.tolerance) tol[name] = v;
+    j["observe"] = {{"flow", observe.flow}, {"events", observe.events}, {"mixing", observe.mixing},
+                    {"passes", observe.passes}, {"snapshots", observe.snapshots}, {"tolerance", tol}};
+    j["fidelity"] = fidelity;
+    if (!fidelity_table.empty()) j["fidelity_table"] = fidelity_table;
+    if (fidelity == "kinematic")
+      j["kinematic"] = {{"diffusion_length", kinematic.diffusion_length}, {"grain_diffusion", kinematic.grain_diffusion},
+                        {"flow_rate", kinematic.flow_rate}, {"grains_per_area", kinematic.grains_per_area},
+                        {"markov_rates", kinematic.markov_rates}, {"dt", kinematic.dt}, {"cell", kinematic.cell}};
+  }
   if (duration) j["integration"]["duration"] = *duration;
   if (drop) j["integration"]["drop"] = *drop;
   return j;

@@ -41,8 +41,8 @@ duration = 200.0
 kind = "random"
 [fill]
 ke_threshold = 1e-5
-[mixing]
-enabled = false
+[observe]
+mixing = false
 )";
 
 TEST(JamLive, NarrowOrificesJamWithRealArchesAndTheRunStops) {

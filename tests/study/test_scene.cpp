@@ -81,7 +81,7 @@ TEST(Scene, GeometryAndProtocolAreCheckedBeforeAnythingRuns) {
   EXPECT_NE(e.find("silo.orifice_width = 0.9"), std::string::npos) << e;
   e = error_of(kMinimal + "[silo]\nthickness = 1.0\n");
   EXPECT_NE(e.find("silo.thickness = 1"), std::string::npos) << e;
-  e = error_of(kMinimal + "[silo]\nfill_height = 2.0\n[mixing]\nenabled = false\n");
+  e = error_of(kMinimal + "[silo]\nfill_height = 2.0\n[observe]\nmixing = false\n");
   EXPECT_NE(e.find("silo.fill_height = 2"), std::string::npos) << e;
   e = error_of("[silo]\norifices = 3\n[protocol]\nkind = \"controlled\"\nT = 5\n");
   EXPECT_NE(e.find("names orifice 4: the silo has orifices 1 to 3"), std::string::npos) << e;

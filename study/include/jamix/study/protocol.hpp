@@ -1,6 +1,8 @@
 #pragma once
 // Valve controllers: they react to the clock and the mean drop and act on the
-// silo only through its valve API (close_orifice / open_orifice).
+// silo only through its valve API (close_orifice / open_orifice), seen here
+// as `Valves` so that the same protocol drives the DEM silo and the
+// kinematic reduced model.
 //   open        nothing to do (T = 0 in the paper)
 //   controlled  switch_orifices[0] closed first; each time the mean drop since
 //               the last switch reaches T, the closed one opens and the other
@@ -18,14 +20,33 @@
 
 namespace jamix::study {
 
+/// The valve API a controller may use.
+class Valves {
+ public:
+  virtual ~Valves() = default;
+  virtual void close_orifice(int k) = 0;  ///< k counted from 1
+  virtual void open_orifice(int k) = 0;
+};
+
+/// The DEM silo's valves.
+class SiloValves final : public Valves {
+ public:
+  explicit SiloValves(dem::Silo& silo) : silo_(silo) {}
+  void close_orifice(int k) override { silo_.close_orifice(k); }
+  void open_orifice(int k) override { silo_.open_orifice(k); }
+
+ private:
+  dem::Silo& silo_;
+};
+
 class Controller {
  public:
   explicit Controller(const ProtocolDef& def);
 
   /// Valve actions at the start of the discharge (t = 0, drop = 0).
-  void start(dem::Silo& silo);
+  void start(Valves& silo);
   /// Called at every sample; acts when the protocol says so.
-  void update(dem::Silo& silo, double t, double drop);
+  void update(Valves& silo, double t, double drop);
   /// The protocol's own end (controlled: all periods done); others never end by themselves.
   bool finished(double drop) const;
   /// Periods begun so far (controlled).
@@ -35,7 +56,7 @@ class Controller {
   void restore(const nlohmann::json& j);
 
  private:
-  void set_period(dem::Silo& silo, int p);
+  void set_period(Valves& silo, int p);
   ProtocolDef def_;
   int period_ = 0;
   std::vector<bool> done_;  // schedule entries executed

@@ -45,20 +45,46 @@ struct OutputDef {
   int picture_width = 900;        ///< [px]
 };
 
-struct MixingDef {
-  bool enabled = true;                ///< write DIR/mixing.csv
+struct MixingDef {  // where the boxes are; whether mixing is measured at all is observe.mixing
   std::vector<double> heights{4.0};   ///< [d] box centres above the floor (paper: 4, 6, 8, 30, 110)
   double box_height = 4.0;            ///< [d] h
   double box_width = 18.0;            ///< [d] l
   double every = 0.5;                 ///< [tau] between rows of mixing.csv
 };
 
-struct JammingDef {
-  bool enabled = true;                   ///< look for arches when an orifice stops
+struct JammingDef {  // how jams are detected; whether they are looked for at all is observe.events
   double jam_time = 5.0;                 ///< [tau] quiet time before a blocked orifice counts as jammed
   double settled_kinetic_energy = 1e-3;  ///< [m g d] mean KE per grain near the orifice for a jam
   double check_every = 0.5;              ///< [tau] how often quiet orifices are checked for an arch
   bool stop_when_all_jammed = true;      ///< end the run (with a report) once every orifice is jammed
+};
+
+/// What a scene observes: jamix computes only these (`[observe]`). Efflux
+/// rows (efflux.csv) and the flow rate per orifice are always written: they
+/// are what every other observable counts and cost nothing.
+struct ObserveDef {
+  bool flow = true;       ///< flow rate per orifice is a question the scene asks (fidelity = "auto" weighs its error)
+  bool events = true;     ///< jam / unjam events: arch graphs over quiet orifices (valve events are always logged)
+  bool mixing = true;     ///< colour boxes and DIR/mixing.csv ([mixing] says where)
+  bool passes = true;     ///< multipass pass records, DIR/passes.csv (never outside multipass)
+  bool snapshots = true;  ///< LAMMPS-style dumps and PNG pictures (else none, not even first and last)
+  /// Observable name (fidelity.hpp: flow_rate, M_mean, M_end, jam_rate, avalanche, M_cycle) -> the
+  /// largest error tolerated, in that observable's unit ([observe.tolerance]); used by fidelity = "auto".
+  std::vector<std::pair<std::string, double>> tolerance;
+};
+
+/// The kinematic reduced model (fidelity level "kinematic", kinematic.hpp):
+/// no contacts; grains are points advected by the kinematic velocity field of
+/// the open, flowing orifices, with a random walk, and each orifice jams and
+/// unjams as a Markov chain.
+struct KinematicDef {
+  double diffusion_length = 2.0;  ///< [d] B in dv/dz = B d2v/dx2 (Nedderman & Tuzun 1979 found 2-3 d)
+  double grain_diffusion = 0.5;   ///< [d] b_p: a grain's horizontal random walk, <dx^2> = 2 b_p |dz|
+  std::vector<double> flow_rate;  ///< [grains/tau] per orifice while flowing; empty = the Beverloo fit of docs/validation.md
+  double grains_per_area = 0.0;   ///< [1/d^2] grains per unit x-z area of the column; 0 = from a packing fraction of 0.6 (0.82 in 2D)
+  std::string markov_rates;       ///< markov_rates.json (jamix jamstats) giving jam/unjam rates; empty = orifices never jam
+  double dt = 0.02;               ///< [tau] time step
+  double cell = 0.25;             ///< [d] grid spacing of the tabulated velocity field
 };
 
 struct Scene {
@@ -78,6 +104,12 @@ struct Scene {
   OutputDef output{};
   MixingDef mixing{};
   JammingDef jamming{};
+  ObserveDef observe{};
+  KinematicDef kinematic{};
+  /// "scene" = run exactly what the scene says; a level name (fidelity.hpp) = run the scene at that
+  /// level of the fidelity ladder; "auto" = the cheapest level within observe.tolerance, from fidelity_table.
+  std::string fidelity = "scene";
+  std::string fidelity_table;  ///< a fidelity.json written by `jamix fidelity`, for fidelity = "auto" (relative to the scene file)
 
   /// The time step this scene uses.
   double time_step() const;

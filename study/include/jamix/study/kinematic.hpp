@@ -1,0 +1,89 @@
+#pragma once
+// The kinematic reduced model (fidelity level "kinematic"): no contacts at all.
+//
+// Velocity field (Nedderman & Tuzun, Powder Technol. 22, 243 (1979)). With z
+// up and v(x, z) >= 0 the downward speed, grains drift sideways towards faster
+// downward flow, u = B dv/dx, and continuity du/dx - dv/dz = 0 then gives
+//   dv/dz = B d2v/dx2,
+// a diffusion equation in which height plays the role of time. An orifice at
+// x_k that lets through an area flux q_k [d^2/tau] is a point sink whose
+// solution is
+//   v_k = q_k G(x - x_k, z + z0),   G(s, h) = exp(-s^2 / (4 B h)) / sqrt(4 pi B h),
+//   u_k = B dv_k/dx = -q_k (x - x_k) / (2 (z + z0)) G.
+// The shift z0 = D^2 / (24 B) gives the profile at the floor the variance
+// D^2 / 12 of a uniform outflow over the orifice width (a shift in z keeps G
+// a solution). The side walls are mirrors: images at -x_k and 2L - x_k (and
+// their periodic repeats) make u = 0 on them. The field is the sum over the
+// flowing orifices, and the integral of v over the width is sum q_k at every
+// height, so the column loses exactly what the orifices let out.
+//
+// Grains are points at a fixed number density n [grains per d^2 of the x-z
+// plane], moved by (u, -v) and a horizontal random walk with <dx^2> = 2 b_p
+// |dz| (the diffusing-void picture: a grain moves sideways only when it
+// moves down). A point below the floor leaves through the nearest flowing
+// orifice. Orifice k flowing lets out W_k grains per tau, q_k = W_k / n.
+//
+// Jamming: each open orifice is a two-state Markov chain (flowing, jammed)
+// with the pooled rates of a markov_rates.json (`jamix jamstats`),
+// conditioned on the number of adjacent orifices flowing. A jammed orifice
+// has q_k = 0; the run's jam monitor then sees it fall quiet and logs the jam
+// exactly as it does for the DEM (jam_monitor.hpp), so both write the same
+// events.jsonl. Valves (the controlled protocol) set q_k = 0 too.
+//
+// Outputs: those of `jamix run` (run.hpp) except snapshots, pictures and
+// checkpoints: summary.json (with "model": "kinematic" and the parameters),
+// efflux.csv, events.jsonl, mixing.csv, passes.csv.
+
+#include <cstdint>
+#include <iosfwd>
+#include <optional>
+#include <random>
+#include <string>
+#include <vector>
+
+#include "jamix/dem/silo_geometry.hpp"
+#include "jamix/study/run.hpp"
+#include "jamix/study/scene.hpp"
+
+namespace jamix::study {
+
+/// The tabulated velocity field of a silo's orifices for one set of area fluxes.
+class KinematicField {
+ public:
+  /// Unit-flux tables of every orifice on a grid of spacing `cell` over
+  /// [0, L] x [0, height + 1]. Throws InputError for B <= 0, cell <= 0 or a bad geometry.
+  KinematicField(const dem::SiloGeometry& geometry, double height, double diffusion_length, double cell);
+
+  /// Area flux per orifice [d^2/tau] (0 for a closed or jammed one).
+  void set_fluxes(const std::vector<double>& q);
+  const std::vector<double>& fluxes() const { return q_; }
+
+  /// {u, v} at (x, z): u horizontal [d/tau], v the downward speed [d/tau], from the table.
+  std::pair<double, double> velocity(double x, double z) const;
+  /// The same from the formula (the tests compare the two, and check continuity on it).
+  std::pair<double, double> velocity_exact(double x, double z) const;
+
+  double z0() const { return z0_; }
+
+ private:
+  std::pair<double, double> unit_velocity(int k, double x, double z) const;  // orifice k-1 at q = 1
+
+  dem::SiloGeometry g_;
+  double height_, B_, cell_, z0_;
+  int nx_ = 0, nz_ = 0, images_ = 1;
+  std::vector<double> q_;
+  std::vector<std::vector<float>> unit_u_, unit_v_;  // per orifice, nx * nz
+  std::vector<float> u_, v_;                         // the current sum
+};
+
+/// Grains per d^2 of the x-z plane and the area flux of one orifice [d^2/tau]
+/// the model uses when the scene gives none (KinematicDef).
+double default_grains_per_area(const Scene& scene);
+double beverloo_area_flux(double orifice_width);
+
+/// Runs the scene with the kinematic model into config.out. Returns 0.
+/// Throws InputError for bad input (an unreadable markov_rates, flow_rate of
+/// the wrong length).
+int run_kinematic(const Scene& scene, const RunConfig& config, std::ostream& log);
+
+}  // namespace jamix::study

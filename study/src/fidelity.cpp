@@ -1,0 +1,673 @@
+#include "jamix/study/fidelity.hpp"
+
+#include <fmt/format.h>
+
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+#include <filesystem>
+#include <fstream>
+#include <map>
+#include <numeric>
+#include <ostream>
+#include <sstream>
+
+#include "jamix/arches/jamstats.hpp"
+#include "jamix/dem/errors.hpp"
+#include "jamix/study/kinematic.hpp"
+#include "jamix/study/plot.hpp"
+
+namespace jamix::study {
+
+namespace fs = std::filesystem;
+
+const std::vector<FidelityLevel>& fidelity_levels() {
+  static const std::vector<FidelityLevel> levels = {
+      {"paper", "quasi-3D DEM, k_n = 2e6, gamma_n = 50 (e = 0.96): the paper's grains", true},
+      {"soft_2e5", "k_n = 2e5, gamma_n scaled to keep e = 0.96, automatic step sqrt(10) larger", true},
+      {"soft_2e4", "k_n = 2e4, the same scaling", true},
+      {"short_column", "soft_2e4 with a short column fed at the top", true},
+      {"disks_2d", "short_column in 2D disks", true},
+      {"kinematic", "no contacts: kinematic velocity field, Markov jamming, fitted to the best DEM level", false},
+      {"map", "the learned map, multipass mixing only", false},
+  };
+  return levels;
+}
+
+const std::vector<std::string>& fidelity_observables() {
+  static const std::vector<std::string> names = {"flow_rate", "M_mean", "M_end", "jam_rate", "avalanche", "M_cycle"};
+  return names;
+}
+
+namespace {
+
+bool relative_error(const std::string& observable) { return observable == "flow_rate" || observable == "avalanche"; }
+
+int level_index(const std::string& level) {
+  const auto& ls = fidelity_levels();
+  for (std::size_t i = 0; i < ls.size(); ++i)
+    if (ls[i].name == level) return static_cast<int>(i);
+  return -1;
+}
+
+std::string level_list() {
+  std::string s;
+  for (const auto& l : fidelity_levels()) s += (s.empty() ? "" : ", ") + l.name;
+  return s;
+}
+
+/// The requested observables of a scene.
+std::vector<std::string> requested(const Scene& scene) {
+  std::vector<std::string> r;
+  if (scene.observe.flow) r.push_back("flow_rate");
+  if (scene.observe.mixing) r.insert(r.end(), {"M_mean", "M_end"});
+  if (scene.observe.events) r.insert(r.end(), {"jam_rate", "avalanche"});
+  if (scene.observe.passes && scene.run.feed == dem::FeedMode::Multipass) r.push_back("M_cycle");
+  return r;
+}
+
+}  // namespace
+
+std::string level_not_applicable(const Scene& scene, const std::string& level, const LadderDef& ladder) {
+  const int i = level_index(level);
+  if (i < 0) return fmt::format("'{}' is not a fidelity level (levels: {})", level, level_list());
+  if (level == "map")
+    return scene.run.feed == dem::FeedMode::Multipass
+               ? "the map level is not part of the ladder's runs yet: learn and iterate a map with `jamix map learn`"
+               : "the map level predicts multipass mixing only (silo.feed is not \"multipass\")";
+  if (i >= level_index("short_column") && level != "kinematic" && scene.observe.mixing) {
+    const double top = std::min(scene.silo.fill_height, ladder.short_column);
+    for (double h : scene.mixing.heights)
+      if (h + 0.5 * scene.mixing.box_height > top)
+        return fmt::format("the mixing box at {} d does not fit in the short column ({} d)", h, top);
+  }
+  return "";
+}
+
+Scene scene_at_level(const Scene& scene, const std::string& level, const LadderDef& ladder) {
+  if (const std::string why = level_not_applicable(scene, level, ladder); !why.empty())
+    throw InputError(fmt::format("fidelity = \"{}\": {}", level, why));
+  Scene s = scene;
+  s.fidelity = level;
+  if (level == "kinematic") return s;
+  const int i = level_index(level);
+  const double kn = i == 0 ? 2e6 : i == 1 ? 2e5 : 2e4;
+  s.contact.kn = kn;
+  s.contact.gamma_n = 50.0 * std::sqrt(kn / 2e6);  // e = exp(-gamma_n t_c / 2) stays that of the paper
+  s.dt.reset();                                     // the automatic step t_c / 50
+  if (i >= level_index("short_column")) s.silo.fill_height = std::min(s.silo.fill_height, ladder.short_column);
+  if (i >= level_index("disks_2d")) s.silo.geometry.thickness = 0.0;
+  s.validate();
+  return s;
+}
+
+// ------------------------------------------------------------ measuring one run
+
+nlohmann::json measure_run(const std::string& dir, double window) {
+  const fs::path d(dir);
+  std::ifstream in(d / "summary.json");
+  if (!in) throw InputError(fmt::format("{}: no summary.json (the run has not finished)", dir));
+  nlohmann::json s;
+  in >> s;
+  nlohmann::json m = nlohmann::json::object();
+  const double L = s["scene"]["silo"]["width"].get<double>();
+  const bool kinematic = s.value("model", "dem") == "kinematic";
+  double per_area = 0.0;  // grains per d^2 of the x-z plane
+  if (kinematic) {
+    per_area = s["kinematic"]["grains_per_area"].get<double>();
+  } else {
+    const double h = s["fill"]["surface_height"].get<double>();
+    per_area = s["grains"].get<double>() / (L * h);
+  }
+  double total = 0.0;
+  for (const auto& w : s["flow_rate"]) total += w.get<double>();
+  m["flow_rate"] = total / per_area;
+  m["grains_per_area"] = per_area;
+  const double t_end = s["t_end"].get<double>();
+  const int orifices = s["orifices"].get<int>();
+  const double jams = s.value("jams", 0.0);
+  if (t_end > 0) m["jam_rate"] = jams / (orifices * t_end);
+  if (jams > 0) {
+    double exits = 0.0;
+    std::ifstream ef(d / "efflux.csv");
+    std::string line;
+    std::getline(ef, line);
+    while (std::getline(ef, line)) exits += line.empty() ? 0 : 1;
+    m["avalanche"] = exits / jams;
+  }
+  // Seconds of CPU per d of mean drop (the discharge only) and the fill's.
+  const double drop = s["drop"].get<double>();
+  const double cpu = s["wall_s"].get<double>() * s.value("threads", 1);
+  if (drop > 0) m["cost_per_drop"] = cpu / drop;
+  m["fill_s"] = s.contains("fill") ? s["fill"].value("wall_s", 0.0) : 0.0;
+  m["drop"] = drop;
+
+  std::ifstream mix(d / "mixing.csv");
+  if (mix && window > 0.0) {
+    std::string line;
+    std::getline(mix, line);
+    std::vector<double> dr, M;
+    while (std::getline(mix, line)) {
+      double t, x, y;
+      if (std::sscanf(line.c_str(), "%lf,%lf,%lf", &t, &x, &y) == 3) dr.push_back(x), M.push_back(y);
+    }
+    if (!dr.empty() && dr.back() >= 0.98 * window) {
+      // Piecewise-linear M(drop), averaged over [a, b] on a fine grid.
+      auto at = [&](double x) {
+        const auto it = std::lower_bound(dr.begin(), dr.end(), x);
+        if (it == dr.begin()) return M.front();
+        if (it == dr.end()) return M.back();
+        const std::size_t j = static_cast<std::size_t>(it - dr.begin());
+        const double f = (x - dr[j - 1]) / std::max(dr[j] - dr[j - 1], 1e-12);
+        return M[j - 1] + f * (M[j] - M[j - 1]);
+      };
+      auto mean = [&](double a, double b) {
+        const int n = 400;
+        double sum = 0.0;
+        for (int k = 0; k < n; ++k) sum += at(a + (k + 0.5) * (b - a) / n);
+        return sum / n;
+      };
+      m["M_mean"] = mean(0.0, window);
+      m["M_end"] = mean(0.8 * window, window);
+    }
+  }
+  return m;
+}
+
+// ------------------------------------------------------------ the study
+
+void FidelityDef::validate() const {
+  if (scene.empty()) throw InputError("fidelity: give the scene: jamix fidelity SCENE.toml --out DIR");
+  if (out.empty()) throw InputError("fidelity: --out DIR is required");
+  if (seeds.empty()) throw InputError("fidelity: --seeds needs at least one seed");
+  for (const auto& l : levels)
+    if (level_index(l) < 0) throw InputError(fmt::format("fidelity: --levels names '{}'; levels: {}", l, level_list()));
+  if (!(budget_s > 0.0)) throw InputError(fmt::format("fidelity: --budget {}: must be positive seconds", budget_s));
+  if (!(speed > 0.0)) throw InputError(fmt::format("fidelity: --speed {}: must be positive grain-steps/s", speed));
+  if (!(ladder.short_column >= 4.0))
+    throw InputError(fmt::format("fidelity: --short-column {}: must be >= 4 d", ladder.short_column));
+  if (shard_count < 1 || shard_index < 0 || shard_index >= shard_count)
+    throw InputError(fmt::format("fidelity: --shard {}/{}: need 0 <= i < n", shard_index, shard_count));
+}
+
+namespace {
+
+struct Stat {
+  double mean = 0.0, se = 0.0;
+  int n = 0;
+  bool has_se() const { return n >= 2; }
+};
+
+Stat stat_of(const std::vector<double>& v) {
+  Stat s;
+  s.n = static_cast<int>(v.size());
+  if (v.empty()) return s;
+  s.mean = std::accumulate(v.begin(), v.end(), 0.0) / s.n;
+  if (s.n >= 2) {
+    double ss = 0.0;
+    for (double x : v) ss += (x - s.mean) * (x - s.mean);
+    s.se = std::sqrt(ss / (s.n - 1) / s.n);
+  }
+  return s;
+}
+
+std::string seed_dir(const FidelityDef& def, const std::string& level, std::uint64_t seed) {
+  return (fs::path(def.out) / level / fmt::format("seed{}", seed)).string();
+}
+
+bool finished(const std::string& dir) { return fs::exists(fs::path(dir) / "summary.json"); }
+
+/// Estimated CPU seconds of one run of `s` on the DEM engine.
+}  // namespace
+
+double estimated_cpu_seconds(const Scene& s, double speed) {
+  const auto& g = s.silo.geometry;
+  const double n = default_grains_per_area(s);
+  const double grains = n * g.width() * s.silo.fill_height;
+  double duration = 0.0;
+  if (s.duration) {
+    duration = *s.duration;
+  } else {
+    const double drop = s.drop ? *s.drop : s.protocol.switches * s.protocol.T;
+    const double drop_rate = g.orifices * beverloo_area_flux(g.orifice_width) / g.width();  // [d/tau]
+    duration = drop_rate > 0 ? drop / drop_rate : 1e9;
+  }
+  return grains * (duration / s.time_step()) / speed;
+}
+
+namespace {
+
+/// Fits the kinematic model to the reference runs: density, flow rate per
+/// orifice, and (when they jammed) the Markov rates.
+Scene fit_kinematic(const Scene& base, const FidelityDef& def, const std::string& reference,
+                    const std::vector<std::string>& ref_dirs, nlohmann::json& fit, std::ostream& log) {
+  Scene s = scene_at_level(base, "kinematic", def.ladder);
+  const int n_o = base.silo.geometry.orifices;
+  std::vector<double> per_area, flow(n_o, 0.0);
+  long jams = 0;
+  for (const auto& dir : ref_dirs) {
+    std::ifstream in(fs::path(dir) / "summary.json");
+    nlohmann::json sm;
+    in >> sm;
+    const double L = sm["scene"]["silo"]["width"].get<double>();
+    const double n = sm["grains"].get<double>() / (L * sm["fill"]["surface_height"].get<double>());
+    per_area.push_back(n);
+    // Flow while flowing: the reference's rate per area, at the kinematic column's density.
+    for (int k = 0; k < n_o; ++k) flow[k] += sm["flow_rate"][k].get<double>() / n;
+    jams += sm.value("jams", 0L);
+  }
+  const double n = stat_of(per_area).mean;
+  // The kinematic column has the geometry of the scene (thickness included); a
+  // 2D reference is not used for the fit (fidelity_study picks the best level).
+  s.kinematic.grains_per_area = n;
+  s.kinematic.flow_rate.clear();
+  for (int k = 0; k < n_o; ++k) s.kinematic.flow_rate.push_back(flow[k] / ref_dirs.size() * n);
+  fit = {{"from", reference}, {"runs", ref_dirs.size()}, {"grains_per_area", n},
+         {"flow_rate", s.kinematic.flow_rate}, {"diffusion_length", s.kinematic.diffusion_length},
+         {"grain_diffusion", s.kinematic.grain_diffusion},
+         {"geometry", base.to_json()["silo"]}};
+  if (jams > 0) {
+    std::vector<arches::RunRecord> records;
+    for (const auto& dir : ref_dirs) records.push_back(arches::read_run_dir(dir));
+    const arches::JamStatistics stats = arches::analyze_runs(records);
+    const std::string kdir = (fs::path(def.out) / "kinematic").string();
+    fs::create_directories(kdir);
+    const std::string file = (fs::path(kdir) / "markov_rates.json").string();
+    std::ofstream(file) << stats.markov.dump(2) << "\n";
+    s.kinematic.markov_rates = file;
+    fit["markov_rates"] = file;
+  }
+  log << fmt::format("jamix fidelity: kinematic model fitted to {} ({} runs): {:.3f} grains/d^2, W = {} grains/tau{}\n",
+                     reference, ref_dirs.size(), n, fmt::join(s.kinematic.flow_rate, ", "),
+                     jams > 0 ? ", Markov rates from their jams" : ", no jams seen (the orifices never jam)");
+  return s;
+}
+
+std::string fmt_value(double v) {
+  if (v == 0.0) return "0";
+  const double a = std::fabs(v);
+  return a >= 100 ? fmt::format("{:.0f}", v) : a >= 1 ? fmt::format("{:.3g}", v) : fmt::format("{:.3g}", v);
+}
+
+void write_table(const FidelityDef& def, const nlohmann::json& table) {
+  std::ofstream(fs::path(def.out) / "fidelity.json") << table.dump(2) << "\n";
+  std::ostringstream md;
+  md << fmt::format("# Fidelity ladder: {}\n\nReference: **{}** (the most faithful level that ran). Errors are level "
+                    "minus reference (relative for flow_rate and avalanche), +- their standard uncertainty from "
+                    "the spread over seeds. Cost: CPU seconds per d of mean drop (discharge), +- its standard error.\n\n",
+                    table["scene"].get<std::string>(), table["reference"].get<std::string>());
+  const auto& obs = fidelity_observables();
+  md << "| level | runs | cost [s/d] | fill [s] |";
+  for (const auto& o : obs) md << " " << o << " |";
+  md << "\n|---|---|---|---|";
+  for (std::size_t k = 0; k < obs.size(); ++k) md << "---|";
+  md << "\n";
+  for (const auto& l : table["levels"]) {
+    if (l["status"] != "ran") {
+      md << fmt::format("| {} | skipped: {} |\n", l["name"].get<std::string>(), l["why"].get<std::string>());
+      continue;
+    }
+    md << fmt::format("| {} | {} | {} +- {} | {} |", l["name"].get<std::string>(), l["runs"].get<int>(),
+                      fmt_value(l["cost_per_drop"]["value"]), fmt_value(l["cost_per_drop"]["err"]),
+                      fmt_value(l["fill_s"]));
+    for (const auto& o : obs) {
+      const auto& e = l["observables"];
+      if (!e.contains(o) || e[o]["value"].is_null()) {
+        md << " - |";
+        continue;
+      }
+      const auto& v = e[o];
+      std::string cell = fmt_value(v["value"]);
+      if (!v["error"].is_null())
+        cell += fmt::format(" ({}{}{})", v["error"].get<double>() >= 0 ? "+" : "", fmt_value(v["error"]),
+                            v["error_err"].is_null() ? "" : " +- " + fmt_value(v["error_err"]));
+      md << " " << cell << " |";
+    }
+    md << "\n";
+  }
+  md << "\nValues are the level's own means over its seeds; in brackets the error against the reference.\n";
+  std::ofstream(fs::path(def.out) / "fidelity.md") << md.str();
+
+  // Error against cost, one series per observable.
+  LinePlot plot;
+  plot.title = "fidelity ladder: |error| against cost";
+  plot.x_axis = {"CPU seconds per d of mean drop", std::nullopt, std::nullopt, true};
+  plot.y_axis = {"|error| (relative for flow_rate)", std::nullopt, std::nullopt, true};
+  plot.legend_corner = LegendCorner::BottomLeft;
+  const Rgb colors[] = {{31, 119, 180}, {214, 39, 40}, {44, 160, 44}, {148, 103, 189}, {255, 127, 14}, {140, 86, 75}};
+  int c = 0, added = 0;
+  for (const auto& o : obs) {
+    Series s;
+    s.label = o;
+    s.color = colors[c++ % 6];
+    s.marker = Marker::Circle;
+    for (const auto& l : table["levels"]) {
+      if (l["status"] != "ran" || l["name"] == table["reference"]) continue;
+      const auto& e = l["observables"];
+      if (!e.contains(o) || e[o]["error"].is_null()) continue;
+      const double err = std::fabs(e[o]["error"].get<double>());
+      const double cost = l["cost_per_drop"]["value"].get<double>();
+      if (err > 0 && cost > 0) s.x.push_back(cost), s.y.push_back(err);
+    }
+    if (!s.x.empty()) plot.add(s), ++added;
+  }
+  if (added) plot.write_png((fs::path(def.out) / "fidelity.png").string());
+}
+
+}  // namespace
+
+int fidelity_study(const FidelityDef& def, std::ostream& log) {
+  def.validate();
+  const Scene base = read_scene_file(def.scene);
+  fs::create_directories(def.out);
+  std::vector<std::string> levels = def.levels;
+  if (levels.empty())
+    for (const auto& l : fidelity_levels()) levels.push_back(l.name);
+  std::sort(levels.begin(), levels.end(), [](const auto& a, const auto& b) { return level_index(a) < level_index(b); });
+
+  struct LevelPlan {
+    std::string name, why_skipped;
+    Scene scene;
+    double estimate_s = 0.0;
+  };
+  std::vector<LevelPlan> plans;
+  for (const auto& name : levels) {
+    LevelPlan p{name, level_not_applicable(base, name, def.ladder), base, 0.0};
+    if (p.why_skipped.empty()) {
+      p.scene = scene_at_level(base, name, def.ladder);
+      if (name == "short_column" && base.silo.fill_height <= def.ladder.short_column)
+        p.why_skipped = fmt::format("the scene's column ({} d) is no taller than the short column ({} d)",
+                                    base.silo.fill_height, def.ladder.short_column);
+    }
+    if (p.why_skipped.empty() && level_index(name) < level_index("kinematic")) {
+      // Estimate from this level's finished runs when there are any.
+      double speed = def.speed;
+      for (std::uint64_t seed : def.seeds) {
+        const std::string dir = seed_dir(def, name, seed);
+        if (!finished(dir)) continue;
+        std::ifstream in(fs::path(dir) / "summary.json");
+        nlohmann::json sm;
+        in >> sm;
+        if (sm.value("grain_steps_per_s", 0.0) > 0) speed = sm["grain_steps_per_s"].get<double>();
+      }
+      p.estimate_s = estimated_cpu_seconds(p.scene, speed);
+      if (p.estimate_s > def.budget_s)
+        p.why_skipped = fmt::format("estimated {:.0f} s per run > --budget {:.0f} s", p.estimate_s, def.budget_s);
+    }
+    plans.push_back(std::move(p));
+  }
+
+  // DEM runs of this shard.
+  if (!def.report_only) {
+    long index = 0;
+    for (const LevelPlan& p : plans) {
+      if (!p.why_skipped.empty() || level_index(p.name) >= level_index("kinematic")) continue;
+      for (std::uint64_t seed : def.seeds) {
+        if (index++ % def.shard_count != def.shard_index) continue;
+        const std::string dir = seed_dir(def, p.name, seed);
+        if (finished(dir)) continue;
+        Scene s = p.scene;
+        s.seed = seed;
+        RunConfig rc = def.run;
+        rc.out = dir;
+        rc.resume = fs::exists(fs::path(dir) / "checkpoint.jck");
+        log << fmt::format("jamix fidelity: {} seed {} (estimated {:.0f} s) -> {}{}\n", p.name, seed, p.estimate_s,
+                           dir, rc.resume ? " (resuming)" : "");
+        fs::create_directories(dir);
+        std::ofstream run_log((fs::path(dir).parent_path() / fmt::format("seed{}.log", seed)).string(), std::ios::app);
+        run_scene(s, rc, run_log);
+      }
+    }
+  }
+
+  // The reference: the most faithful DEM level with every seed finished (else with most).
+  std::string reference;
+  std::vector<std::string> ref_dirs;
+  for (const LevelPlan& p : plans) {
+    if (!p.why_skipped.empty() || level_index(p.name) >= level_index("kinematic")) continue;
+    std::vector<std::string> dirs;
+    for (std::uint64_t seed : def.seeds)
+      if (finished(seed_dir(def, p.name, seed))) dirs.push_back(seed_dir(def, p.name, seed));
+    if (dirs.empty()) continue;
+    reference = p.name, ref_dirs = dirs;
+    break;
+  }
+
+  // The kinematic level: fitted to the reference (never to a 2D one: its density is per area of disks).
+  nlohmann::json kinematic_fit;
+  for (LevelPlan& p : plans) {
+    if (p.name != "kinematic" || !p.why_skipped.empty()) continue;
+    if (reference.empty() || reference == "disks_2d") {
+      p.why_skipped = "no quasi-3D DEM level has finished to fit it to";
+      continue;
+    }
+    p.scene = fit_kinematic(base, def, reference, ref_dirs, kinematic_fit, log);
+    if (def.shard_index != 0 && !def.report_only) continue;
+    for (std::uint64_t seed : def.seeds) {
+      const std::string dir = seed_dir(def, "kinematic", seed);
+      Scene s = p.scene;
+      s.seed = seed;
+      RunConfig rc = def.run;
+      rc.out = dir;
+      rc.quiet = true;
+      std::ofstream run_log((fs::path(def.out) / "kinematic" / fmt::format("seed{}.log", seed)).string());
+      run_kinematic(s, rc, run_log);  // cheap: always rerun, so a new fit is used
+    }
+  }
+
+  // Measure every finished run, then the errors against the reference.
+  // M is compared over the scene's drop, or (a scene run for a duration) over
+  // 95 % of the least drop a reference run reached.
+  double window = base.drop ? *base.drop : 0.0;
+  if (!base.drop && !ref_dirs.empty()) {
+    window = 1e300;
+    for (const auto& dir : ref_dirs) {
+      std::ifstream in(fs::path(dir) / "summary.json");
+      nlohmann::json sm;
+      in >> sm;
+      window = std::min(window, 0.95 * sm["drop"].get<double>());
+    }
+  }
+  std::map<std::string, std::map<std::string, std::vector<double>>> values;  // level -> observable -> per seed
+  std::map<std::string, int> runs;
+  for (const LevelPlan& p : plans) {
+    if (!p.why_skipped.empty()) continue;
+    for (std::uint64_t seed : def.seeds) {
+      const std::string dir = seed_dir(def, p.name, seed);
+      if (!finished(dir)) continue;
+      const nlohmann::json m = measure_run(dir, window);
+      ++runs[p.name];
+      for (const auto& [k, v] : m.items())
+        if (v.is_number()) values[p.name][k].push_back(v.get<double>());
+    }
+  }
+  nlohmann::json table = {{"model", "jamix.fidelity"},
+                          {"version", 1},
+                          {"scene", def.scene},
+                          {"scene_name", base.name},
+                          {"reference", reference},
+                          {"seeds", def.seeds},
+                          {"short_column", def.ladder.short_column},
+                          {"window_drop", window},
+                          {"kinematic_fit", kinematic_fit},
+                          {"levels", nlohmann::json::array()}};
+  for (const LevelPlan& p : plans) {
+    nlohmann::json l = {{"name", p.name}, {"description", fidelity_levels()[level_index(p.name)].description}};
+    if (!p.why_skipped.empty() || runs[p.name] == 0) {
+      l["status"] = "skipped";
+      l["why"] = !p.why_skipped.empty() ? p.why_skipped : "no run has finished yet";
+      table["levels"].push_back(l);
+      continue;
+    }
+    l["status"] = "ran";
+    l["runs"] = runs[p.name];
+    l["estimated_cpu_s"] = p.estimate_s;
+    const Stat cost = stat_of(values[p.name]["cost_per_drop"]);
+    l["cost_per_drop"] = {{"value", cost.mean}, {"err", cost.has_se() ? nlohmann::json(cost.se) : nlohmann::json()}};
+    l["fill_s"] = stat_of(values[p.name]["fill_s"]).mean;
+    nlohmann::json obs = nlohmann::json::object();
+    for (const std::string& o : fidelity_observables()) {
+      const auto& v = values[p.name][o];
+      if (v.empty()) continue;
+      const Stat s = stat_of(v);
+      nlohmann::json e = {{"value", s.mean},
+                          {"err", s.has_se() ? nlohmann::json(s.se) : nlohmann::json()},
+                          {"runs", s.n},
+                          {"error", nullptr},
+                          {"error_err", nullptr}};
+      const auto& rv = values[reference][o];
+      if (!rv.empty()) {
+        const Stat r = stat_of(rv);
+        const bool rel = relative_error(o);
+        if (!rel || r.mean != 0.0) {
+          const double scale = rel ? std::fabs(r.mean) : 1.0;
+          e["error"] = (s.mean - r.mean) / scale;
+          if (s.has_se() && r.has_se()) e["error_err"] = std::hypot(s.se, r.se) / scale;
+          if (p.name == reference) e["error_err"] = 0.0;
+        }
+      }
+      obs[o] = e;
+    }
+    l["observables"] = obs;
+    table["levels"].push_back(l);
+  }
+  write_table(def, table);
+  log << fmt::format("jamix fidelity: reference {}; wrote {}/fidelity.json, fidelity.md, fidelity.png\n",
+                     reference.empty() ? "(none yet)" : reference, def.out);
+  return 0;
+}
+
+// ------------------------------------------------------------ choosing
+
+FidelityChoice choose_fidelity(const Scene& scene, const nlohmann::json& table, const LadderDef& ladder) {
+  if (!table.contains("levels") || table["levels"].empty() || table.value("reference", "").empty())
+    throw InputError("fidelity table: no measured levels (run jamix fidelity first)");
+  const std::string reference = table["reference"];
+  std::vector<std::pair<std::string, double>> tolerances;
+  const auto wanted = requested(scene);
+  for (const auto& [name, tol] : scene.observe.tolerance)
+    if (std::find(wanted.begin(), wanted.end(), name) != wanted.end()) tolerances.emplace_back(name, tol);
+  if (tolerances.empty())
+    return {reference, fmt::format("no tolerance is given for an observed quantity ([observe.tolerance]): the "
+                                   "reference level of the table, {}",
+                                   reference)};
+  struct Candidate {
+    std::string name;
+    double cost;
+    const nlohmann::json* level;
+  };
+  std::vector<Candidate> c;
+  for (const auto& l : table["levels"])
+    if (l["status"] == "ran") c.push_back({l["name"], l["cost_per_drop"]["value"].get<double>(), &l});
+  std::sort(c.begin(), c.end(), [](const auto& a, const auto& b) { return a.cost < b.cost; });
+  std::string rejected;
+  for (const Candidate& k : c) {
+    if (k.name == reference)
+      return {reference, fmt::format("every cheaper level misses a tolerance ({}); {} is the reference", rejected,
+                                     reference)};
+    if (const std::string why = level_not_applicable(scene, k.name, ladder); !why.empty()) {
+      rejected += fmt::format("{}{}: {}", rejected.empty() ? "" : "; ", k.name, why);
+      continue;
+    }
+    std::string fails, passes;
+    for (const auto& [name, tol] : tolerances) {
+      const auto& o = (*k.level)["observables"];
+      if (!o.contains(name) || o[name]["error"].is_null()) {
+        fails += fmt::format("{}{} not measured", fails.empty() ? "" : ", ", name);
+        continue;
+      }
+      const double e = std::fabs(o[name]["error"].get<double>());
+      if (o[name]["error_err"].is_null()) {
+        fails += fmt::format("{}{} error {:.3g} has no uncertainty (one seed)", fails.empty() ? "" : ", ", name, e);
+        continue;
+      }
+      const double bound = e + 2.0 * o[name]["error_err"].get<double>();
+      if (bound <= tol)
+        passes += fmt::format("{}{}: |{:.3g}| + 2 x {:.3g} <= {}", passes.empty() ? "" : ", ", name, e,
+                              o[name]["error_err"].get<double>(), tol);
+      else
+        fails += fmt::format("{}{}: |{:.3g}| + 2 x {:.3g} > {}", fails.empty() ? "" : ", ", name, e,
+                             o[name]["error_err"].get<double>(), tol);
+    }
+    if (fails.empty())
+      return {k.name, fmt::format("the cheapest level within tolerance ({:.3g} CPU s per d of drop): {}{}", k.cost,
+                                  passes, rejected.empty() ? "" : "; cheaper ones rejected: " + rejected)};
+    rejected += fmt::format("{}{}: {}", rejected.empty() ? "" : "; ", k.name, fails);
+  }
+  return {reference, "the reference level (" + rejected + ")"};
+}
+
+Scene resolve_fidelity(const Scene& scene, std::ostream& log) {
+  if (scene.fidelity == "scene") return scene;
+  std::string level = scene.fidelity;
+  nlohmann::json table;
+  if (!scene.fidelity_table.empty()) {
+    std::ifstream in(scene.fidelity_table);
+    if (!in) throw InputError(fmt::format("fidelity_table = \"{}\": cannot open it (write one with jamix fidelity)",
+                                          scene.fidelity_table));
+    try {
+      in >> table;
+    } catch (const std::exception& e) {
+      throw InputError(fmt::format("fidelity_table = \"{}\": not JSON ({})", scene.fidelity_table, e.what()));
+    }
+    if (table.value("model", "") != "jamix.fidelity")
+      throw InputError(fmt::format("fidelity_table = \"{}\": not a fidelity.json of jamix fidelity", scene.fidelity_table));
+  }
+  LadderDef ladder;
+  if (table.contains("short_column")) ladder.short_column = table["short_column"].get<double>();
+  if (level == "auto") {
+    if (table.is_null())
+      throw InputError("fidelity = \"auto\" needs fidelity_table: the fidelity.json a `jamix fidelity` run wrote");
+    const FidelityChoice choice = choose_fidelity(scene, table, ladder);
+    log << fmt::format("jamix: fidelity \"auto\" chose {}: {} (table {})\n", choice.level, choice.why,
+                       scene.fidelity_table);
+    level = choice.level;
+  }
+  Scene s = scene_at_level(scene, level, ladder);
+  // The kinematic level takes the table's fit when the geometry is the one it was fitted on.
+  if (level == "kinematic" && table.contains("kinematic_fit") && !table["kinematic_fit"].is_null() &&
+      table["kinematic_fit"].contains("geometry") && table["kinematic_fit"]["geometry"] == scene.to_json()["silo"]) {
+    const auto& f = table["kinematic_fit"];
+    s.kinematic.grains_per_area = f["grains_per_area"];
+    s.kinematic.flow_rate = f["flow_rate"].get<std::vector<double>>();
+    if (f.contains("markov_rates")) s.kinematic.markov_rates = f["markov_rates"];
+    log << "jamix: kinematic model parameters from the table's fit\n";
+  }
+  return s;
+}
+
+int plan_command(const Scene& scene, std::ostream& out) {
+  std::ostringstream why;
+  const Scene s = resolve_fidelity(scene, why);
+  const bool multipass = s.run.feed == dem::FeedMode::Multipass;
+  out << fmt::format("scene {}: fidelity \"{}\" -> {}\n", scene.source, scene.fidelity,
+                     s.fidelity == "scene" ? "the scene as written" : "level " + s.fidelity);
+  if (!why.str().empty()) out << why.str();
+  if (s.fidelity != "scene" && s.fidelity != "auto") {
+    const int i = level_index(s.fidelity);
+    out << "  level: " << fidelity_levels()[i].description << "\n";
+  }
+  out << fmt::format("  model: {}\n", s.fidelity == "kinematic"
+                                          ? "kinematic (no contacts)"
+                                          : fmt::format("DEM, k_n = {:g}, gamma_n = {:.4g}, dt = {:.3g} tau, column {} d, {}",
+                                                        s.contact.kn, s.contact.gamma_n, s.time_step(),
+                                                        s.silo.fill_height,
+                                                        s.silo.geometry.is_2d() ? "2D disks" : fmt::format("thickness {} d", s.silo.geometry.thickness)));
+  out << fmt::format("  computes: flow per orifice (efflux.csv); jam/unjam events: {}; mixing boxes: {}; pass "
+                     "records: {}; snapshots and pictures: {}\n",
+                     s.observe.events ? (s.fidelity == "kinematic" ? "yes (Markov chain)" : "yes (arch graphs over quiet orifices)") : "no (no arch graphs)",
+                     s.observe.mixing ? fmt::format("yes, at {} d", fmt::join(s.mixing.heights, ", ")) : "no",
+                     multipass && s.observe.passes ? "yes" : multipass ? "no (observe.passes = false)" : "no (not multipass)",
+                     s.observe.snapshots && s.fidelity != "kinematic" ? "yes" : "no");
+  if (s.fidelity != "kinematic")
+    out << fmt::format("  estimated cost: {:.0f} CPU s at 3e6 grain-steps/s (the discharge; the fill comes on top)\n",
+                       estimated_cpu_seconds(s));
+  return 0;
+}
+
+int run_resolved(const Scene& scene, const RunConfig& config, std::ostream& log) {
+  if (scene.fidelity == "kinematic") return run_kinematic(scene, config, log);
+  return run_scene(scene, config, log);
+}
+
+}  // namespace jamix::study

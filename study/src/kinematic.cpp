@@ -1,0 +1,488 @@
+#include "jamix/study/kinematic.hpp"
+
+#include <fmt/format.h>
+
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+#include <filesystem>
+#include <fstream>
+#include <nlohmann/json.hpp>
+#include <numbers>
+#include <ostream>
+
+#include "jamix/dem/errors.hpp"
+#include "jamix/dem/silo_builder.hpp"
+#include "jamix/study/flow.hpp"
+#include "jamix/study/mixing.hpp"
+#include "jamix/study/progress.hpp"
+#include "jamix/study/protocol.hpp"
+#include "recorder.hpp"
+
+namespace jamix::study {
+
+namespace fs = std::filesystem;
+
+// ---------------------------------------------------------------- the field
+
+KinematicField::KinematicField(const dem::SiloGeometry& geometry, double height, double diffusion_length,
+                               double cell)
+    : g_(geometry), height_(height), B_(diffusion_length), cell_(cell) {
+  geometry.validate();
+  if (!(B_ > 0.0) || !std::isfinite(B_))
+    throw InputError(fmt::format("kinematic.diffusion_length = {}: must be a positive length in d (2 to 3 d "
+                                 "in Nedderman & Tuzun's hoppers)",
+                                 B_));
+  if (!(cell_ > 0.0) || cell_ > 2.0)
+    throw InputError(fmt::format("kinematic.cell = {}: must lie in (0, 2] d", cell_));
+  if (!(height_ > 0.0)) throw InputError(fmt::format("kinematic model: column height {} d must be positive", height_));
+  z0_ = g_.orifice_width * g_.orifice_width / (24.0 * B_);
+  // Images: enough periodic repeats of the mirrored pair that the widest
+  // Gaussian (at the top of the column) is summed to 1e-12.
+  const double sigma_top = std::sqrt(2.0 * B_ * (height_ + 1.0 + z0_));
+  images_ = 1 + static_cast<int>(std::ceil(8.0 * sigma_top / (2.0 * g_.width())));
+  nx_ = static_cast<int>(std::ceil(g_.width() / cell_)) + 1;
+  nz_ = static_cast<int>(std::ceil((height_ + 1.0) / cell_)) + 1;
+  const int n = g_.orifices;
+  unit_u_.assign(n, std::vector<float>(static_cast<std::size_t>(nx_) * nz_));
+  unit_v_ = unit_u_;
+  for (int k = 0; k < n; ++k)
+    for (int j = 0; j < nz_; ++j)
+      for (int i = 0; i < nx_; ++i) {
+        const auto [u, v] = unit_velocity(k, std::min(i * cell_, g_.width()), j * cell_);
+        unit_u_[k][static_cast<std::size_t>(j) * nx_ + i] = static_cast<float>(u);
+        unit_v_[k][static_cast<std::size_t>(j) * nx_ + i] = static_cast<float>(v);
+      }
+  set_fluxes(std::vector<double>(n, 0.0));
+}
+
+std::pair<double, double> KinematicField::unit_velocity(int k, double x, double z) const {
+  const double L = g_.width(), xk = g_.orifice_center(k + 1);
+  const double h = std::max(z, 0.0) + z0_;
+  const double norm = 1.0 / std::sqrt(4.0 * std::numbers::pi * B_ * h);
+  double u = 0.0, v = 0.0;
+  for (int m = -images_; m <= images_; ++m)
+    for (double source : {xk + 2.0 * m * L, -xk + 2.0 * m * L}) {
+      const double s = x - source;
+      const double G = norm * std::exp(-s * s / (4.0 * B_ * h));
+      v += G;
+      u -= s / (2.0 * h) * G;
+    }
+  return {u, v};
+}
+
+void KinematicField::set_fluxes(const std::vector<double>& q) {
+  if (q.size() != static_cast<std::size_t>(g_.orifices))
+    throw InputError(fmt::format("kinematic model: {} fluxes for {} orifices", q.size(), g_.orifices));
+  if (q == q_ && !u_.empty()) return;
+  q_ = q;
+  u_.assign(unit_u_[0].size(), 0.0f);
+  v_.assign(unit_v_[0].size(), 0.0f);
+  for (std::size_t k = 0; k < q.size(); ++k) {
+    if (q[k] == 0.0) continue;
+    const float w = static_cast<float>(q[k]);
+    for (std::size_t c = 0; c < u_.size(); ++c) u_[c] += w * unit_u_[k][c], v_[c] += w * unit_v_[k][c];
+  }
+}
+
+std::pair<double, double> KinematicField::velocity(double x, double z) const {
+  const double fx = std::clamp(x / cell_, 0.0, nx_ - 1.000001), fz = std::clamp(z / cell_, 0.0, nz_ - 1.000001);
+  const int i = static_cast<int>(fx), j = static_cast<int>(fz);
+  const double a = fx - i, b = fz - j;
+  const std::size_t c = static_cast<std::size_t>(j) * nx_ + i;
+  auto lerp = [&](const std::vector<float>& f) {
+    return (1 - b) * ((1 - a) * f[c] + a * f[c + 1]) + b * ((1 - a) * f[c + nx_] + a * f[c + nx_ + 1]);
+  };
+  return {lerp(u_), lerp(v_)};
+}
+
+std::pair<double, double> KinematicField::velocity_exact(double x, double z) const {
+  double u = 0.0, v = 0.0;
+  for (int k = 0; k < g_.orifices; ++k) {
+    if (q_[k] == 0.0) continue;
+    const auto [uk, vk] = unit_velocity(k, x, z);
+    u += q_[k] * uk, v += q_[k] * vk;
+  }
+  return {u, v};
+}
+
+// ------------------------------------------------------------ defaults
+
+double default_grains_per_area(const Scene& scene) {
+  const double p = scene.silo.polydispersity;
+  if (scene.silo.geometry.is_2d()) {
+    // Disks: packing fraction 0.82, <d^2> = 1 + p^2/3 for d uniform in [1-p, 1+p].
+    return 0.82 / (std::numbers::pi / 4.0 * (1.0 + p * p / 3.0));
+  }
+  // Spheres across the thickness: packing fraction 0.6, <d^3> = 1 + p^2.
+  return 0.6 * scene.silo.geometry.thickness / (std::numbers::pi / 6.0 * (1.0 + p * p));
+}
+
+double beverloo_area_flux(double D) {
+  // docs/validation.md: W = 3.24 (D - 1.21 d)^(3/2) grains/tau for the 3 d thick
+  // slot at k_n = 2e5 (D = 3..6 d), divided by the grains per d^2 of that slot
+  // (packing fraction 0.6, polydispersity 0.15: 3.37 per d^2).
+  constexpr double C = 3.24, k = 1.21;
+  const double per_area = 0.6 * 3.0 / (std::numbers::pi / 6.0 * (1.0 + 0.15 * 0.15));
+  return D > k ? C * std::pow(D - k, 1.5) / per_area : 0.0;
+}
+
+// ------------------------------------------------------------ the run
+
+namespace {
+
+using Clock = std::chrono::steady_clock;
+
+/// Pooled jam / unjam rates [1/tau] by the number of adjacent orifices flowing (0, 1, 2).
+struct MarkovRates {
+  double jam[3] = {0, 0, 0}, unjam[3] = {0, 0, 0};
+  bool any = false;
+};
+
+MarkovRates read_markov(const std::string& file) {
+  MarkovRates r;
+  if (file.empty()) return r;
+  std::ifstream in(file);
+  if (!in) throw InputError(fmt::format("kinematic.markov_rates = \"{}\": cannot open it (write one with jamix jamstats)", file));
+  nlohmann::json j;
+  try {
+    in >> j;
+  } catch (const std::exception& e) {
+    throw InputError(fmt::format("kinematic.markov_rates = \"{}\": not JSON ({})", file, e.what()));
+  }
+  if (j.value("model", "") != "jamix.markov_jamming" || !j.contains("pooled"))
+    throw InputError(fmt::format("kinematic.markov_rates = \"{}\": not a markov_rates.json of jamix jamstats "
+                                 "(needs \"model\": \"jamix.markov_jamming\" and \"pooled\")",
+                                 file));
+  // A condition never observed (rate null) takes the rate pooled over all conditions.
+  for (const char* kind : {"jam", "unjam"}) {
+    double events = 0, exposure = 0;
+    for (const auto& row : j["pooled"][kind]) events += row.value("events", 0.0), exposure += row.value("exposure", 0.0);
+    const double all = exposure > 0 ? events / exposure : 0.0;
+    double* out = std::string(kind) == "jam" ? r.jam : r.unjam;
+    for (int m = 0; m < 3; ++m) out[m] = all;
+    for (const auto& row : j["pooled"][kind]) {
+      const int m = row.value("neighbours_flowing", -1);
+      if (m >= 0 && m < 3 && row.contains("rate") && row["rate"].is_number()) out[m] = row["rate"].get<double>();
+    }
+  }
+  r.any = true;
+  return r;
+}
+
+struct Point {
+  double x, z;
+  std::int64_t id;
+  int color;
+};
+
+class KinematicRun final : public Valves {
+ public:
+  KinematicRun(const Scene& scene, const RunConfig& config, std::ostream& log)
+      : scene_(scene), config_(config), log_(log), g_(scene.silo.geometry), rng_(scene.seed) {}
+
+  void close_orifice(int k) override { set_valve(k, false); }
+  void open_orifice(int k) override { set_valve(k, true); }
+
+  int run();
+
+ private:
+  std::string path(const std::string& name) const { return (fs::path(config_.out) / name).string(); }
+  void set_valve(int k, bool open);
+  void update_fluxes();
+  void step(double dt);
+  void markov_step(double dt);
+  void write_mixing_row();
+
+  const Scene& scene_;
+  RunConfig config_;
+  std::ostream& log_;
+  dem::SiloGeometry g_;
+  std::mt19937_64 rng_;
+  std::normal_distribution<double> normal_{0.0, 1.0};
+  std::uniform_real_distribution<double> uniform_{0.0, 1.0};
+
+  std::unique_ptr<KinematicField> field_;
+  std::vector<Point> points_;
+  std::vector<double> flow_rate_;       // [grains/tau] per orifice while flowing
+  std::vector<bool> valve_open_, chain_flowing_;
+  MarkovRates markov_;
+  double n_ = 0.0;                      // grains per d^2
+  double height_ = 0.0;                 // [d] column top
+  double t_ = 0.0, drop_ = 0.0, vz_integral_ = 0.0;
+  std::int64_t next_id_ = 0;
+  std::uint64_t steps_ = 0;
+  std::unique_ptr<Recorder> recorder_;
+  std::unique_ptr<MixingMeter> mixer_;
+  RecordFile mixing_file_;
+  long next_mixing_k_ = 0;
+};
+
+void KinematicRun::set_valve(int k, bool open) {
+  if (valve_open_[k - 1] == open) return;
+  valve_open_[k - 1] = open;
+  recorder_->on_valve({t_, k, open, 0});
+  update_fluxes();
+}
+
+void KinematicRun::update_fluxes() {
+  std::vector<double> q(g_.orifices, 0.0);
+  for (int k = 0; k < g_.orifices; ++k)
+    if (valve_open_[k] && chain_flowing_[k]) q[k] = flow_rate_[k] / n_;
+  field_->set_fluxes(q);
+}
+
+void KinematicRun::markov_step(double dt) {
+  if (!markov_.any) return;
+  const int n = g_.orifices;
+  std::vector<bool> next = chain_flowing_;
+  for (int k = 0; k < n; ++k) {
+    if (!valve_open_[k]) continue;
+    int m = 0;  // adjacent orifices open and flowing
+    if (k > 0 && valve_open_[k - 1] && chain_flowing_[k - 1]) ++m;
+    if (k + 1 < n && valve_open_[k + 1] && chain_flowing_[k + 1]) ++m;
+    const double rate = chain_flowing_[k] ? markov_.jam[m] : markov_.unjam[m];
+    if (rate > 0.0 && uniform_(rng_) < -std::expm1(-rate * dt)) next[k] = !chain_flowing_[k];
+  }
+  if (next != chain_flowing_) {
+    chain_flowing_ = next;
+    update_fluxes();
+  }
+}
+
+void KinematicRun::step(double dt) {
+  const double L = g_.width(), half = 0.5 * g_.orifice_width;
+  const double b_p = scene_.kinematic.grain_diffusion;
+  double v_top_sum = 0.0;
+  int v_top_n = 0;
+  std::vector<std::size_t> left;
+  for (std::size_t i = 0; i < points_.size(); ++i) {
+    Point& p = points_[i];
+    const auto [u, v] = field_->velocity(p.x, p.z);
+    const double dz = std::max(v, 0.0) * dt;
+    p.z -= dz;
+    p.x += u * dt + (b_p > 0.0 ? std::sqrt(2.0 * b_p * dz) * normal_(rng_) : 0.0);
+    if (p.x < 0.0) p.x = -p.x;  // the walls are mirrors
+    if (p.x > L) p.x = 2.0 * L - p.x;
+    p.x = std::clamp(p.x, 0.0, L);
+    if (p.z > height_ - 2.0) v_top_sum += v, ++v_top_n;
+    if (p.z >= 0.0) continue;
+    // Below the floor: out through the nearest flowing orifice within a grain of its edge.
+    int best = -1;
+    double best_s = 1e300;
+    for (int k = 0; k < g_.orifices; ++k) {
+      if (field_->fluxes()[k] == 0.0) continue;
+      const double s = std::fabs(p.x - g_.orifice_center(k + 1));
+      if (s < best_s) best_s = s, best = k;
+    }
+    if (best < 0 || best_s > half + 1.0) {
+      p.z = 0.0;  // on the floor
+      continue;
+    }
+    const double xc = g_.orifice_center(best + 1);
+    p.x = std::clamp(p.x, xc - half, xc + half);
+    recorder_->on_efflux({t_ + dt, p.id, best + 1, p.color, p.x});
+    left.push_back(i);
+  }
+  // The feed: the top moves down as a plug; a new grain fills the strip it left.
+  const double v_top = v_top_n ? v_top_sum / v_top_n : 0.0;
+  for (std::size_t i : left) {
+    Point& p = points_[i];
+    const double z = height_ - uniform_(rng_) * std::max(v_top * dt, 1e-6);
+    if (scene_.run.feed == dem::FeedMode::Multipass) {
+      p.x = std::clamp(p.x, 0.0, L), p.z = z;  // the same grain where it left
+      recorder_->on_insert({t_ + dt, p.id, p.color, Vec3(p.x, 0.5 * g_.thickness, p.z), true});
+    } else if (scene_.run.feed == dem::FeedMode::SinglePass) {
+      // A new grain of the same colour, anywhere over its band.
+      const double lo = p.color == 0 ? 0.0 : g_.orifice_center(p.color + 1) - 0.5 * g_.spacing;
+      const double hi = p.color == g_.orifices - 1 ? L : g_.orifice_center(p.color + 1) + 0.5 * g_.spacing;
+      p = {lo + uniform_(rng_) * (hi - lo), z, next_id_++, p.color};
+      recorder_->on_insert({t_ + dt, p.id, p.color, Vec3(p.x, 0.5 * g_.thickness, p.z), false});
+    } else {
+      p.id = -1;  // gone
+    }
+  }
+  if (scene_.run.feed == dem::FeedMode::None)
+    std::erase_if(points_, [](const Point& p) { return p.id < 0; });
+  t_ += dt;
+  ++steps_;
+}
+
+void KinematicRun::write_mixing_row() {
+  std::vector<Vec3> pos(points_.size());
+  std::vector<int> color(points_.size());
+  for (std::size_t i = 0; i < points_.size(); ++i)
+    pos[i] = Vec3(points_[i].x, 0.5 * g_.thickness, points_[i].z), color[i] = points_[i].color;
+  const std::vector<double> M = mixer_->measure(pos, color);
+  std::string row = fmt::format("{:.8g},{:.8g},{:.8g}", t_, drop_, M.at(0));
+  for (double m : M) row += fmt::format(",{:.8g}", m);
+  mixing_file_.write(row + "\n");
+  ++next_mixing_k_;
+}
+
+int KinematicRun::run() {
+  if (config_.out.empty()) throw InputError("--out DIR is required");
+  fs::create_directories(config_.out);
+  const KinematicDef& kd = scene_.kinematic;
+  const int n_o = g_.orifices;
+  if (!(kd.dt > 0.0) || kd.dt > 1.0) throw InputError(fmt::format("kinematic.dt = {}: must lie in (0, 1] tau", kd.dt));
+  if (!(kd.grain_diffusion >= 0.0))
+    throw InputError(fmt::format("kinematic.grain_diffusion = {}: must be >= 0 d", kd.grain_diffusion));
+  if (!(kd.grains_per_area >= 0.0))
+    throw InputError(fmt::format("kinematic.grains_per_area = {}: must be >= 0 (0 = estimate)", kd.grains_per_area));
+  n_ = kd.grains_per_area > 0.0 ? kd.grains_per_area : default_grains_per_area(scene_);
+  if (kd.flow_rate.empty()) {
+    flow_rate_.assign(n_o, beverloo_area_flux(g_.orifice_width) * n_);
+  } else {
+    if (kd.flow_rate.size() != static_cast<std::size_t>(n_o))
+      throw InputError(fmt::format("kinematic.flow_rate has {} values: give one per orifice ({})", kd.flow_rate.size(), n_o));
+    for (double w : kd.flow_rate)
+      if (!(w >= 0.0)) throw InputError(fmt::format("kinematic.flow_rate contains {}: must be >= 0 grains/tau", w));
+    flow_rate_ = kd.flow_rate;
+  }
+  markov_ = read_markov(kd.markov_rates);
+  height_ = scene_.silo.fill_height;
+  field_ = std::make_unique<KinematicField>(g_, height_, kd.diffusion_length, kd.cell);
+
+  // Points on a jittered square lattice of the model's density, coloured by band.
+  const double a = 1.0 / std::sqrt(n_);
+  for (double z = 0.5 * a; z < height_; z += a)
+    for (double x = 0.5 * a; x < g_.width(); x += a) {
+      const double px = std::clamp(x + 0.3 * a * (uniform_(rng_) - 0.5), 0.0, g_.width());
+      const double pz = std::clamp(z + 0.3 * a * (uniform_(rng_) - 0.5), 0.0, height_);
+      points_.push_back({px, pz, next_id_, dem::color_band(g_, px)});
+      ++next_id_;
+    }
+  log_ << fmt::format("jamix: {} (kinematic model): {} orifices (D = {} d, w = {} d), L = {} d, column {} d; {} points "
+                      "({:.3f} per d^2); B = {} d, b_p = {} d; W = {} grains/tau; {}\n",
+                      scene_.name, n_o, g_.orifice_width, g_.spacing, g_.width(), height_, points_.size(), n_,
+                      kd.diffusion_length, kd.grain_diffusion, fmt::join(flow_rate_, ", "),
+                      markov_.any ? "Markov jamming from " + kd.markov_rates : "no jamming");
+
+  const bool passes = scene_.run.feed == dem::FeedMode::Multipass && scene_.observe.passes;
+  recorder_ = std::make_unique<Recorder>(n_o, passes,
+                                         arches::JamDetectorDef{scene_.jamming.jam_time, scene_.jamming.settled_kinetic_energy});
+  recorder_->efflux.create(path("efflux.csv"), "t,id,orifice,color,x_exit\n");
+  recorder_->events.create(path("events.jsonl"), "");
+  if (passes) {
+    recorder_->passes.create(path("passes.csv"), "id,color,t_entry,t_exit,x_entry,x_exit,state,first\n");
+    for (const Point& p : points_) recorder_->entries[p.id] = {p.x, 0.0, true};
+  }
+  valve_open_.assign(n_o, true);
+  chain_flowing_.assign(n_o, true);
+  update_fluxes();
+  if (scene_.observe.mixing) {
+    std::vector<Vec3> pos;
+    std::vector<int> color;
+    for (const Point& p : points_) pos.emplace_back(p.x, 0.5 * g_.thickness, p.z), color.push_back(p.color);
+    mixer_ = std::make_unique<MixingMeter>(
+        MixingMeterDef{scene_.mixing.heights, scene_.mixing.box_height, scene_.mixing.box_width}, g_, pos, color);
+    std::string header = "t,drop,M";
+    for (double h : scene_.mixing.heights) header += fmt::format(",M_z{:g}", h);
+    mixing_file_.create(path("mixing.csv"), header + "\n");
+    write_mixing_row();
+  }
+  Controller controller(scene_.protocol);
+  controller.start(*this);
+
+  const bool by_drop = !scene_.duration && (scene_.drop || scene_.protocol.kind == ProtocolKind::Controlled);
+  const double total = scene_.duration ? *scene_.duration
+                       : scene_.drop   ? *scene_.drop
+                                       : scene_.protocol.switches * scene_.protocol.T;
+  Progress progress("kinematic", total, by_drop ? "d of drop" : "tau");
+  std::string ended_because;
+  auto done = [&] {
+    if (!ended_because.empty()) return true;
+    if (scene_.duration) return t_ + 1e-9 >= *scene_.duration;
+    if (scene_.drop) return drop_ >= *scene_.drop;
+    return controller.finished(drop_);
+  };
+  const double dt = kd.dt;
+  const auto sample_steps = std::max<long>(1, std::lround(scene_.output.sample_every / dt));
+  long next_jam_check_k = 1;
+  const auto t0 = Clock::now();
+  double point_steps = 0.0;
+  while (!done()) {
+    for (long s = 0; s < sample_steps; ++s) {
+      markov_step(dt);
+      point_steps += static_cast<double>(points_.size());
+      step(dt);
+    }
+    // Mean drop: <v> over the points in the silo (the DEM's <-v_z> over grains with z > 0).
+    double vsum = 0.0;
+    for (const Point& p : points_) vsum += std::max(field_->velocity(p.x, p.z).second, 0.0);
+    const double vz = points_.empty() ? 0.0 : vsum / static_cast<double>(points_.size());
+    drop_ += vz * sample_steps * dt;
+    vz_integral_ += vz * sample_steps * dt;
+    controller.update(*this, t_, drop_);
+    if (scene_.observe.events && t_ + 1e-9 >= next_jam_check_k * scene_.jamming.check_every) {
+      recorder_->monitor.advance(t_, [&](int k) {
+        arches::BlockCheck c;
+        c.arch.blocked = !chain_flowing_[k - 1];
+        return c;
+      });
+      recorder_->write_events();
+      ++next_jam_check_k;
+      if (scene_.jamming.stop_when_all_jammed) {
+        bool all = true;
+        for (int k = 1; k <= n_o; ++k) all = all && recorder_->monitor.state(k) == arches::OrificeState::Jammed;
+        if (all) ended_because = fmt::format("every orifice jammed (t = {:.2f} tau): nothing flows any more", t_);
+      }
+    }
+    if (mixer_ && t_ + 1e-9 >= next_mixing_k_ * scene_.mixing.every) write_mixing_row();
+    if (!config_.quiet)
+      progress.update(by_drop ? drop_ : t_, fmt::format("t {:.1f} tau, drop {:.2f} d", t_, drop_));
+    if (points_.empty()) ended_because = "the silo is empty";
+  }
+  const double wall_s = std::chrono::duration<double>(Clock::now() - t0).count();
+  if (!config_.quiet) progress.finish(fmt::format("t {:.1f} tau, drop {:.2f} d", t_, drop_));
+  if (mixer_ && std::fabs(t_ - (next_mixing_k_ - 1) * scene_.mixing.every) > 1e-9) write_mixing_row();
+
+  const nlohmann::json flow = flow_summary(recorder_->exit_times, t_);
+  nlohmann::json summary = {
+      {"jamix_version", "0.1.0"},
+      {"model", "kinematic"},
+      {"scene", scene_.to_json()},
+      {"grains", points_.size()},
+      {"wall_grains", 0},
+      {"steps", steps_},
+      {"dt", dt},
+      {"time", t_},
+      {"drop", drop_},
+      {"mean_vz", t_ > 0 ? vz_integral_ / t_ : 0.0},
+      {"wall_s", wall_s},
+      {"grain_steps_per_s", wall_s > 0 ? point_steps / wall_s : 0.0},
+      {"threads", 1},
+      {"jams", recorder_->jams},
+      {"ended_because", ended_because.empty() ? "planned end" : ended_because},
+      {"t_start", 0.0},
+      {"t_end", t_},
+      {"orifices", n_o},
+      {"kinematic",
+       {{"diffusion_length", kd.diffusion_length}, {"grain_diffusion", kd.grain_diffusion},
+        {"grains_per_area", n_}, {"flow_rate_model", flow_rate_}, {"markov_rates", kd.markov_rates},
+        {"jam_rates", markov_.jam}, {"unjam_rates", markov_.unjam}, {"z0", field_->z0()}}},
+  };
+  summary.update(flow);
+  recorder_->efflux.flush();
+  recorder_->events.flush();
+  if (recorder_->passes.is_open()) recorder_->passes.flush();
+  if (mixing_file_.is_open()) mixing_file_.flush();
+  std::ofstream(path("summary.json")) << summary.dump(2) << "\n";
+  log_ << fmt::format("jamix: kinematic model: {:.1f} tau, mean drop {:.1f} d in {:.2f} s; flow rate per orifice "
+                      "[grains/tau] {}\n",
+                      t_, drop_, wall_s, flow["flow_rate"].dump());
+  if (!ended_because.empty()) log_ << "jamix: the run ended early: " << ended_because << "\n";
+  log_ << fmt::format("jamix: wrote {}/summary.json, efflux.csv, events.jsonl{}{}\n", config_.out,
+                      mixer_ ? ", mixing.csv" : "", passes ? ", passes.csv" : "");
+  return 0;
+}
+
+}  // namespace
+
+int run_kinematic(const Scene& scene, const RunConfig& config, std::ostream& log) {
+  KinematicRun run(scene, config, log);
+  return run.run();
+}
+
+}  // namespace jamix::study

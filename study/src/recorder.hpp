@@ -1,0 +1,99 @@
+#pragma once
+// The run's recorder (private to study/src): what a silo publishes, written
+// to efflux.csv, passes.csv and events.jsonl. Shared by the DEM run
+// (run.cpp) and the kinematic reduced model (kinematic.cpp), so both write
+// the same files with the same meaning.
+
+#include <fmt/format.h>
+
+#include <cstdint>
+#include <map>
+#include <sstream>
+#include <vector>
+
+#include "jamix/arches/events.hpp"
+#include "jamix/arches/jam_monitor.hpp"
+#include "jamix/dem/silo.hpp"
+#include "jamix/study/record_file.hpp"
+
+namespace jamix::study {
+
+/// Records what the silo publishes: efflux rows, multipass passes, and the
+/// event log, which the jam monitor writes (valve events pass through it, so
+/// it knows when an orifice is closed rather than jammed).
+class Recorder : public dem::SiloObserver {
+ public:
+  Recorder(int orifices, bool multipass, const arches::JamDetectorDef& jam)
+      : exit_times(orifices), open_since(orifices, -1.0), monitor(orifices, jam, 0.0), multipass_(multipass) {}
+
+  /// Writes what the monitor has found since the last call; `grains` is added
+  /// to valve events (how many grains the valve froze or released).
+  void write_events(int valve_grains = -1) {
+    for (arches::Event& ev : monitor.take_events()) {
+      if (valve_grains >= 0 && (ev.kind == arches::EventKind::ValveOpen || ev.kind == arches::EventKind::ValveClose))
+        ev.extra["grains"] = valve_grains;
+      if (ev.kind == arches::EventKind::Jam) ++jams;
+      std::ostringstream line;
+      arches::write_event_line(line, ev);
+      events.write(line.str());
+    }
+  }
+
+  void on_efflux(const dem::EffluxEvent& e) override {
+    efflux.write(fmt::format("{:.10g},{},{},{},{:.10g}\n", e.t, e.id, e.orifice, e.color, e.x_exit));
+    exit_times[e.orifice - 1].push_back(e.t);
+    monitor.on_efflux(e.t, e.orifice);
+    write_events();
+    if (!multipass_) return;
+    auto it = entries.find(e.id);
+    if (it == entries.end()) return;
+    passes.write(fmt::format("{},{},{:.10g},{:.10g},{:.10g},{:.10g},{},{}\n", e.id, e.color, it->second.t, e.t,
+                             it->second.x, e.x_exit, state_during(it->second.t, e.t), it->second.first ? 1 : 0));
+    entries.erase(it);
+  }
+  void on_insert(const dem::InsertEvent& e) override {
+    if (multipass_) entries[e.id] = {e.position[0], e.t, false};
+  }
+  void on_valve(const dem::ValveEvent& e) override {
+    monitor.on_valve(e.t, e.orifice, e.open);
+    write_events(e.grains);
+    if (!e.open) {
+      open_since[e.orifice - 1] = e.t;
+    } else if (open_since[e.orifice - 1] >= 0.0) {
+      closures.push_back({e.orifice, open_since[e.orifice - 1], e.t});
+      open_since[e.orifice - 1] = -1.0;
+    }
+  }
+
+  /// Bit k-1 set when orifice k was closed at some time during [t0, t1].
+  std::uint32_t state_during(double t0, double t1) const {
+    std::uint32_t s = 0;
+    for (const Closure& c : closures)
+      if (c.from < t1 && c.to > t0) s |= 1u << (c.orifice - 1);
+    for (std::size_t k = 0; k < open_since.size(); ++k)
+      if (open_since[k] >= 0.0 && open_since[k] < t1) s |= 1u << k;
+    return s;
+  }
+
+  struct Entry {
+    double x, t;
+    bool first;
+  };
+  struct Closure {
+    int orifice;
+    double from, to;
+  };
+
+  RecordFile efflux, events, passes;
+  std::vector<std::vector<double>> exit_times;
+  std::map<std::int64_t, Entry> entries;
+  std::vector<Closure> closures;
+  std::vector<double> open_since;
+  arches::JamMonitor monitor;
+  long jams = 0;
+
+ private:
+  bool multipass_;
+};
+
+}  // namespace jamix::study

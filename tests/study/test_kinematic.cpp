@@ -1,0 +1,223 @@
+// The kinematic reduced model: the velocity field solves the kinematic
+// equations exactly (continuity, flux, walls), the tabulated field matches
+// the formula, a run lets out the flow rate it was given, the Markov chain
+// jams at the rate it was given (seen through the same jam monitor as the
+// DEM), multipass passes chain, and runs repeat by seed.
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <filesystem>
+#include <fstream>
+#include <map>
+#include <nlohmann/json.hpp>
+#include <sstream>
+
+#include "jamix/dem/errors.hpp"
+#include "jamix/study/kinematic.hpp"
+#include "jamix/study/scene.hpp"
+
+namespace {
+
+namespace fs = std::filesystem;
+using namespace jamix::study;
+
+jamix::dem::SiloGeometry three_orifices() {
+  jamix::dem::SiloGeometry g;
+  g.orifices = 3;
+  g.orifice_width = 3.0;
+  g.spacing = 10.0;
+  g.edge = 5.0;
+  g.thickness = 3.0;
+  return g;
+}
+
+TEST(KinematicField, SolvesContinuityAndConservesTheFlux) {
+  KinematicField f(three_orifices(), 16.0, 2.0, 0.25);
+  f.set_fluxes({1.0, 2.5, 0.0});
+  // du/dx - dv/dz = 0 (v is the downward speed): central differences with
+  // h = 1e-4 d; truncation ~ h^2 f''' ~ 1e-8 against |du/dx| ~ 0.1.
+  const double h = 1e-4;
+  for (double x : {1.0, 7.3, 15.0, 22.2, 29.0})
+    for (double z : {0.3, 2.0, 9.0, 15.0}) {
+      const double dudx = (f.velocity_exact(x + h, z).first - f.velocity_exact(x - h, z).first) / (2 * h);
+      const double dvdz = (f.velocity_exact(x, z + h).second - f.velocity_exact(x, z - h).second) / (2 * h);
+      EXPECT_NEAR(dudx - dvdz, 0.0, 1e-6) << "x " << x << " z " << z;
+    }
+  // The flux through every height is sum q = 3.5 d^2/tau (Simpson, 3000
+  // intervals: error << 1e-6 for a Gaussian of width >= 0.9 d).
+  for (double z : {0.0, 1.0, 5.0, 15.9}) {
+    const int n = 3000;
+    const double L = 30.0, dx = L / n;
+    double sum = 0.0;
+    for (int i = 0; i <= n; ++i) {
+      const double w = (i == 0 || i == n) ? 1 : (i % 2 ? 4 : 2);
+      sum += w * f.velocity_exact(i * dx, z).second;
+    }
+    EXPECT_NEAR(sum * dx / 3.0, 3.5, 1e-6) << "z " << z;
+  }
+  // The walls are mirrors: no horizontal velocity on them (images exact to 1e-12).
+  for (double z : {0.5, 8.0, 15.0}) {
+    EXPECT_NEAR(f.velocity_exact(0.0, z).first, 0.0, 1e-12);
+    EXPECT_NEAR(f.velocity_exact(30.0, z).first, 0.0, 1e-12);
+  }
+  // Grains drift towards the flowing orifice: u > 0 left of orifice 2, < 0 right of it, low down.
+  EXPECT_GT(f.velocity_exact(14.0, 1.0).first, 0.0);
+  EXPECT_LT(f.velocity_exact(16.0, 1.0).first, 0.0);
+}
+
+TEST(KinematicField, TableMatchesTheFormula) {
+  KinematicField f(three_orifices(), 16.0, 2.0, 0.25);
+  f.set_fluxes({2.0, 2.0, 2.0});
+  const double vmax = f.velocity_exact(5.0, 0.0).second;
+  double worst = 0.0;
+  for (double x = 0.05; x < 30.0; x += 0.37)
+    for (double z = 1.0; z < 16.0; z += 0.41) {
+      const auto a = f.velocity(x, z), b = f.velocity_exact(x, z);
+      worst = std::max({worst, std::fabs(a.first - b.first), std::fabs(a.second - b.second)});
+    }
+  // Bilinear interpolation on a 0.25 d grid: error ~ cell^2 / 8 |v''| ~ 1 % of v_max above z = 1 d.
+  EXPECT_LT(worst, 0.01 * vmax) << "worst " << worst << " of v_max " << vmax;
+}
+
+TEST(KinematicField, RefusesABadDiffusionLength) {
+  try {
+    KinematicField f(three_orifices(), 16.0, -1.0, 0.25);
+    FAIL() << "no error";
+  } catch (const jamix::InputError& e) {
+    EXPECT_NE(std::string(e.what()).find("kinematic.diffusion_length = -1"), std::string::npos) << e.what();
+  }
+}
+
+const std::string kScene = R"(name = "kin"
+seed = 5
+fidelity = "kinematic"
+[silo]
+orifices = 3
+orifice_width = 3.0
+spacing = 10.0
+edge = 5.0
+thickness = 3.0
+fill_height = 16.0
+feed = "single-pass"
+[integration]
+duration = 200.0
+[protocol]
+kind = "open"
+[mixing]
+heights = [4.0]
+box_width = 8.0
+)";
+
+nlohmann::json run_kin(const std::string& text, const std::string& dir, const std::vector<std::string>& set = {}) {
+  Scene s = parse_scene(text, "kin.toml", set);
+  RunConfig c;
+  c.out = dir;
+  c.quiet = true;
+  std::ostringstream log;
+  EXPECT_EQ(run_kinematic(s, c, log), 0);
+  std::ifstream in(fs::path(dir) / "summary.json");
+  nlohmann::json j;
+  in >> j;
+  return j;
+}
+
+std::string slurp(const fs::path& p) {
+  std::ifstream in(p);
+  std::stringstream s;
+  s << in.rdbuf();
+  return s.str();
+}
+
+TEST(KinematicRun, LetsOutTheFlowRateItWasGiven) {
+  const fs::path dir = fs::temp_directory_path() / "jamix_kin_flow";
+  fs::remove_all(dir);
+  const auto j = run_kin(kScene, dir.string(), {"kinematic.flow_rate=[5.0, 10.0, 7.0]"});
+  const double given[] = {5.0, 10.0, 7.0};
+  for (int k = 0; k < 3; ++k) {
+    const double w = j["flow_rate"][k], err = j["flow_rate_err"][k];
+    // Within 4 block-mean standard errors of what the orifice was told (about 1e4 exits).
+    EXPECT_NEAR(w, given[k], 4.0 * err + 0.02 * given[k]) << "orifice " << k + 1;
+  }
+  // The case that must fail: orifice 1 was told 5, so it is not near 10.
+  const double w1 = j["flow_rate"][0], e1 = j["flow_rate_err"][0];
+  EXPECT_GT(std::fabs(w1 - 10.0), 4.0 * e1 + 0.02 * 10.0);
+  // The column stays full (single pass): as many points at the end as at the start.
+  // (grains per d^2 x L x H, within the lattice's rounding at the edges: 3 %).
+  EXPECT_NEAR(j["grains"].get<double>(), j["kinematic"]["grains_per_area"].get<double>() * 30.0 * 16.0,
+              0.03 * j["grains"].get<double>());
+  EXPECT_GT(j["drop"].get<double>(), 10.0);
+  // Mixing rises from 0 as the column drains through three orifices.
+  std::ifstream mix(dir / "mixing.csv");
+  std::string line, last;
+  while (std::getline(mix, line)) last = line;
+  double t, drop, M;
+  ASSERT_EQ(std::sscanf(last.c_str(), "%lf,%lf,%lf", &t, &drop, &M), 3);
+  EXPECT_GT(M, 0.1);
+}
+
+TEST(KinematicRun, RepeatsBySeed) {
+  const fs::path a = fs::temp_directory_path() / "jamix_kin_a", b = fs::temp_directory_path() / "jamix_kin_b",
+                 c = fs::temp_directory_path() / "jamix_kin_c";
+  for (const auto& d : {a, b, c}) fs::remove_all(d);
+  run_kin(kScene, a.string(), {"integration.duration=20"});
+  run_kin(kScene, b.string(), {"integration.duration=20"});
+  run_kin(kScene, c.string(), {"integration.duration=20", "seed=6"});
+  EXPECT_EQ(slurp(a / "efflux.csv"), slurp(b / "efflux.csv"));
+  EXPECT_EQ(slurp(a / "mixing.csv"), slurp(b / "mixing.csv"));
+  EXPECT_NE(slurp(a / "efflux.csv"), slurp(c / "efflux.csv"));
+}
+
+TEST(KinematicRun, JamsAtTheMarkovRateSeenThroughTheJamMonitor) {
+  const fs::path dir = fs::temp_directory_path() / "jamix_kin_markov";
+  fs::remove_all(dir);
+  fs::create_directories(dir);
+  // Jam rate 0.02 / tau and unjam rate 0.1 / tau whatever the neighbours do.
+  const double rj = 0.02, ru = 0.1;
+  nlohmann::json rates = {{"model", "jamix.markov_jamming"}, {"pooled", {{"jam", nlohmann::json::array()}, {"unjam", nlohmann::json::array()}}}};
+  for (int m = 0; m < 3; ++m) {
+    rates["pooled"]["jam"].push_back({{"neighbours_flowing", m}, {"rate", rj}, {"events", 1}, {"exposure", 1 / rj}});
+    rates["pooled"]["unjam"].push_back({{"neighbours_flowing", m}, {"rate", ru}, {"events", 1}, {"exposure", 1 / ru}});
+  }
+  std::ofstream(dir / "rates.json") << rates.dump();
+  const auto j = run_kin(kScene, (dir / "run").string(),
+                         {"integration.duration=4000", "kinematic.markov_rates=\"" + (dir / "rates.json").string() + "\"",
+                          "jamming.stop_when_all_jammed=false", "observe.mixing=false", "silo.fill_height=5.0",
+                          "kinematic.dt=0.05", "output.sample_every=0.1"});
+  // Stationary chain: flowing a fraction ru / (rj + ru) of the time. The monitor
+  // sees a jam only when it lasts jam_time = 5 tau (probability exp(-ru 5));
+  // expected jams = 3 orifices x T x flowing fraction x rj x exp(-5 ru).
+  const double T = 4000.0;
+  const double expected = 3 * T * ru / (rj + ru) * rj * std::exp(-5.0 * ru);
+  const double jams = j["jams"].get<double>();
+  // Poisson: 4 standard deviations (the chain's correlations make it a little wider).
+  EXPECT_NEAR(jams, expected, 4.0 * std::sqrt(expected)) << "expected " << expected;
+  // Must fail: the jam count is not that of twice the rate.
+  EXPECT_GT(std::fabs(jams - 2 * expected), 4.0 * std::sqrt(expected));
+}
+
+TEST(KinematicRun, MultipassPassesChain) {
+  const fs::path dir = fs::temp_directory_path() / "jamix_kin_multipass";
+  fs::remove_all(dir);
+  run_kin(kScene, dir.string(), {"silo.feed=\"multipass\"", "integration.duration=150"});
+  std::ifstream in(dir / "passes.csv");
+  std::string line;
+  std::getline(in, line);
+  ASSERT_EQ(line, "id,color,t_entry,t_exit,x_entry,x_exit,state,first");
+  std::map<long, double> last_exit;
+  int chained = 0, rows = 0;
+  while (std::getline(in, line)) {
+    long id, color, state, first;
+    double t0, t1, x0, x1;
+    ASSERT_EQ(std::sscanf(line.c_str(), "%ld,%ld,%lf,%lf,%lf,%lf,%ld,%ld", &id, &color, &t0, &t1, &x0, &x1, &state, &first), 8);
+    ++rows;
+    if (auto it = last_exit.find(id); it != last_exit.end()) {
+      EXPECT_NEAR(x0, it->second, 1e-9) << "grain " << id << " re-entered away from where it left";
+      ++chained;
+    }
+    last_exit[id] = x1;
+  }
+  EXPECT_GT(rows, 500);
+  EXPECT_GT(chained, 100);
+}
+
+}  // namespace

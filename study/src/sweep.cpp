@@ -12,6 +12,7 @@
 #include <sstream>
 
 #include "jamix/dem/errors.hpp"
+#include "jamix/study/fidelity.hpp"
 #include "jamix/study/plot.hpp"
 #include "jamix/study/steady_state.hpp"
 
@@ -262,7 +263,7 @@ int single_pass_study(const SinglePassStudyDef& def, std::ostream& log) {
                          : vs[i].T == 0 ? "all orifices open"
                                         : "random mechanism",
                          c.resume ? ", resuming" : "");
-      run_scene(vs[i].scene, c, log);
+      run_resolved(resolve_fidelity(vs[i].scene, log), c, log);  // a scene may name its fidelity level
     }
   }
   report(def, vs, log);

@@ -41,6 +41,14 @@ const std::vector<std::string>& fidelity_observables() {
 
 namespace {
 
+nlohmann::json read_summary(const std::string& dir) {
+  std::ifstream in(fs::path(dir) / "summary.json");
+  if (!in) throw InputError(fmt::format("{}: no summary.json (the run has not finished)", dir));
+  nlohmann::json j;
+  in >> j;
+  return j;
+}
+
 bool relative_error(const std::string& observable) { return observable == "flow_rate" || observable == "avalanche"; }
 
 int level_index(const std::string& level) {
@@ -105,10 +113,7 @@ Scene scene_at_level(const Scene& scene, const std::string& level, const LadderD
 
 nlohmann::json measure_run(const std::string& dir, double window) {
   const fs::path d(dir);
-  std::ifstream in(d / "summary.json");
-  if (!in) throw InputError(fmt::format("{}: no summary.json (the run has not finished)", dir));
-  nlohmann::json s;
-  in >> s;
+  const nlohmann::json s = read_summary(dir);
   nlohmann::json m = nlohmann::json::object();
   const double L = s["scene"]["silo"]["width"].get<double>();
   const bool kinematic = s.value("model", "dem") == "kinematic";
@@ -246,9 +251,7 @@ Scene fit_kinematic(const Scene& base, const FidelityDef& def, const std::string
   std::vector<double> per_area, flow(n_o, 0.0);
   long jams = 0;
   for (const auto& dir : ref_dirs) {
-    std::ifstream in(fs::path(dir) / "summary.json");
-    nlohmann::json sm;
-    in >> sm;
+    const nlohmann::json sm = read_summary(dir);
     const double L = sm["scene"]["silo"]["width"].get<double>();
     const double n = sm["grains"].get<double>() / (L * sm["fill"]["surface_height"].get<double>());
     per_area.push_back(n);
@@ -385,9 +388,7 @@ int fidelity_study(const FidelityDef& def, std::ostream& log) {
       for (std::uint64_t seed : def.seeds) {
         const std::string dir = seed_dir(def, name, seed);
         if (!finished(dir)) continue;
-        std::ifstream in(fs::path(dir) / "summary.json");
-        nlohmann::json sm;
-        in >> sm;
+        const nlohmann::json sm = read_summary(dir);
         if (sm.value("grain_steps_per_s", 0.0) > 0) speed = sm["grain_steps_per_s"].get<double>();
       }
       p.estimate_s = estimated_cpu_seconds(p.scene, speed);
@@ -462,9 +463,7 @@ int fidelity_study(const FidelityDef& def, std::ostream& log) {
   if (!base.drop && !ref_dirs.empty()) {
     window = 1e300;
     for (const auto& dir : ref_dirs) {
-      std::ifstream in(fs::path(dir) / "summary.json");
-      nlohmann::json sm;
-      in >> sm;
+      const nlohmann::json sm = read_summary(dir);
       window = std::min(window, 0.95 * sm["drop"].get<double>());
     }
   }

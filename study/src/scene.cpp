@@ -136,6 +136,15 @@ class Section {
     }
     return out;
   }
+  /// A file named by the scene, relative to the scene file's folder; "" when absent.
+  std::string path(const std::string& key, const std::string& allowed) {
+    const toml::node* n = find(key);
+    if (!n) return "";
+    if (!n->is_string()) fail(*n, key, allowed);
+    std::filesystem::path p(n->as_string()->get());
+    if (p.is_relative() && source_.rfind("built-in:", 0) != 0) p = std::filesystem::path(source_).parent_path() / p;
+    return p.lexically_normal().string();
+  }
   const toml::array* array(const std::string& key) {
     const toml::node* n = find(key);
     if (!n) return nullptr;
@@ -273,12 +282,7 @@ Scene parse_scene(const std::string& text, const std::string& source, const std:
     for (const FidelityLevel& l : fidelity_levels()) allowed.push_back(l.name);
     s.fidelity = top.choice("fidelity", s.fidelity, allowed);
   }
-  if (const toml::node* n = top.find("fidelity_table")) {
-    if (!n->is_string()) top.fail(*n, "fidelity_table", "must be a path to a fidelity.json written by jamix fidelity");
-    std::filesystem::path p(n->as_string()->get());
-    if (p.is_relative() && source.rfind("built-in:", 0) != 0) p = std::filesystem::path(source).parent_path() / p;
-    s.fidelity_table = p.lexically_normal().string();
-  }
+  s.fidelity_table = top.path("fidelity_table", "must be a path to a fidelity.json written by jamix fidelity");
   top.finish(keys_of(""));
 
   auto section = [&](const char* name) { return Section(root[name].as_table(), name, source); };
@@ -447,12 +451,7 @@ Scene parse_scene(const std::string& text, const std::string& source, const std:
     k.grain_diffusion = t.number("grain_diffusion", k.grain_diffusion, "b_p in d, <dx^2> = 2 b_p |dz|");
     k.flow_rate = t.numbers("flow_rate", k.flow_rate, "grains per tau per orifice while flowing");
     k.grains_per_area = t.number("grains_per_area", k.grains_per_area, "grains per d^2 of the x-z plane (0 = estimate)");
-    if (const toml::node* n = t.find("markov_rates")) {
-      if (!n->is_string()) t.fail(*n, "markov_rates", "must be a path to a markov_rates.json written by jamix jamstats");
-      std::filesystem::path p(n->as_string()->get());
-      if (p.is_relative() && source.rfind("built-in:", 0) != 0) p = std::filesystem::path(source).parent_path() / p;
-      k.markov_rates = p.lexically_normal().string();
-    }
+    k.markov_rates = t.path("markov_rates", "must be a path to a markov_rates.json written by jamix jamstats");
     k.dt = t.number("dt", k.dt, "time step in tau");
     k.cell = t.number("cell", k.cell, "velocity grid spacing in d");
     t.finish(keys_of("kinematic"));

@@ -15,6 +15,7 @@
 #include "jamix/arches/jamstats.hpp"
 #include "jamix/dem/errors.hpp"
 #include "jamix/study/kinematic.hpp"
+#include "jamix/study/map_compare.hpp"
 #include "jamix/study/plot.hpp"
 
 namespace jamix::study {
@@ -76,13 +77,16 @@ std::vector<std::string> requested(const Scene& scene) {
 
 }  // namespace
 
+// The map predicts from a DEM run's own passes, so it has no scene run of its own.
+constexpr const char* kMapRunsInsideFidelity =
+    "the map is learned from a DEM run's first passes and predicts the cycles after them; it cannot run a scene "
+    "alone (jamix fidelity measures it; jamix map learn RUN_DIR uses it)";
+
 std::string level_not_applicable(const Scene& scene, const std::string& level, const LadderDef& ladder) {
   const int i = level_index(level);
   if (i < 0) return fmt::format("'{}' is not a fidelity level (levels: {})", level, level_list());
-  if (level == "map")
-    return scene.run.feed == dem::FeedMode::Multipass
-               ? "the map level is not part of the ladder's runs yet: learn and iterate a map with `jamix map learn`"
-               : "the map level predicts multipass mixing only (silo.feed is not \"multipass\")";
+  if (level == "map" && scene.run.feed != dem::FeedMode::Multipass)
+    return "the map level predicts multipass mixing only (silo.feed is not \"multipass\")";
   if (i >= level_index("short_column") && level != "kinematic" && scene.observe.mixing) {
     const double top = std::min(scene.silo.fill_height, ladder.short_column);
     for (double h : scene.mixing.heights)
@@ -95,6 +99,8 @@ std::string level_not_applicable(const Scene& scene, const std::string& level, c
 Scene scene_at_level(const Scene& scene, const std::string& level, const LadderDef& ladder) {
   if (const std::string why = level_not_applicable(scene, level, ladder); !why.empty())
     throw InputError(fmt::format("fidelity = \"{}\": {}", level, why));
+  if (level == "map")
+    throw InputError(fmt::format("fidelity = \"map\": {}", kMapRunsInsideFidelity));
   Scene s = scene;
   s.fidelity = level;
   if (level == "kinematic") return s;
@@ -111,7 +117,7 @@ Scene scene_at_level(const Scene& scene, const std::string& level, const LadderD
 
 // ------------------------------------------------------------ measuring one run
 
-nlohmann::json measure_run(const std::string& dir, double window) {
+nlohmann::json measure_run(const std::string& dir, double window, int cycles) {
   const fs::path d(dir);
   const nlohmann::json s = read_summary(dir);
   nlohmann::json m = nlohmann::json::object();
@@ -146,6 +152,22 @@ nlohmann::json measure_run(const std::string& dir, double window) {
   if (drop > 0) m["cost_per_drop"] = cpu / drop;
   m["fill_s"] = s.contains("fill") ? s["fill"].value("wall_s", 0.0) : 0.0;
   m["drop"] = drop;
+
+  // Multipass: CPU seconds per cycle (passes per grain) and M after each grain's `cycles`-th pass.
+  if (s["scene"]["silo"]["feed"] == "multipass" && fs::exists(d / "passes.csv")) {
+    std::ifstream pf(d / "passes.csv");
+    std::string line;
+    std::getline(pf, line);
+    double passes = 0.0;
+    while (std::getline(pf, line)) passes += line.empty() ? 0 : 1;
+    const double per_grain = passes / std::max(1.0, s["grains"].get<double>());
+    if (per_grain > 0) m["cost_per_cycle"] = cpu / per_grain;
+    m["cycles"] = per_grain;
+    if (cycles > 0) {
+      const CycleMixing cm = mixing_per_cycle(dir, cycles);
+      if (static_cast<int>(cm.M.size()) > cycles) m["M_cycle"] = cm.M[cycles];
+    }
+  }
 
   std::ifstream mix(d / "mixing.csv");
   if (mix && window > 0.0) {
@@ -286,7 +308,9 @@ Scene fit_kinematic(const Scene& base, const FidelityDef& def, const std::string
   return s;
 }
 
-std::string fmt_value(double v) {
+std::string fmt_value(const nlohmann::json& j) {
+  if (j.is_null()) return "-";
+  const double v = j.get<double>();
   if (v == 0.0) return "0";
   const double a = std::fabs(v);
   return a >= 100 ? fmt::format("{:.0f}", v) : a >= 1 ? fmt::format("{:.3g}", v) : fmt::format("{:.3g}", v);
@@ -300,9 +324,15 @@ void write_table(const FidelityDef& def, const nlohmann::json& table) {
                     "the spread over seeds. Cost: CPU seconds per d of mean drop (discharge), +- its standard error.\n\n",
                     table["scene"].get<std::string>(), table["reference"].get<std::string>());
   const auto& obs = fidelity_observables();
-  md << "| level | runs | cost [s/d] | fill [s] |";
+  const bool per_cycle = table.value("window_cycles", 0) > 0;
+  if (per_cycle)
+    md << fmt::format("Multipass: M_cycle is M after each grain's pass {}; cost per cycle is CPU seconds per pass "
+                      "of a grain. The map's 'fill' is its learning time; it learns from passes 2..{} of the "
+                      "reference run of the same seed and predicts from that run's state after them.\n\n",
+                      table["window_cycles"].get<int>(), kMapLearnPasses + 1);
+  md << "| level | runs | cost [s/d] |" << (per_cycle ? " cost [s/cycle] |" : "") << " fill [s] |";
   for (const auto& o : obs) md << " " << o << " |";
-  md << "\n|---|---|---|---|";
+  md << "\n|---|---|---|---|" << (per_cycle ? "---|" : "");
   for (std::size_t k = 0; k < obs.size(); ++k) md << "---|";
   md << "\n";
   for (const auto& l : table["levels"]) {
@@ -310,9 +340,13 @@ void write_table(const FidelityDef& def, const nlohmann::json& table) {
       md << fmt::format("| {} | skipped: {} |\n", l["name"].get<std::string>(), l["why"].get<std::string>());
       continue;
     }
-    md << fmt::format("| {} | {} | {} +- {} | {} |", l["name"].get<std::string>(), l["runs"].get<int>(),
-                      fmt_value(l["cost_per_drop"]["value"]), fmt_value(l["cost_per_drop"]["err"]),
-                      fmt_value(l["fill_s"]));
+    md << fmt::format("| {} | {} | {} +- {} |", l["name"].get<std::string>(), l["runs"].get<int>(),
+                      fmt_value(l["cost_per_drop"]["value"]), fmt_value(l["cost_per_drop"]["err"]));
+    if (per_cycle)
+      md << (l.contains("cost_per_cycle") ? fmt::format(" {} +- {} |", fmt_value(l["cost_per_cycle"]["value"]),
+                                                        fmt_value(l["cost_per_cycle"]["err"]))
+                                          : std::string(" - |"));
+    md << fmt::format(" {} |", fmt_value(l["fill_s"]));
     for (const auto& o : obs) {
       const auto& e = l["observables"];
       if (!e.contains(o) || e[o]["value"].is_null()) {
@@ -350,8 +384,20 @@ void write_table(const FidelityDef& def, const nlohmann::json& table) {
       if (!e.contains(o) || e[o]["error"].is_null()) continue;
       const double err = std::fabs(e[o]["error"].get<double>());
       const double cost = l["cost_per_drop"]["value"].get<double>();
-      if (err > 0 && cost > 0) s.x.push_back(cost), s.y.push_back(err);
+      if (!(err > 0 && cost > 0)) continue;
+      s.x.push_back(cost), s.y.push_back(err);
+      s.y_err.push_back(e[o]["error_err"].is_null() ? 0.0 : e[o]["error_err"].get<double>());
+      s.point_labels.push_back(l["name"].get<std::string>());
     }
+    // Points in cost order, so the line reads down the ladder.
+    std::vector<std::size_t> order(s.x.size());
+    std::iota(order.begin(), order.end(), 0);
+    std::sort(order.begin(), order.end(), [&](auto a, auto b) { return s.x[a] < s.x[b]; });
+    Series sorted = s;
+    for (std::size_t k = 0; k < order.size(); ++k)
+      sorted.x[k] = s.x[order[k]], sorted.y[k] = s.y[order[k]], sorted.y_err[k] = s.y_err[order[k]],
+      sorted.point_labels[k] = s.point_labels[order[k]];
+    s = std::move(sorted);
     if (!s.x.empty()) plot.add(s), ++added;
   }
   if (added) plot.write_png((fs::path(def.out) / "fidelity.png").string());
@@ -377,7 +423,7 @@ int fidelity_study(const FidelityDef& def, std::ostream& log) {
   for (const auto& name : levels) {
     LevelPlan p{name, level_not_applicable(base, name, def.ladder), base, 0.0};
     if (p.why_skipped.empty()) {
-      p.scene = scene_at_level(base, name, def.ladder);
+      if (name != "map") p.scene = scene_at_level(base, name, def.ladder);
       if (name == "short_column" && base.silo.fill_height <= def.ladder.short_column)
         p.why_skipped = fmt::format("the scene's column ({} d) is no taller than the short column ({} d)",
                                     base.silo.fill_height, def.ladder.short_column);
@@ -456,6 +502,62 @@ int fidelity_study(const FidelityDef& def, std::ostream& log) {
     }
   }
 
+  // Multipass: M_cycle is compared after the last cycle every reference run resolves.
+  const bool multipass = base.run.feed == dem::FeedMode::Multipass;
+  int window_cycles = 0;
+  if (multipass && !ref_dirs.empty()) {
+    window_cycles = 50;
+    for (const auto& dir : ref_dirs)
+      window_cycles = std::min(window_cycles, static_cast<int>(mixing_per_cycle(dir, 50).M.size()) - 1);
+  }
+
+  // The map level: learned from each reference run's first passes, iterated
+  // from that run's state after them (cheap: always redone).
+  for (LevelPlan& p : plans) {
+    if (p.name != "map" || !p.why_skipped.empty()) continue;
+    if (reference.empty()) {
+      p.why_skipped = "no DEM level has finished to learn it from";
+      continue;
+    }
+    if (window_cycles <= kMapLearnPasses) {
+      p.why_skipped = fmt::format("the reference runs resolve {} cycles; the map learns from passes 2..{} and needs "
+                                  "a cycle after them",
+                                  window_cycles, kMapLearnPasses + 1);
+      continue;
+    }
+    if (def.shard_index != 0 && !def.report_only) continue;
+    for (std::uint64_t seed : def.seeds) {
+      const std::string ref = seed_dir(def, reference, seed);
+      if (!finished(ref)) continue;
+      MapComparisonDef md;
+      md.run_dir = ref;
+      md.cycles = window_cycles;
+      md.learn_passes = kMapLearnPasses;
+      md.seed = seed;
+      md.kernel_only = true;
+      const MapComparison r = compare_map_with_dem(md);
+      const nlohmann::json rm = measure_run(ref, 0.0);
+      const double per_cycle = r.map_iterate_s / (window_cycles - r.start_cycle);
+      // A cycle is the reference's mean drop per pass of a grain.
+      const double drop_per_cycle = rm["drop"].get<double>() / rm["cycles"].get<double>();
+      const nlohmann::json j = {{"model", "map"},
+                                {"learned_from", fmt::format("{}: {}", ref, r.learned_from)},
+                                {"samples", r.samples},
+                                {"cells", md.cells},
+                                {"tracers", md.tracers},
+                                {"start_cycle", r.start_cycle},
+                                {"M_cycle", r.M_kernel[window_cycles]},
+                                {"M_per_cycle", r.M_kernel},
+                                {"M_reference_run", r.M_dem},
+                                {"cost_per_cycle", per_cycle},
+                                {"cost_per_drop", per_cycle / drop_per_cycle},
+                                {"fill_s", r.map_learn_s}};
+      const fs::path dir = seed_dir(def, "map", seed);
+      fs::create_directories(dir);
+      std::ofstream(dir / "map_level.json") << j.dump(2) << "\n";
+    }
+  }
+
   // Measure every finished run, then the errors against the reference.
   // M is compared over the scene's drop, or (a scene run for a duration) over
   // 95 % of the least drop a reference run reached.
@@ -473,8 +575,15 @@ int fidelity_study(const FidelityDef& def, std::ostream& log) {
     if (!p.why_skipped.empty()) continue;
     for (std::uint64_t seed : def.seeds) {
       const std::string dir = seed_dir(def, p.name, seed);
-      if (!finished(dir)) continue;
-      const nlohmann::json m = measure_run(dir, window);
+      nlohmann::json m;
+      if (p.name == "map") {
+        std::ifstream in(fs::path(dir) / "map_level.json");
+        if (!in) continue;
+        in >> m;
+      } else {
+        if (!finished(dir)) continue;
+        m = measure_run(dir, window, window_cycles);
+      }
       ++runs[p.name];
       for (const auto& [k, v] : m.items())
         if (v.is_number()) values[p.name][k].push_back(v.get<double>());
@@ -488,6 +597,7 @@ int fidelity_study(const FidelityDef& def, std::ostream& log) {
                           {"seeds", def.seeds},
                           {"short_column", def.ladder.short_column},
                           {"window_drop", window},
+                          {"window_cycles", window_cycles},
                           {"kinematic_fit", kinematic_fit},
                           {"levels", nlohmann::json::array()}};
   for (const LevelPlan& p : plans) {
@@ -504,6 +614,10 @@ int fidelity_study(const FidelityDef& def, std::ostream& log) {
     const Stat cost = stat_of(values[p.name]["cost_per_drop"]);
     l["cost_per_drop"] = {{"value", cost.mean}, {"err", cost.has_se() ? nlohmann::json(cost.se) : nlohmann::json()}};
     l["fill_s"] = stat_of(values[p.name]["fill_s"]).mean;
+    if (!values[p.name]["cost_per_cycle"].empty()) {
+      const Stat cc = stat_of(values[p.name]["cost_per_cycle"]);
+      l["cost_per_cycle"] = {{"value", cc.mean}, {"err", cc.has_se() ? nlohmann::json(cc.se) : nlohmann::json()}};
+    }
     nlohmann::json obs = nlohmann::json::object();
     for (const std::string& o : fidelity_observables()) {
       const auto& v = values[p.name][o];
@@ -564,6 +678,12 @@ FidelityChoice choose_fidelity(const Scene& scene, const nlohmann::json& table, 
     if (k.name == reference)
       return {reference, fmt::format("every cheaper level misses a tolerance ({}); {} is the reference", rejected,
                                      reference)};
+    if (k.name == "map") {
+      rejected += fmt::format("{}map: measured, but it cannot run a scene alone (it predicts from a DEM run's "
+                              "first passes; jamix map learn)",
+                              rejected.empty() ? "" : "; ");
+      continue;
+    }
     if (const std::string why = level_not_applicable(scene, k.name, ladder); !why.empty()) {
       rejected += fmt::format("{}{}: {}", rejected.empty() ? "" : "; ", k.name, why);
       continue;

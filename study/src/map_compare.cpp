@@ -144,29 +144,61 @@ std::vector<double> predict_from_dem(const mapping::TracerStepper& stepper, cons
 
 }  // namespace
 
+namespace {
+
+// A finished multipass run folder: its summary, geometry, box width and pass records.
+struct MultipassRun {
+  nlohmann::json summary;
+  dem::SiloGeometry geometry;
+  double box_width = 0.0;
+  mapping::PassFile passes;
+};
+
+MultipassRun load_multipass_run(const std::string& run_dir, const std::string& who) {
+  const fs::path dir(run_dir);
+  std::ifstream sin(dir / "summary.json");
+  if (!sin) throw InputError(fmt::format("{}: no summary.json in '{}' (is it a finished run?)", who, run_dir));
+  MultipassRun run;
+  run.summary = nlohmann::json::parse(sin);
+  const auto& silo = run.summary.at("scene").at("silo");
+  if (silo.at("feed") != "multipass")
+    throw InputError(fmt::format("{}: '{}' is a {} run; the map is learned from multipass pass records", who,
+                                 run_dir, silo.at("feed").get<std::string>()));
+  run.geometry.orifices = silo.at("orifices");
+  run.geometry.orifice_width = silo.at("orifice_width");
+  run.geometry.spacing = silo.at("spacing");
+  run.geometry.edge = silo.at("edge");
+  run.geometry.thickness = silo.at("thickness");
+  run.box_width = run.summary.at("scene").at("mixing").at("box_width");
+  if (!fs::exists(dir / "passes.csv"))
+    throw InputError(fmt::format("{}: '{}' has no passes.csv (observe.passes was false)", who, run_dir));
+  run.passes = mapping::read_passes_csv_file((dir / "passes.csv").string());
+  return run;
+}
+
+}  // namespace
+
+CycleMixing mixing_per_cycle(const std::string& run_dir, int max_cycles) {
+  const MultipassRun run = load_multipass_run(run_dir, "mixing per cycle");
+  const mapping::MixingSetup setup{run.geometry, mapping::bands_between_orifices(run.geometry), run.box_width};
+  const auto grains = grains_with_start(run.passes, mapping::passes_by_grain(run.passes.passes));
+  MapComparison r;
+  dem_mixing_per_pass(run.passes, grains, setup, max_cycles, r);
+  return {r.M_dem, r.M_dem_err, r.dem_grains};
+}
+
 MapComparison compare_map_with_dem(const MapComparisonDef& def) {
   def.validate();
-  const fs::path dir(def.run_dir);
-  std::ifstream sin(dir / "summary.json");
-  if (!sin) throw InputError(fmt::format("map learn: no summary.json in '{}' (is it a finished run?)", def.run_dir));
-  const auto summary = nlohmann::json::parse(sin);
-  const auto& silo = summary.at("scene").at("silo");
-  if (silo.at("feed") != "multipass")
-    throw InputError(fmt::format("map learn: '{}' is a {} run; the map is learned from multipass pass records",
-                                 def.run_dir, silo.at("feed").get<std::string>()));
-  dem::SiloGeometry geometry;
-  geometry.orifices = silo.at("orifices");
-  geometry.orifice_width = silo.at("orifice_width");
-  geometry.spacing = silo.at("spacing");
-  geometry.edge = silo.at("edge");
-  geometry.thickness = silo.at("thickness");
+  const MultipassRun run = load_multipass_run(def.run_dir, "map learn");
+  const nlohmann::json& summary = run.summary;
+  const dem::SiloGeometry& geometry = run.geometry;
   const double L = geometry.width();
-  const double box_width = summary.at("scene").at("mixing").at("box_width");
+  const double box_width = run.box_width;
 
   MapComparison r;
   r.width = L;
   r.dem_wall_s = summary.value("wall_s", 0.0);
-  const mapping::PassFile passes = mapping::read_passes_csv_file((dir / "passes.csv").string());
+  const mapping::PassFile& passes = run.passes;
   const double grains = summary.value("grains", 0.0);
   if (grains > 0) r.dem_cycles = static_cast<double>(passes.passes.size()) / grains;
 
@@ -197,6 +229,18 @@ MapComparison compare_map_with_dem(const MapComparisonDef& def) {
                                         : "all passes but each grain's first";
 
   r.kernel = mapping::learn_kernel(samples, {def.cells, L});
+  const mapping::MixingSetup setup{geometry, mapping::bands_between_orifices(geometry), box_width};
+  const std::vector<GrainPasses> grains_list = grains_with_start(passes, by_grain);
+  r.start_cycle = std::max(1, def.learn_passes);
+  if (def.kernel_only) {
+    r.map_learn_s = seconds_since(t_learn);
+    dem_mixing_per_pass(passes, grains_list, setup, def.cycles, r);
+    const auto t_iter = std::chrono::steady_clock::now();
+    r.M_kernel = predict_from_dem(mapping::KernelStepper(r.kernel), passes, grains_list, setup, r.start_cycle,
+                                  def.cycles, def.tracers, def.seed);
+    r.map_iterate_s = seconds_since(t_iter);
+    return r;
+  }
   r.spectrum = mapping::transfer_spectrum(r.kernel);
   r.refinement = mapping::refinement_check(samples, {std::max(10, def.cells / 4), L});
   mapping::SampleLyapunovOptions lopt;
@@ -214,12 +258,9 @@ MapComparison compare_map_with_dem(const MapComparisonDef& def) {
   }
   r.map_learn_s = seconds_since(t_learn);
 
-  mapping::MixingSetup setup{geometry, mapping::bands_between_orifices(geometry), box_width};
-  const std::vector<GrainPasses> grains_list = grains_with_start(passes, by_grain);
   dem_mixing_per_pass(passes, grains_list, setup, def.cycles, r);
   // The first pass starts inside the fill, not at the surface, so it is no
   // cycle of the map: predictions start from the DEM's state after pass K.
-  r.start_cycle = std::max(1, def.learn_passes);
   const auto t_iter = std::chrono::steady_clock::now();
   r.M_kernel = predict_from_dem(mapping::KernelStepper(r.kernel), passes, grains_list, setup, r.start_cycle, def.cycles,
                                 def.tracers, def.seed);

@@ -154,6 +154,15 @@ LinePlot& LinePlot::add(Series s) {
   for (std::size_t j = 0; j < s.x.size(); ++j)
     if (!std::isfinite(s.x[j]) || !std::isfinite(s.y[j]))
       throw InputError(fmt::format("plot: {} point {} = ({}, {}) is not finite", name, j, s.x[j], s.y[j]));
+  if (!s.y_err.empty() && s.y_err.size() != s.y.size())
+    throw InputError(fmt::format("plot: {} has {} y values but {} y_err values; give none or one per point", name,
+                                 s.y.size(), s.y_err.size()));
+  for (std::size_t j = 0; j < s.y_err.size(); ++j)
+    if (!(s.y_err[j] >= 0.0))
+      throw InputError(fmt::format("plot: {} y_err {} = {}: must be >= 0 and finite", name, j, s.y_err[j]));
+  if (!s.point_labels.empty() && s.point_labels.size() != s.x.size())
+    throw InputError(fmt::format("plot: {} has {} points but {} point labels; give none or one per point", name,
+                                 s.x.size(), s.point_labels.size()));
   if (!(s.line_width > 0.0) || !(s.marker_size >= 0.0))
     throw InputError(fmt::format("plot: {} line_width = {}, marker_size = {}: need line_width > 0, marker_size >= 0",
                                  name, s.line_width, s.marker_size));
@@ -173,6 +182,12 @@ std::pair<double, double> LinePlot::range(const Axis& axis, bool is_x) const {
       lo = std::min(lo, v);
       hi = std::max(hi, v);
     }
+  if (!is_x)  // error bars widen the y range (a lower end <= 0 on a log axis is cut at the edge instead)
+    for (const Series& s : series_)
+      for (std::size_t j = 0; j < s.y_err.size(); ++j) {
+        hi = std::max(hi, s.y[j] + s.y_err[j]);
+        if (!axis.log || s.y[j] - s.y_err[j] > 0.0) lo = std::min(lo, s.y[j] - s.y_err[j]);
+      }
   if (axis.log) {
     for (const auto& end : {axis.min, axis.max})
       if (end && !(*end > 0.0))
@@ -265,6 +280,30 @@ void LinePlot::write_png(const std::string& path) const {
       cairo_stroke(cr);
     }
     for (std::size_t j = 0; j < s.x.size(); ++j) draw_marker(cr, s.marker, px(s.x[j]), py(s.y[j]), s.marker_size);
+    if (!s.y_err.empty()) {
+      // A bar whose lower end is at or below 0 on a log axis runs to the bottom edge.
+      cairo_set_dash(cr, nullptr, 0, 0.0);
+      cairo_set_line_width(cr, 2.0);
+      for (std::size_t j = 0; j < s.x.size(); ++j) {
+        const double lo = s.y[j] - s.y_err[j], hi = s.y[j] + s.y_err[j];
+        const double ylo = y_axis.log && !(lo > 0.0) ? bottom : py(lo), x = px(s.x[j]);
+        cairo_move_to(cr, x, ylo);
+        cairo_line_to(cr, x, py(hi));
+        cairo_move_to(cr, x - 4.0, py(hi));
+        cairo_line_to(cr, x + 4.0, py(hi));
+        if (ylo < bottom) cairo_move_to(cr, x - 4.0, ylo), cairo_line_to(cr, x + 4.0, ylo);
+      }
+      cairo_stroke(cr);
+    }
+    if (!s.point_labels.empty()) {
+      cairo_set_font_size(cr, 0.85 * L.font_size);
+      for (std::size_t j = 0; j < s.x.size(); ++j) {
+        if (s.point_labels[j].empty()) continue;
+        cairo_move_to(cr, px(s.x[j]) + s.marker_size + 4.0, py(s.y[j]) + 0.3 * L.font_size);
+        cairo_show_text(cr, s.point_labels[j].c_str());
+      }
+      cairo_set_font_size(cr, L.font_size);
+    }
   }
   cairo_restore(cr);
 

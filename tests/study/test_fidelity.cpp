@@ -12,6 +12,7 @@
 #include "jamix/dem/errors.hpp"
 #include "jamix/dem/time_step.hpp"
 #include "jamix/study/fidelity.hpp"
+#include "jamix/study/map_compare.hpp"
 #include "jamix/study/run.hpp"
 #include "jamix/study/scene.hpp"
 
@@ -267,6 +268,93 @@ TEST(FidelityStudy, RunsTheLadderAndWritesTheTable) {
   const auto stamp = fs::last_write_time(dir / "out" / "soft_2e4" / "seed1" / "summary.json");
   ASSERT_EQ(fidelity_study(def, log), 0);
   EXPECT_EQ(fs::last_write_time(dir / "out" / "soft_2e4" / "seed1" / "summary.json"), stamp);
+}
+
+// The smallest multipass silo the map learns from (scenes/tiny_multipass.toml,
+// docs/mapping.md), shortened to 70 tau: about seven passes per grain.
+const std::string kTinyMultipass = R"(name = "tiny_multipass"
+[silo]
+orifices = 3
+orifice_width = 5.0
+spacing = 8.0
+edge = 5.0
+thickness = 0.0
+fill_height = 8.0
+feed = "multipass"
+[contact]
+kn = 2e4
+[integration]
+duration = 70.0
+[fill]
+ke_threshold = 1e-4
+[mixing]
+heights = [3.0]
+box_width = 8.0
+[output]
+picture_width = 200
+)";
+
+TEST(FidelityStudy, MapLevelOnAMultipassScene) {
+  const fs::path dir = fs::temp_directory_path() / "jamix_fidelity_multipass";
+  fs::remove_all(dir);
+  fs::create_directories(dir);
+  std::ofstream(dir / "tiny.toml") << kTinyMultipass;
+  FidelityDef def;
+  def.scene = (dir / "tiny.toml").string();
+  def.out = (dir / "out").string();
+  def.seeds = {1, 2};
+  def.levels = {"soft_2e4", "kinematic", "map"};
+  def.run.quiet = true;
+  std::ostringstream log;
+  ASSERT_EQ(fidelity_study(def, log), 0) << log.str();
+  nlohmann::json t;
+  std::ifstream(dir / "out" / "fidelity.json") >> t;
+  ASSERT_EQ(t["reference"], "soft_2e4");
+  const int N = t["window_cycles"].get<int>();
+  // N is the last cycle both reference runs resolve, and the map needs one after its learning passes 2..3.
+  ASSERT_GT(N, kMapLearnPasses) << t.dump();
+  std::map<std::string, nlohmann::json> by;
+  for (const auto& l : t["levels"]) by[l["name"]] = l;
+  ASSERT_EQ(by["map"]["status"], "ran") << by["map"].dump();
+  EXPECT_EQ(by["map"]["runs"], 2);
+  // The reference's M_cycle is M after pass N of each of its runs, as mixing_per_cycle measures it.
+  const auto& ref = by["soft_2e4"]["observables"]["M_cycle"];
+  const double M1 = mixing_per_cycle((dir / "out" / "soft_2e4" / "seed1").string(), N).M.at(N);
+  const double M2 = mixing_per_cycle((dir / "out" / "soft_2e4" / "seed2").string(), N).M.at(N);
+  EXPECT_NEAR(ref["value"].get<double>(), 0.5 * (M1 + M2), 1e-12);
+  // After N >= 3 cycles the grains have mixed: M rose from 0 (unmixed; mapping::mixing_index).
+  EXPECT_GT(ref["value"].get<double>(), 0.05);
+  // The map predicts the reference's M after N cycles within 3 of its uncertainties plus 0.05
+  // (docs/mapping.md: within 2.4 standard errors per cycle on this silo).
+  const auto& mc = by["map"]["observables"]["M_cycle"];
+  ASSERT_TRUE(mc["error"].is_number() && mc["error_err"].is_number()) << mc.dump();
+  EXPECT_LT(std::fabs(mc["error"].get<double>()), 3.0 * mc["error_err"].get<double>() + 0.05) << mc.dump();
+  // A map that had moved nothing after pass 2 would keep M at the DEM's M(2): the prediction has moved on.
+  nlohmann::json m1;
+  std::ifstream(dir / "out" / "map" / "seed1" / "map_level.json") >> m1;
+  const auto M_ref_run = m1["M_reference_run"].get<std::vector<double>>();
+  EXPECT_GT(m1["M_cycle"].get<double>(), M_ref_run.at(kMapLearnPasses) + 0.02) << m1.dump();
+  // The kinematic model writes passes too, so it has an M_cycle; every level has a cost per cycle,
+  // and the map's is far below the DEM's.
+  EXPECT_TRUE(by["kinematic"]["observables"]["M_cycle"]["value"].is_number()) << by["kinematic"].dump();
+  EXPECT_LT(by["map"]["cost_per_cycle"]["value"].get<double>(),
+            0.1 * by["soft_2e4"]["cost_per_cycle"]["value"].get<double>());
+  // The map is measured but never chosen to run a scene (it predicts from a DEM run's passes).
+  // (With the kinematic level out of the table, the map is the only cheaper level and within this tolerance.)
+  Scene s = parse_scene(kTinyMultipass + "[observe]\ntolerance = {M_cycle = 1.0}\n", "s.toml");
+  nlohmann::json without_kinematic = t;
+  without_kinematic["levels"] = nlohmann::json::array();
+  for (const auto& l : t["levels"])
+    if (l["name"] != "kinematic") without_kinematic["levels"].push_back(l);
+  const FidelityChoice c = choose_fidelity(s, without_kinematic);
+  EXPECT_EQ(c.level, "soft_2e4") << c.why;
+  EXPECT_NE(c.why.find("map: measured, but it cannot run a scene alone"), std::string::npos) << c.why;
+  EXPECT_THROW(scene_at_level(s, "map"), jamix::InputError);
+  const std::string md = [&] {
+    std::ifstream in(dir / "out" / "fidelity.md");
+    return std::string(std::istreambuf_iterator<char>(in), {});
+  }();
+  EXPECT_NE(md.find("cost [s/cycle]"), std::string::npos);
 }
 
 }  // namespace

@@ -181,6 +181,37 @@ TEST(LinePlot, MarkersAndLogAxes) {
   EXPECT_THROW(bad.write_png(temp_png("bad_log.png")), jamix::InputError);
 }
 
+TEST(LinePlot, ErrorBarsSpanTheStandardError) {
+  // A point at (5, 0.5) with error 0.2: the bar runs from y = 0.3 (row 365) to 0.7 (row 185) at px = 425.
+  auto p = fixed_plot(0, 10, 0, 1);
+  js::Series s{"", {5.0}, {0.5}, kRed};
+  s.line = false;
+  s.y_err = {0.2};
+  p.add(s);
+  const auto path = temp_png("err.png");
+  p.write_png(path);
+  const Png png = read_png(path);
+  const int col = static_cast<int>(std::floor(map_x(5, 0, 10)));
+  ASSERT_EQ(col, 425);
+  for (double y : {0.32, 0.4, 0.6, 0.68}) {
+    // A 2 px bar centred on x = 425.0 covers columns 424 and 425 fully.
+    const int row = static_cast<int>(std::floor(map_y(y, 0, 1)));
+    EXPECT_GT(png.count(kRed, col - 1, col + 1, row, row + 1), 0) << "y = " << y;
+  }
+  // Beyond the bar's ends (plus the cap's antialiasing) nothing is red: the bar is not 0.3 long.
+  EXPECT_EQ(png.count(kRed, 80, 770, 50, static_cast<int>(map_y(0.7, 0, 1)) - 2), 0);
+  EXPECT_EQ(png.count(kRed, 80, 770, static_cast<int>(map_y(0.3, 0, 1)) + 3, 500), 0);
+  // An error bar per point or none; negative errors are refused.
+  js::Series bad{"bad", {1.0, 2.0}, {0.1, 0.2}, kRed};
+  bad.y_err = {0.1};
+  EXPECT_THROW(fixed_plot(0, 10, 0, 1).add(bad), jamix::InputError);
+  bad.y_err = {0.1, -0.1};
+  EXPECT_THROW(fixed_plot(0, 10, 0, 1).add(bad), jamix::InputError);
+  bad.y_err.clear();
+  bad.point_labels = {"one"};
+  EXPECT_THROW(fixed_plot(0, 10, 0, 1).add(bad), jamix::InputError);
+}
+
 TEST(LinePlot, DashedLinesHaveGaps) {
   auto coverage = [](bool dashed) {
     auto p = fixed_plot(0, 1, 0, 1);

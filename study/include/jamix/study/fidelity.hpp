@@ -15,7 +15,10 @@
 //   disks_2d      short_column with 2D disks (thickness 0)
 //   kinematic     no contacts (kinematic.hpp), its flow rates, density and Markov
 //                 rates fitted to the best DEM level that ran, the full column
-//   map           the learned map (multipass mixing only; not yet in the ladder's runs)
+//   map           the learned map (multipass only): the kernel learned from each
+//                 reference run's passes 2..1+kMapLearnPasses, iterated from that
+//                 run's own state after them (map_compare.hpp); it predicts M per
+//                 cycle only and runs inside `jamix fidelity`, not as a scene
 //
 // Observables (the names used in fidelity.json, the table and [observe.tolerance]):
 //   flow_rate  total area flux through the orifices, sum_k W_k / n [d^2/tau]
@@ -25,7 +28,9 @@
 //   M_end      mean of M over the last fifth of that window; error absolute
 //   jam_rate   jams per orifice per tau; error absolute [1/tau]
 //   avalanche  grains out per jam (exits / jams); error relative
-//   M_cycle    multipass M after the last cycle; error absolute (not measured yet)
+//   M_cycle    multipass M after each grain's N-th pass (mixing_per_cycle), N the
+//              last cycle every reference run resolves (window_cycles in the table);
+//              error absolute
 // Each error comes with its standard uncertainty from the spread over seeds,
 // sqrt(se_level^2 + se_reference^2).
 
@@ -51,6 +56,9 @@ struct FidelityLevel {
 const std::vector<FidelityLevel>& fidelity_levels();
 /// Observable names, as above.
 const std::vector<std::string>& fidelity_observables();
+
+/// Passes per grain the map level learns from (each grain's passes 2..1+K).
+inline constexpr int kMapLearnPasses = 2;
 
 struct LadderDef {
   double short_column = 30.0;  ///< [d] the short_column level's fill height (paper: plug flow above ~30 d)
@@ -84,10 +92,11 @@ struct FidelityDef {
 /// fidelity.png from everything finished. Returns 0.
 int fidelity_study(const FidelityDef& def, std::ostream& log);
 
-/// The observables of one finished run folder (summary.json, mixing.csv);
-/// a value it cannot give (no jams, a run that stopped short) is absent.
-/// `window` [d] is the drop range M_mean and M_end are taken over.
-nlohmann::json measure_run(const std::string& dir, double window);
+/// The observables of one finished run folder (summary.json, mixing.csv,
+/// passes.csv); a value it cannot give (no jams, a run that stopped short)
+/// is absent. `window` [d] is the drop range M_mean and M_end are taken
+/// over; `cycles` > 0 (multipass) the cycle M_cycle is taken at.
+nlohmann::json measure_run(const std::string& dir, double window, int cycles = 0);
 
 /// What fidelity = "auto" chose and why.
 struct FidelityChoice {

@@ -23,6 +23,7 @@ struct MapComparisonDef {
   int learn_passes = 0;          ///< [-] K > 0: learn only from each grain's passes 2..K+1; 0 = all but the first
   std::size_t tracers = 200000;  ///< [-] tracers per map form (the DEM's grains after pass K, repeated)
   std::uint64_t seed = 1;        ///< [-] tracer placement and steps
+  bool kernel_only = false;      ///< only the kernel and its prediction (no smooth map, spectrum, refinement, exponents): the fidelity ladder's map level
 
   /// Throws InputError naming the field: cells in [4, 2000], cycles in [1, 100000], learn_passes >= 0, tracers >= 100.
   void validate() const;
@@ -60,6 +61,16 @@ struct MapComparison {
   double map_learn_s = 0.0;       ///< [s] learning kernel, smooth map, spectrum and exponents
   double map_iterate_s = 0.0;     ///< [s] iterating both map forms for `cycles`
 };
+
+/// M after each grain's n-th pass, n = 0..max_cycles, from a finished
+/// multipass run's pass records alone (the DEM side of compare_map_with_dem,
+/// with the same boxes, grains and stopping rule as MapComparison::M_dem).
+/// Every model that writes passes.csv (DEM, kinematic) is measured by it.
+struct CycleMixing {
+  std::vector<double> M, M_err;     ///< [-] M(n) and its binomial standard error
+  std::vector<std::size_t> grains;  ///< [-] grains that have made n passes
+};
+CycleMixing mixing_per_cycle(const std::string& run_dir, int max_cycles);
 
 /// Learns, iterates and compares. Throws InputError for a run that is not
 /// multipass, lacks its files, or has fewer than 100 complete passes.

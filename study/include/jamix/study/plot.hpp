@@ -49,6 +49,8 @@ struct Series {
   double line_width = 2.0;        ///< [px]
   Marker marker = Marker::None;   ///< drawn at every point when not None
   double marker_size = 4.0;       ///< [px] marker radius (half its width)
+  std::vector<double> y_err{};    ///< empty, or one standard error per point: a bar from y - err to y + err (cut at the plot's edge)
+  std::vector<std::string> point_labels{};  ///< empty, or one text per point, written to the right of it ("" for none)
 };
 
 struct Axis {

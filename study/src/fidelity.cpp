@@ -11,9 +11,12 @@
 #include <numeric>
 #include <ostream>
 #include <sstream>
+#include <unordered_map>
 
 #include "jamix/arches/jamstats.hpp"
 #include "jamix/dem/errors.hpp"
+#include "jamix/dem/snapshot.hpp"
+#include "jamix/mapping/passes_io.hpp"
 #include "jamix/study/kinematic.hpp"
 #include "jamix/study/map_compare.hpp"
 #include "jamix/study/plot.hpp"
@@ -213,6 +216,8 @@ void FidelityDef::validate() const {
   if (!(speed > 0.0)) throw InputError(fmt::format("fidelity: --speed {}: must be positive grain-steps/s", speed));
   if (!(ladder.short_column >= 4.0))
     throw InputError(fmt::format("fidelity: --short-column {}: must be >= 4 d", ladder.short_column));
+  if (kinematic_transport != "literature" && kinematic_transport != "fitted")
+    throw InputError(fmt::format("fidelity: --kinematic-transport {}: must be literature or fitted", kinematic_transport));
   if (shard_count < 1 || shard_index < 0 || shard_index >= shard_count)
     throw InputError(fmt::format("fidelity: --shard {}/{}: need 0 <= i < n", shard_index, shard_count));
 }
@@ -264,8 +269,63 @@ double estimated_cpu_seconds(const Scene& s, double speed) {
 
 namespace {
 
+/// A run's grain moves for the kinematic fit. Single pass: every mobile
+/// grain of the first snapshot, to where it was in the last (if it came
+/// down at least 1 d) or to the floor when it left (efflux.csv): taking the
+/// survivors alone would keep only the slow grains. Multipass: every pass after a grain's
+/// first, with no orifice closed or jammed during it, from the free surface
+/// (the fill's surface height) to the floor.
+std::vector<TransportSample> transport_samples(const std::string& dir) {
+  const nlohmann::json sm = read_summary(dir);
+  std::vector<TransportSample> out;
+  if (sm["scene"]["silo"]["feed"] == "multipass") {
+    const fs::path f = fs::path(dir) / "passes.csv";
+    if (!fs::exists(f)) return out;
+    const double top = sm["fill"]["surface_height"].get<double>();
+    const mapping::PassFile passes = mapping::read_passes_csv_file(f.string());
+    for (std::size_t k = 0; k < passes.passes.size(); ++k) {
+      const auto& p = passes.passes[k];
+      if (passes.first[k] || p.state != 0 || !(p.t_exit > p.t_entry)) continue;
+      out.push_back({p.x_entry, top, p.x_exit, 0.0, p.t_exit - p.t_entry});
+    }
+    return out;
+  }
+  const fs::path a = fs::path(dir) / "snapshots" / "silo_initial.dump", b = fs::path(dir) / "snapshots" / "silo_final.dump";
+  if (!fs::exists(a) || !fs::exists(b)) return out;
+  const dem::Snapshot s0 = dem::read_lammps_dump_file(a.string()), s1 = dem::read_lammps_dump_file(b.string());
+  std::unordered_map<std::int64_t, std::size_t> at_end;
+  for (std::size_t i = 0; i < s1.size(); ++i)
+    if (!s1.is_frozen(i)) at_end[s1.id[i]] = i;
+  const double dt = s1.time - s0.time;
+  if (!(dt > 0.0)) return out;
+  // Grains that left: their exit (efflux.csv: t, id, orifice, color, x_exit).
+  std::unordered_map<std::int64_t, std::pair<double, double>> exits;
+  std::ifstream ef(fs::path(dir) / "efflux.csv");
+  std::string line;
+  std::getline(ef, line);
+  while (std::getline(ef, line)) {
+    double t, x;
+    long long id;
+    int o, c;
+    if (std::sscanf(line.c_str(), "%lf,%lld,%d,%d,%lf", &t, &id, &o, &c, &x) == 5) exits[id] = {t, x};
+  }
+  for (std::size_t i = 0; i < s0.size(); ++i) {
+    if (s0.is_frozen(i)) continue;
+    const Vec3 p0 = s0.position[i];
+    if (p0.z() < 1.0) continue;  // already in the orifice's throat
+    if (const auto it = at_end.find(s0.id[i]); it != at_end.end()) {
+      const Vec3 p1 = s1.position[it->second];
+      if (p1.z() > 0.5 && p0.z() - p1.z() >= 1.0) out.push_back({p0.x(), p0.z(), p1.x(), p1.z(), dt});
+    } else if (const auto e = exits.find(s0.id[i]); e != exits.end() && e->second.first > s0.time) {
+      out.push_back({p0.x(), p0.z(), e->second.second, 0.0, e->second.first - s0.time});
+    }
+  }
+  return out;
+}
+
 /// Fits the kinematic model to the reference runs: density, flow rate per
-/// orifice, and (when they jammed) the Markov rates.
+/// orifice, (when they jammed) the Markov rates, and (when the flow was
+/// steady) B and b_p to the grains' moves.
 Scene fit_kinematic(const Scene& base, const FidelityDef& def, const std::string& reference,
                     const std::vector<std::string>& ref_dirs, nlohmann::json& fit, std::ostream& log) {
   Scene s = scene_at_level(base, "kinematic", def.ladder);
@@ -287,9 +347,44 @@ Scene fit_kinematic(const Scene& base, const FidelityDef& def, const std::string
   s.kinematic.grains_per_area = n;
   s.kinematic.flow_rate.clear();
   for (int k = 0; k < n_o; ++k) s.kinematic.flow_rate.push_back(flow[k] / ref_dirs.size() * n);
+  // B and b_p from the reference grains' own moves, where the flow was steady
+  // (every orifice open all the time: no valves, no jams), else the literature's.
+  nlohmann::json transport = {{"source", "literature (Nedderman & Tuzun: B = 2-3 d)"}};
+  if (base.protocol.kind == ProtocolKind::Open && jams == 0) {
+    std::vector<TransportSample> moves;
+    for (const auto& dir : ref_dirs) {
+      const auto more = transport_samples(dir);
+      moves.insert(moves.end(), more.begin(), more.end());
+    }
+    std::vector<double> q;
+    for (double w : s.kinematic.flow_rate) q.push_back(w / n);
+    if (moves.size() >= 20) {
+      const TransportFit tf = fit_transport(base.silo.geometry, base.silo.fill_height + 1.0, q, moves);
+      const bool apply = def.kinematic_transport == "fitted";
+      if (apply) {
+        s.kinematic.diffusion_length = tf.diffusion_length;
+        s.kinematic.grain_diffusion = tf.grain_diffusion;
+      }
+      transport = {{"source", apply ? "fitted (--kinematic-transport fitted)"
+                                    : "literature (Nedderman & Tuzun: B = 2-3 d); the fit below is not used"},
+                   {"fitted_to", fmt::format("{} grain moves of the reference runs ({})", tf.samples,
+                                             base.run.feed == dem::FeedMode::Multipass
+                                                 ? "passes from the free surface to the floor"
+                                                 : "first snapshot to the last, or to the exit")},
+                   {"fitted_diffusion_length", tf.diffusion_length},
+                   {"fitted_grain_diffusion", tf.grain_diffusion},
+                   {"rms_log_time", tf.rms_log_time},
+                   {"rms_log_time_at_B_2", tf.rms_log_time_at_default},
+                   {"scan", tf.scan}};
+      log << fmt::format("jamix fidelity: kinematic transport fitted to {} grain moves: B = {:.3g} d, b_p = {:.3g} d "
+                         "(rms ln time ratio {:.3f}; {:.3f} at B = 2 d); {}\n",
+                         tf.samples, tf.diffusion_length, tf.grain_diffusion, tf.rms_log_time,
+                         tf.rms_log_time_at_default, apply ? "used" : "not used (--kinematic-transport literature)");
+    }
+  }
   fit = {{"from", reference}, {"runs", ref_dirs.size()}, {"grains_per_area", n},
          {"flow_rate", s.kinematic.flow_rate}, {"diffusion_length", s.kinematic.diffusion_length},
-         {"grain_diffusion", s.kinematic.grain_diffusion},
+         {"grain_diffusion", s.kinematic.grain_diffusion}, {"transport", transport},
          {"geometry", base.to_json()["silo"]}};
   if (jams > 0) {
     std::vector<arches::RunRecord> records;
@@ -459,7 +554,8 @@ int fidelity_study(const FidelityDef& def, std::ostream& log) {
         rc.out = dir;
         rc.resume = fs::exists(fs::path(dir) / "checkpoint.jck");
         log << fmt::format("jamix fidelity: {} seed {} (estimated {:.0f} s) -> {}{}\n", p.name, seed, p.estimate_s,
-                           dir, rc.resume ? " (resuming)" : "");
+                           dir, rc.resume ? " (resuming)" : "")
+            << std::flush;  // a line per run as it starts, also when the log is a file
         fs::create_directories(dir);
         std::ofstream run_log((fs::path(dir).parent_path() / fmt::format("seed{}.log", seed)).string(), std::ios::app);
         run_scene(s, rc, run_log);

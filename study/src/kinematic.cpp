@@ -108,6 +108,88 @@ std::pair<double, double> KinematicField::velocity_exact(double x, double z) con
 
 // ------------------------------------------------------------ defaults
 
+// ---------------------------------------------------------------- fitting B and b_p
+
+namespace {
+
+// The mean path from (x, z) down to z1 (midpoint steps of at most 0.05 d and
+// 0.1 tau): the time it takes and x on arrival; t_max caps the time.
+std::pair<double, double> mean_path_to(const KinematicField& field, double L, double x, double z, double z1,
+                                       double t_max) {
+  double t = 0.0;
+  while (z > z1 && t < t_max) {
+    const auto [u, v] = field.velocity(x, z);
+    const double h = std::min(0.1, 0.05 / std::max(std::hypot(u, v), 1e-9));
+    const double xm = std::clamp(x + 0.5 * h * u, 0.0, L), zm = z - 0.5 * h * v;
+    const auto [um, vm] = field.velocity(xm, std::max(zm, 0.0));
+    const double xn = std::clamp(x + h * um, 0.0, L), zn = z - h * vm;
+    if (zn <= z1) {  // arrive within this step: interpolate
+      const double f = (z - z1) / std::max(z - zn, 1e-12);
+      return {t + f * h, x + f * (xn - x)};
+    }
+    x = xn, z = zn, t += h;
+  }
+  return {t, x};
+}
+
+struct PathMisfit {
+  double rms_log_time = 0.0, sum_r2 = 0.0, sum_dz = 0.0;
+};
+
+PathMisfit path_misfit(const dem::SiloGeometry& g, double height, const std::vector<double>& q, double B,
+                       const std::vector<TransportSample>& samples) {
+  KinematicField field(g, height, B, 0.25);
+  field.set_fluxes(q);
+  PathMisfit m;
+  double sum = 0.0;
+  for (const TransportSample& p : samples) {
+    const auto [t, x] = mean_path_to(field, g.width(), p.x0, p.z0, p.z1, 10.0 * p.dt);
+    const double l = std::log(std::max(t, 1e-3 * p.dt) / p.dt);
+    sum += l * l;
+    m.sum_r2 += (p.x1 - x) * (p.x1 - x);
+    m.sum_dz += p.z0 - p.z1;
+  }
+  m.rms_log_time = std::sqrt(sum / static_cast<double>(samples.size()));
+  return m;
+}
+
+}  // namespace
+
+TransportFit fit_transport(const dem::SiloGeometry& geometry, double height, const std::vector<double>& q,
+                           const std::vector<TransportSample>& all) {
+  if (all.size() < 20)
+    throw InputError(fmt::format("kinematic fit: {} grain moves; at least 20 are needed", all.size()));
+  if (std::all_of(q.begin(), q.end(), [](double v) { return !(v > 0.0); }))
+    throw InputError("kinematic fit: every orifice's flux is zero: no flow to fit");
+  // At most 3000 samples, an even stride through them (deterministic).
+  std::vector<TransportSample> samples;
+  const std::size_t stride = (all.size() + 2999) / 3000;
+  for (std::size_t k = 0; k < all.size(); k += stride) samples.push_back(all[k]);
+  TransportFit fit;
+  fit.samples = samples.size();
+  // Scan B = 0.25 .. 16 d on a log grid (4 points per factor 2).
+  std::size_t best = 0;
+  for (int k = 0; k <= 24; ++k) {
+    const double B = 0.25 * std::exp2(k / 4.0);
+    fit.scan.emplace_back(B, path_misfit(geometry, height, q, B, samples).rms_log_time);
+    if (fit.scan.back().second < fit.scan[best].second) best = fit.scan.size() - 1;
+  }
+  double lnB = std::log(fit.scan[best].first);
+  if (best > 0 && best + 1 < fit.scan.size()) {
+    // Parabola through the best point and its neighbours, in ln B.
+    const double h = std::log(2.0) / 4.0, a = fit.scan[best - 1].second, b = fit.scan[best].second,
+                 c = fit.scan[best + 1].second;
+    const double curv = a - 2.0 * b + c;
+    if (curv > 0.0) lnB += 0.5 * h * (a - c) / curv;
+  }
+  fit.diffusion_length = std::exp(lnB);
+  const PathMisfit at = path_misfit(geometry, height, q, fit.diffusion_length, samples);
+  fit.rms_log_time = at.rms_log_time;
+  fit.grain_diffusion = at.sum_dz > 0.0 ? at.sum_r2 / (2.0 * at.sum_dz) : 0.0;
+  fit.rms_log_time_at_default = path_misfit(geometry, height, q, KinematicDef{}.diffusion_length, samples).rms_log_time;
+  return fit;
+}
+
 double default_grains_per_area(const Scene& scene) {
   const double p = scene.silo.polydispersity;
   if (scene.silo.geometry.is_2d()) {
@@ -253,6 +335,8 @@ void KinematicRun::markov_step(double dt) {
 void KinematicRun::step(double dt) {
   const double L = g_.width(), half = 0.5 * g_.orifice_width;
   const double b_p = scene_.kinematic.grain_diffusion;
+  // The walk's noise-induced drift (header): u picks up b_p dv/dx = (b_p / B) u.
+  const double drift = 1.0 + b_p / scene_.kinematic.diffusion_length;
   double v_top_sum = 0.0;
   int v_top_n = 0;
   std::vector<std::size_t> left;
@@ -261,7 +345,7 @@ void KinematicRun::step(double dt) {
     const auto [u, v] = field_->velocity(p.x, p.z);
     const double dz = std::max(v, 0.0) * dt;
     p.z -= dz;
-    p.x += u * dt + (b_p > 0.0 ? std::sqrt(2.0 * b_p * dz) * normal_(rng_) : 0.0);
+    p.x += drift * u * dt + (b_p > 0.0 ? std::sqrt(2.0 * b_p * dz) * normal_(rng_) : 0.0);
     if (p.x < 0.0) p.x = -p.x;  // the walls are mirrors
     if (p.x > L) p.x = 2.0 * L - p.x;
     p.x = std::clamp(p.x, 0.0, L);

@@ -106,6 +106,10 @@ int main(int argc, char** argv) {
   fidelity_cmd->add_option("--short-column", fidelity.ladder.short_column, "Column height of the short_column level [d] (default 30)");
   fidelity_cmd->add_option("--shard", fidelity_shard, "i/n: run the DEM runs with index % n == i (default 0/1)");
   fidelity_cmd->add_flag("--report-only", fidelity.report_only, "Only write the table from finished runs");
+  fidelity_cmd->add_option("--kinematic-transport", fidelity.kinematic_transport,
+                           "B and b_p of the kinematic level: literature (B = 2 d, b_p = 0.5 d; default) or fitted "
+                           "(to the reference grains' travel times; recorded either way)")
+      ->check(CLI::IsMember({"literature", "fitted"}));
   fidelity_cmd->add_option("--threads", fidelity.run.threads, "Engine threads per run")->check(CLI::Range(1, 256));
   fidelity_cmd->add_option("--fill-cache", fidelity.run.fill_cache, "Folder of saved fills");
   fidelity_cmd->add_flag("--quiet", fidelity.run.quiet, "No progress lines");
@@ -157,6 +161,10 @@ int main(int argc, char** argv) {
   } catch (const jamix::SimulationError& e) {
     std::cerr << "jamix: simulation stopped: " << e.what() << "\n";
     return 3;
+  } catch (const std::exception& e) {
+    // A bug or an unreadable file we did not anticipate: say what, not "terminate called".
+    std::cerr << "jamix: internal error: " << e.what() << "\n";
+    return 4;
   }
   return 0;
 }

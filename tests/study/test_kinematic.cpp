@@ -5,11 +5,13 @@
 // DEM), multipass passes chain, and runs repeat by seed.
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cmath>
 #include <filesystem>
 #include <fstream>
 #include <map>
 #include <nlohmann/json.hpp>
+#include <random>
 #include <sstream>
 
 #include "jamix/dem/errors.hpp"
@@ -128,6 +130,25 @@ std::string slurp(const fs::path& p) {
   return s.str();
 }
 
+TEST(KinematicRun, StrongDiffusionKeepsTheFlowRate) {
+  // b_p = 1 d against B = 0.7 d: a walk without its noise-induced drift
+  // (kinematic.hpp) crowds the points between the orifices and lets out a third
+  // less than it is told (12.3 of 18 grains/tau, measured with the drift removed); with the
+  // drift the orifices let out what they were told.
+  const fs::path dir = fs::temp_directory_path() / "jamix_kin_diffusive";
+  fs::remove_all(dir);
+  const auto j = run_kin(kScene, dir.string(),
+                         {"kinematic.flow_rate=[6.0, 6.0, 6.0]", "kinematic.grain_diffusion=1.0",
+                          "kinematic.diffusion_length=0.7"});
+  double total = 0.0, var = 0.0;
+  for (int k = 0; k < 3; ++k) {
+    total += j["flow_rate"][k].get<double>();
+    var += std::pow(j["flow_rate_err"][k].get<double>(), 2);
+  }
+  EXPECT_NEAR(total, 18.0, 4.0 * std::sqrt(var));
+  EXPECT_GT(total, 0.95 * 18.0);
+}
+
 TEST(KinematicRun, LetsOutTheFlowRateItWasGiven) {
   const fs::path dir = fs::temp_directory_path() / "jamix_kin_flow";
   fs::remove_all(dir);
@@ -136,11 +157,11 @@ TEST(KinematicRun, LetsOutTheFlowRateItWasGiven) {
   for (int k = 0; k < 3; ++k) {
     const double w = j["flow_rate"][k], err = j["flow_rate_err"][k];
     // Within 4 block-mean standard errors of what the orifice was told (about 1e4 exits).
-    EXPECT_NEAR(w, given[k], 4.0 * err + 0.02 * given[k]) << "orifice " << k + 1;
+    EXPECT_NEAR(w, given[k], 4.0 * err) << "orifice " << k + 1;
   }
   // The case that must fail: orifice 1 was told 5, so it is not near 10.
   const double w1 = j["flow_rate"][0], e1 = j["flow_rate_err"][0];
-  EXPECT_GT(std::fabs(w1 - 10.0), 4.0 * e1 + 0.02 * 10.0);
+  EXPECT_GT(std::fabs(w1 - 10.0), 4.0 * e1);
   // The column stays full (single pass): as many points at the end as at the start.
   // (grains per d^2 x L x H, within the lattice's rounding at the edges: 3 %).
   EXPECT_NEAR(j["grains"].get<double>(), j["kinematic"]["grains_per_area"].get<double>() * 30.0 * 16.0,
@@ -218,6 +239,64 @@ TEST(KinematicRun, MultipassPassesChain) {
   }
   EXPECT_GT(rows, 500);
   EXPECT_GT(chained, 100);
+}
+
+// Grain moves made by the model's own field at a known B (the exact formula,
+// RK4 with a fixed 0.01 tau step: not the fit's integrator), with Gaussian
+// scatter <dx^2> = 2 b_p dz at arrival.
+std::vector<TransportSample> moves_at(double B, double b_p, std::uint64_t seed) {
+  const auto g = three_orifices();
+  KinematicField f(g, 17.0, B, 0.25);
+  f.set_fluxes({2.4, 2.4, 2.4});
+  std::mt19937_64 rng(seed);
+  std::uniform_real_distribution<double> ux(0.5, 29.5), uz(3.0, 16.0);
+  std::normal_distribution<double> normal;
+  std::vector<TransportSample> out;
+  while (out.size() < 400) {
+    const double x0 = ux(rng), z0 = uz(rng), z1 = 1.0;
+    double x = x0, z = z0, t = 0.0;
+    const double h = 0.01;
+    auto vel = [&](double a, double b) {
+      const auto [u, v] = f.velocity_exact(std::clamp(a, 0.0, 30.0), std::max(b, 0.0));
+      return std::pair{u, -v};
+    };
+    while (z > z1 && t < 400.0) {
+      const auto [k1x, k1z] = vel(x, z);
+      const auto [k2x, k2z] = vel(x + 0.5 * h * k1x, z + 0.5 * h * k1z);
+      const auto [k3x, k3z] = vel(x + 0.5 * h * k2x, z + 0.5 * h * k2z);
+      const auto [k4x, k4z] = vel(x + h * k3x, z + h * k3z);
+      const double xn = x + h / 6 * (k1x + 2 * k2x + 2 * k3x + k4x), zn = z + h / 6 * (k1z + 2 * k2z + 2 * k3z + k4z);
+      if (zn <= z1) {
+        const double a = (z - z1) / (z - zn);
+        t += a * h, x += a * (xn - x), z = z1;
+        break;
+      }
+      x = xn, z = zn, t += h;
+    }
+    if (z > z1) continue;  // a grain on a wall that never came down: not a move
+    out.push_back({x0, z0, x + std::sqrt(2.0 * b_p * (z0 - z1)) * normal(rng), z1, t});
+  }
+  return out;
+}
+
+TEST(KinematicFit, RecoversTheTransportConstantsOfItsOwnField) {
+  const auto g = three_orifices();
+  const std::vector<double> q{2.4, 2.4, 2.4};
+  // B = 1.2 d, b_p = 0.3 d: the fit finds B within 3 % (grid step 19 %, refined by the parabola;
+  // the two integrators and the table differ by far less) and b_p within 20 % (400 draws of a
+  // variance: 7 % standard error, plus what the clamped paths near the walls do).
+  const TransportFit a = fit_transport(g, 17.0, q, moves_at(1.2, 0.3, 1));
+  EXPECT_NEAR(a.diffusion_length, 1.2, 0.03 * 1.2);
+  EXPECT_NEAR(a.grain_diffusion, 0.3, 0.2 * 0.3);
+  EXPECT_LT(a.rms_log_time, 0.02);
+  EXPECT_GT(a.rms_log_time_at_default, 5.0 * a.rms_log_time);  // B = 2 d is measurably wrong for these moves
+  // Moves made at B = 4 d are not fitted with 1.2 (the comparison can fail).
+  const TransportFit b = fit_transport(g, 17.0, q, moves_at(4.0, 0.3, 2));
+  EXPECT_NEAR(b.diffusion_length, 4.0, 0.03 * 4.0);
+  EXPECT_GT(std::fabs(b.diffusion_length - a.diffusion_length), 2.0);
+  // Too few moves, or no flow: refused with the reason.
+  EXPECT_THROW(fit_transport(g, 17.0, q, std::vector<TransportSample>(5, {5, 10, 5, 1, 10})), jamix::InputError);
+  EXPECT_THROW(fit_transport(g, 17.0, {0, 0, 0}, moves_at(1.2, 0.3, 1)), jamix::InputError);
 }
 
 }  // namespace

@@ -82,6 +82,10 @@ struct FidelityDef {
   LadderDef ladder{};
   int shard_index = 0, shard_count = 1;  ///< DEM runs with index % count == index
   bool report_only = false;
+  /// The kinematic level's B and b_p: "literature" (KinematicDef's) or
+  /// "fitted" (fit_transport on the reference's grain moves, where its flow
+  /// was steady). The fit is recorded in the table either way.
+  std::string kinematic_transport = "literature";
   RunConfig run{};                   ///< threads, fill cache, quiet
 
   void validate() const;

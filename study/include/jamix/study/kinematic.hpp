@@ -20,8 +20,15 @@
 // Grains are points at a fixed number density n [grains per d^2 of the x-z
 // plane], moved by (u, -v) and a horizontal random walk with <dx^2> = 2 b_p
 // |dz| (the diffusing-void picture: a grain moves sideways only when it
-// moves down). A point below the floor leaves through the nearest flowing
-// orifice. Orifice k flowing lets out W_k grains per tau, q_k = W_k / n.
+// moves down). That walk has a diffusivity D = b_p v that varies across the
+// flow, and a walk with D(x) alone drifts towards low D (Ito): the density
+// n(x, z) obeys dn/dt = -d(u n)/dx + d(v n)/dz + d2(D n)/dx2, and with
+// du/dx = dv/dz a uniform n stays uniform only if the drift is u + dD/dx.
+// Since dv/dx = u / B, that is u (1 + b_p / B): without it points crowd into
+// the slow regions between the orifices and the orifices let out less than
+// q_k (4 % less at b_p = 0.5 d, B = 2 d; 15 % at B = 0.7 d). A point below
+// the floor leaves through the nearest flowing orifice. Orifice k flowing
+// lets out W_k grains per tau, q_k = W_k / n.
 //
 // Jamming: each open orifice is a two-state Markov chain (flowing, jammed)
 // with the pooled rates of a markov_rates.json (`jamix jamstats`),
@@ -75,6 +82,38 @@ class KinematicField {
   std::vector<std::vector<float>> unit_u_, unit_v_;  // per orifice, nx * nz
   std::vector<float> u_, v_;                         // the current sum
 };
+
+/// One grain's move that the model's transport constants are fitted to: from
+/// (x0, z0) down to height z1, where it was at x1, dt later (a grain present
+/// in a run's first and last snapshots, or a multipass pass from the free
+/// surface to the floor).
+struct TransportSample {
+  double x0, z0;  ///< [d] start
+  double x1, z1;  ///< [d] end, z1 < z0
+  double dt;      ///< [tau] time taken
+};
+
+/// B and b_p fitted to a steady flow's grain moves.
+///
+/// B: least squares on ln(dt_model / dt) over the samples, where dt_model is
+/// the time the field's mean path from (x0, z0) takes to come down to z1
+/// (fluxes q fixed: the flow rate is fitted separately), by a scan of B on a
+/// log grid with a parabolic refinement of the best point. b_p: the
+/// horizontal scatter about the mean path at arrival, b_p = sum r^2 / (2 sum
+/// (z0 - z1)) with r = x1 - x_path(z1) (the model's <dx^2> = 2 b_p |dz|);
+/// it includes whatever the mean path misses, so it bounds the grains' own
+/// diffusion from above.
+struct TransportFit {
+  double diffusion_length = 0.0;       ///< [d] B at the least squares
+  double grain_diffusion = 0.0;        ///< [d] b_p
+  double rms_log_time = 0.0;           ///< [-] rms of ln(dt_model / dt) at the fit
+  double rms_log_time_at_default = 0.0;///< [-] the same at KinematicDef's B = 2 d
+  std::size_t samples = 0;
+  std::vector<std::pair<double, double>> scan;  ///< (B, rms of ln ratio) over the grid
+};
+/// Throws InputError for fewer than 20 samples or fluxes that are all zero.
+TransportFit fit_transport(const dem::SiloGeometry& geometry, double height, const std::vector<double>& q,
+                           const std::vector<TransportSample>& samples);
 
 /// Grains per d^2 of the x-z plane and the area flux of one orifice [d^2/tau]
 /// the model uses when the scene gives none (KinematicDef).

@@ -10,6 +10,7 @@
 #include <map>
 #include <numeric>
 #include <ostream>
+#include <set>
 #include <sstream>
 #include <unordered_map>
 
@@ -462,17 +463,29 @@ void write_table(const FidelityDef& def, const nlohmann::json& table) {
 
   // Error against cost, one series per observable.
   LinePlot plot;
-  plot.title = "fidelity ladder: |error| against cost";
-  plot.x_axis = {"CPU seconds per d of mean drop", std::nullopt, std::nullopt, true};
-  plot.y_axis = {"|error| (relative for flow_rate)", std::nullopt, std::nullopt, true};
+  plot.title = "fidelity ladder: |error| against cost (bars: 1 standard uncertainty)";
+  plot.y_axis = {"|error| (relative for flow_rate and avalanche)", std::nullopt, std::nullopt, true};
   plot.legend_corner = LegendCorner::BottomLeft;
+  // Room on the right for the level names.
+  double max_cost = 0.0, min_cost = 1e300;
+  for (const auto& l : table["levels"])
+    if (l["status"] == "ran" && l["cost_per_drop"]["value"].get<double>() > 0)
+      max_cost = std::max(max_cost, l["cost_per_drop"]["value"].get<double>()),
+      min_cost = std::min(min_cost, l["cost_per_drop"]["value"].get<double>());
+  plot.x_axis = {"CPU seconds per d of mean drop (the observables of one level are spread a little in x)",
+                 max_cost > 0 ? std::optional<double>(0.5 * min_cost) : std::nullopt,
+                 max_cost > 0 ? std::optional<double>(4.0 * max_cost) : std::nullopt, true};
   const Rgb colors[] = {{31, 119, 180}, {214, 39, 40}, {44, 160, 44}, {148, 103, 189}, {255, 127, 14}, {140, 86, 75}};
   int c = 0, added = 0;
+  std::set<std::string> labelled;
   for (const auto& o : obs) {
     Series s;
     s.label = o;
-    s.color = colors[c++ % 6];
+    s.color = colors[c % 6];
     s.marker = Marker::Circle;
+    s.line = false;
+    const double spread = std::pow(1.07, c - 0.5 * (static_cast<double>(obs.size()) - 1.0));
+    ++c;
     for (const auto& l : table["levels"]) {
       if (l["status"] != "ran" || l["name"] == table["reference"]) continue;
       const auto& e = l["observables"];
@@ -480,19 +493,11 @@ void write_table(const FidelityDef& def, const nlohmann::json& table) {
       const double err = std::fabs(e[o]["error"].get<double>());
       const double cost = l["cost_per_drop"]["value"].get<double>();
       if (!(err > 0 && cost > 0)) continue;
-      s.x.push_back(cost), s.y.push_back(err);
+      s.x.push_back(cost * spread), s.y.push_back(err);
       s.y_err.push_back(e[o]["error_err"].is_null() ? 0.0 : e[o]["error_err"].get<double>());
-      s.point_labels.push_back(l["name"].get<std::string>());
+      const std::string name = l["name"];
+      s.point_labels.push_back(labelled.insert(name).second ? name : "");
     }
-    // Points in cost order, so the line reads down the ladder.
-    std::vector<std::size_t> order(s.x.size());
-    std::iota(order.begin(), order.end(), 0);
-    std::sort(order.begin(), order.end(), [&](auto a, auto b) { return s.x[a] < s.x[b]; });
-    Series sorted = s;
-    for (std::size_t k = 0; k < order.size(); ++k)
-      sorted.x[k] = s.x[order[k]], sorted.y[k] = s.y[order[k]], sorted.y_err[k] = s.y_err[order[k]],
-      sorted.point_labels[k] = s.point_labels[order[k]];
-    s = std::move(sorted);
     if (!s.x.empty()) plot.add(s), ++added;
   }
   if (added) plot.write_png((fs::path(def.out) / "fidelity.png").string());

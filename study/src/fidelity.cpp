@@ -21,6 +21,7 @@
 #include "jamix/study/kinematic.hpp"
 #include "jamix/study/map_compare.hpp"
 #include "jamix/study/plot.hpp"
+#include "jamix/study/steady_state.hpp"
 
 namespace jamix::study {
 
@@ -40,7 +41,8 @@ const std::vector<FidelityLevel>& fidelity_levels() {
 }
 
 const std::vector<std::string>& fidelity_observables() {
-  static const std::vector<std::string> names = {"flow_rate", "M_mean", "M_end", "jam_rate", "avalanche", "M_cycle"};
+  static const std::vector<std::string> names = {"flow_rate", "M_mean", "M_end", "M_s",
+                                                 "jam_rate",  "avalanche", "M_cycle"};
   return names;
 }
 
@@ -73,7 +75,7 @@ std::string level_list() {
 std::vector<std::string> requested(const Scene& scene) {
   std::vector<std::string> r;
   if (scene.observe.flow) r.push_back("flow_rate");
-  if (scene.observe.mixing) r.insert(r.end(), {"M_mean", "M_end"});
+  if (scene.observe.mixing) r.insert(r.end(), {"M_mean", "M_end", "M_s"});
   if (scene.observe.events) r.insert(r.end(), {"jam_rate", "avalanche"});
   if (scene.observe.passes && scene.run.feed == dem::FeedMode::Multipass) r.push_back("M_cycle");
   return r;
@@ -158,7 +160,7 @@ nlohmann::json measure_run(const std::string& dir, double window, int cycles) {
   m["drop"] = drop;
 
   // Multipass: CPU seconds per cycle (passes per grain) and M after each grain's `cycles`-th pass.
-  if (s["scene"]["silo"]["feed"] == "multipass" && fs::exists(d / "passes.csv")) {
+  if (s["scene"]["silo"].value("feed", "") == "multipass" && fs::exists(d / "passes.csv")) {
     std::ifstream pf(d / "passes.csv");
     std::string line;
     std::getline(pf, line);
@@ -200,6 +202,14 @@ nlohmann::json measure_run(const std::string& dir, double window, int cycles) {
       };
       m["M_mean"] = mean(0.0, window);
       m["M_end"] = mean(0.8 * window, window);
+      // M_s by the paper's rule (steady_state.hpp) over the run's whole curve; absent when the rule finds no
+      // steady state (a curve still rising, or too noisy for a 1 % window of a quarter of the run).
+      try {
+        const SteadyStateResult ss = steady_state(dr, M);
+        if (ss.steady && ss.M_s) m["M_s"] = *ss.M_s;
+      } catch (const InputError&) {
+        // Too few points for the degree-10 fit: no M_s.
+      }
     }
   }
   return m;

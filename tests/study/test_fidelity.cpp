@@ -177,6 +177,20 @@ TEST(FidelityMeasure, ObservablesOfARunFolder) {
   EXPECT_NEAR(m["cost_per_drop"].get<double>(), 4.0, 1e-12);     // 20 s x 2 threads / 10 d
   // A run that stopped short of the window has no M values, rather than wrong ones.
   EXPECT_FALSE(measure_run(dir.string(), 20.0).contains("M_mean"));
+  // A straight ramp has no steady state by the paper's rule: no M_s.
+  EXPECT_FALSE(m.contains("M_s"));
+  // M = 0.2 (1 - exp(-drop)) levels off by drop ~ 4 of 10: M_s is its plateau, within the rule's
+  // bias (the window starts where the rise has decayed to 1 %: M_s sits ~0.5 % below 0.2).
+  std::ofstream flat(dir / "mixing.csv");
+  flat << "t,drop,M,M_z4\n";
+  for (int i = 0; i <= 100; ++i) {
+    const double M = 0.2 * (1.0 - std::exp(-i * 0.1));
+    flat << i * 0.5 << "," << i * 0.1 << "," << M << "," << M << "\n";
+  }
+  flat.close();
+  const auto f = measure_run(dir.string(), 10.0);
+  ASSERT_TRUE(f.contains("M_s")) << f.dump();
+  EXPECT_NEAR(f["M_s"].get<double>(), 0.2, 0.01 * 0.2);
 }
 
 // A silo small enough for CI: two orifices, ~200 grains, soft.

@@ -26,6 +26,9 @@
 //              error relative: (level - reference) / reference
 //   M_mean     mean of M(drop) at the lowest box height over [0, drop of the scene]; error absolute
 //   M_end      mean of M over the last fifth of that window; error absolute
+//   M_s        the steady value of M by the paper's rule (steady_state.hpp: degree-10 fit,
+//              a window of a quarter of the run with a spread below 1 %); absent for a run
+//              the rule finds no steady state in; error absolute
 //   jam_rate   jams per orifice per tau; error absolute [1/tau]
 //   avalanche  grains out per jam (exits / jams); error relative
 //   M_cycle    multipass M after each grain's N-th pass (mixing_per_cycle), N the

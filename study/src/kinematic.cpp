@@ -11,6 +11,7 @@
 #include <numbers>
 #include <ostream>
 
+#include "jamix/dem/checkpoint.hpp"
 #include "jamix/dem/errors.hpp"
 #include "jamix/dem/silo_builder.hpp"
 #include "jamix/study/flow.hpp"
@@ -275,6 +276,16 @@ class KinematicRun final : public Valves {
   void step(double dt);
   void markov_step(double dt);
   void write_mixing_row();
+  void start_fresh();
+  void checkpoint(const std::string& phase);
+  std::string resume();  // the checkpoint's phase
+  bool done() const;
+  nlohmann::json scene_key() const {
+    nlohmann::json j = scene_.to_json();
+    j.erase("output");
+    j.erase("source");
+    return j;
+  }
 
   const Scene& scene_;
   RunConfig config_;
@@ -298,7 +309,20 @@ class KinematicRun final : public Valves {
   std::unique_ptr<MixingMeter> mixer_;
   RecordFile mixing_file_;
   long next_mixing_k_ = 0;
+  std::vector<Vec3> mixing_initial_pos_;
+  std::vector<int> mixing_initial_color_;
+  std::unique_ptr<Controller> controller_;
+  std::string ended_because_;
+  long next_jam_check_k_ = 1;
+  double point_steps_ = 0.0, wall_s_ = 0.0;  // over every segment of the run (resumed ones included)
+  Clock::time_point last_checkpoint_ = Clock::now();
 };
+
+// A kinematic checkpoint: the points, the random streams, the chains and
+// valves, the controller, the recorder and the mixing reference; the
+// field, density and rates are rebuilt from the scene (the scene must be
+// the same, [output] aside).
+constexpr int kKinematicCheckpointVersion = 1;
 
 void KinematicRun::set_valve(int k, bool open) {
   if (valve_open_[k - 1] == open) return;
@@ -404,6 +428,142 @@ void KinematicRun::write_mixing_row() {
   ++next_mixing_k_;
 }
 
+bool KinematicRun::done() const {
+  if (!ended_because_.empty()) return true;
+  if (scene_.duration) return t_ + 1e-9 >= *scene_.duration;
+  if (scene_.drop) return drop_ >= *scene_.drop;
+  return controller_->finished(drop_);
+}
+
+void KinematicRun::start_fresh() {
+  // Points on a jittered square lattice of the model's density, coloured by band.
+  const double a = 1.0 / std::sqrt(n_);
+  for (double z = 0.5 * a; z < height_; z += a)
+    for (double x = 0.5 * a; x < g_.width(); x += a) {
+      const double px = std::clamp(x + 0.3 * a * (uniform_(rng_) - 0.5), 0.0, g_.width());
+      const double pz = std::clamp(z + 0.3 * a * (uniform_(rng_) - 0.5), 0.0, height_);
+      points_.push_back({px, pz, next_id_, dem::color_band(g_, px)});
+      ++next_id_;
+    }
+  log_ << fmt::format("jamix: {} points\n", points_.size());
+  recorder_->efflux.create(path("efflux.csv"), "t,id,orifice,color,x_exit\n");
+  recorder_->events.create(path("events.jsonl"), "");
+  if (scene_.run.feed == dem::FeedMode::Multipass && scene_.observe.passes) {
+    recorder_->passes.create(path("passes.csv"), "id,color,t_entry,t_exit,x_entry,x_exit,state,first\n");
+    for (const Point& p : points_) recorder_->entries[p.id] = {p.x, 0.0, true};
+  }
+  valve_open_.assign(g_.orifices, true);
+  chain_flowing_.assign(g_.orifices, true);
+  update_fluxes();
+  if (scene_.observe.mixing) {
+    for (const Point& p : points_)
+      mixing_initial_pos_.emplace_back(p.x, 0.5 * g_.thickness, p.z), mixing_initial_color_.push_back(p.color);
+    mixer_ = std::make_unique<MixingMeter>(
+        MixingMeterDef{scene_.mixing.heights, scene_.mixing.box_height, scene_.mixing.box_width}, g_,
+        mixing_initial_pos_, mixing_initial_color_);
+    std::string header = "t,drop,M";
+    for (double h : scene_.mixing.heights) header += fmt::format(",M_z{:g}", h);
+    mixing_file_.create(path("mixing.csv"), header + "\n");
+    write_mixing_row();
+  }
+  controller_->start(*this);
+}
+
+void KinematicRun::checkpoint(const std::string& phase) {
+  dem::Checkpoint c;
+  dem::ByteWriter pts;
+  std::vector<double> x, z;
+  std::vector<std::int64_t> id;
+  std::vector<std::int32_t> color;
+  for (const Point& p : points_) x.push_back(p.x), z.push_back(p.z), id.push_back(p.id), color.push_back(p.color);
+  pts.put_vector(x), pts.put_vector(z), pts.put_vector(id), pts.put_vector(color);
+  c.sections["points"] = pts.bytes();
+  dem::ByteWriter mix;
+  mix.put_vector(mixing_initial_pos_);
+  mix.put_vector(std::vector<std::int32_t>(mixing_initial_color_.begin(), mixing_initial_color_.end()));
+  c.sections["mixing_initial"] = mix.bytes();
+  std::ostringstream streams;  // the engines and distributions print their whole state
+  streams << rng_ << ' ' << normal_ << ' ' << uniform_;
+  const nlohmann::json meta = {
+      {"version", kKinematicCheckpointVersion},
+      {"model", "kinematic"},
+      {"phase", phase},
+      {"scene", scene_key()},
+      {"random", streams.str()},
+      {"t", t_},
+      {"drop", drop_},
+      {"vz_integral", vz_integral_},
+      {"next_id", next_id_},
+      {"steps", steps_},
+      {"next_mixing_k", next_mixing_k_},
+      {"next_jam_check_k", next_jam_check_k_},
+      {"point_steps", point_steps_},
+      {"wall_s", wall_s_},
+      {"ended_because", ended_because_},
+      {"valve_open", std::vector<int>(valve_open_.begin(), valve_open_.end())},
+      {"chain_flowing", std::vector<int>(chain_flowing_.begin(), chain_flowing_.end())},
+      {"controller", controller_->save()},
+      {"recorder", recorder_->save()},
+      {"mixing_file", mixing_file_.is_open() ? mixing_file_.flush() : 0}};
+  const std::string m = meta.dump();
+  c.sections["meta"] = std::vector<std::uint8_t>(m.begin(), m.end());
+  c.write_atomic(path("checkpoint.jck"));
+  last_checkpoint_ = Clock::now();
+}
+
+std::string KinematicRun::resume() {
+  const dem::Checkpoint c = dem::Checkpoint::read(path("checkpoint.jck"));
+  const auto meta = nlohmann::json::parse(std::string(c.at("meta").begin(), c.at("meta").end()));
+  if (meta.value("model", "") != "kinematic")
+    throw InputError(fmt::format("--resume: the checkpoint in {} is a DEM run's, not the kinematic model's",
+                                 config_.out));
+  if (meta.at("version") != kKinematicCheckpointVersion)
+    throw InputError(fmt::format("{}: kinematic checkpoint version {} is not supported (expected {})",
+                                 path("checkpoint.jck"), meta.at("version").dump(), kKinematicCheckpointVersion));
+  if (meta.at("scene") != scene_key())
+    throw InputError(fmt::format("cannot resume: the scene differs from the one the checkpoint in {} was made with "
+                                 "(only [output] may change); checkpoint scene: {}",
+                                 config_.out, meta.at("scene").dump()));
+  const std::string phase = meta.at("phase");
+  if (phase == "done") return phase;
+  dem::ByteReader pts(c.at("points"), "points");
+  const auto x = pts.get_vector<double>(), z = pts.get_vector<double>();
+  const auto id = pts.get_vector<std::int64_t>();
+  const auto color = pts.get_vector<std::int32_t>();
+  points_.clear();
+  for (std::size_t i = 0; i < x.size(); ++i) points_.push_back({x[i], z[i], id[i], color[i]});
+  std::istringstream streams(meta.at("random").get<std::string>());
+  streams >> rng_ >> normal_ >> uniform_;
+  t_ = meta.at("t");
+  drop_ = meta.at("drop");
+  vz_integral_ = meta.at("vz_integral");
+  next_id_ = meta.at("next_id");
+  steps_ = meta.at("steps");
+  next_mixing_k_ = meta.at("next_mixing_k");
+  next_jam_check_k_ = meta.at("next_jam_check_k");
+  point_steps_ = meta.at("point_steps");
+  wall_s_ = meta.at("wall_s");
+  ended_because_ = meta.at("ended_because");
+  const auto vo = meta.at("valve_open").get<std::vector<int>>(), cf = meta.at("chain_flowing").get<std::vector<int>>();
+  valve_open_.assign(vo.begin(), vo.end());
+  chain_flowing_.assign(cf.begin(), cf.end());
+  update_fluxes();
+  controller_->restore(meta.at("controller"));
+  recorder_->restore(meta.at("recorder"), config_.out);
+  if (scene_.observe.mixing) {
+    dem::ByteReader mix(c.at("mixing_initial"), "mixing_initial");
+    mixing_initial_pos_ = mix.get_vector<Vec3>();
+    const auto colors = mix.get_vector<std::int32_t>();
+    mixing_initial_color_.assign(colors.begin(), colors.end());
+    mixer_ = std::make_unique<MixingMeter>(
+        MixingMeterDef{scene_.mixing.heights, scene_.mixing.box_height, scene_.mixing.box_width}, g_,
+        mixing_initial_pos_, mixing_initial_color_);
+    mixing_file_.reopen(path("mixing.csv"), meta.at("mixing_file"));
+  }
+  log_ << fmt::format("jamix: resuming {} (kinematic model) from its checkpoint at t = {:.2f} tau\n", config_.out, t_);
+  return phase;
+}
+
 int KinematicRun::run() {
   if (config_.out.empty()) throw InputError("--out DIR is required");
   fs::create_directories(config_.out);
@@ -428,68 +588,40 @@ int KinematicRun::run() {
   height_ = scene_.silo.fill_height;
   field_ = std::make_unique<KinematicField>(g_, height_, kd.diffusion_length, kd.cell);
 
-  // Points on a jittered square lattice of the model's density, coloured by band.
-  const double a = 1.0 / std::sqrt(n_);
-  for (double z = 0.5 * a; z < height_; z += a)
-    for (double x = 0.5 * a; x < g_.width(); x += a) {
-      const double px = std::clamp(x + 0.3 * a * (uniform_(rng_) - 0.5), 0.0, g_.width());
-      const double pz = std::clamp(z + 0.3 * a * (uniform_(rng_) - 0.5), 0.0, height_);
-      points_.push_back({px, pz, next_id_, dem::color_band(g_, px)});
-      ++next_id_;
-    }
-  log_ << fmt::format("jamix: {} (kinematic model): {} orifices (D = {} d, w = {} d), L = {} d, column {} d; {} points "
-                      "({:.3f} per d^2); B = {} d, b_p = {} d; W = {} grains/tau; {}\n",
-                      scene_.name, n_o, g_.orifice_width, g_.spacing, g_.width(), height_, points_.size(), n_,
-                      kd.diffusion_length, kd.grain_diffusion, fmt::join(flow_rate_, ", "),
+  log_ << fmt::format("jamix: {} (kinematic model): {} orifices (D = {} d, w = {} d), L = {} d, column {} d; "
+                      "{:.3f} points per d^2; B = {} d, b_p = {} d; W = {} grains/tau; {}\n",
+                      scene_.name, n_o, g_.orifice_width, g_.spacing, g_.width(), height_, n_, kd.diffusion_length,
+                      kd.grain_diffusion, fmt::join(flow_rate_, ", "),
                       markov_.any ? "Markov jamming from " + kd.markov_rates : "no jamming");
-
   const bool passes = scene_.run.feed == dem::FeedMode::Multipass && scene_.observe.passes;
   recorder_ = std::make_unique<Recorder>(n_o, passes,
                                          arches::JamDetectorDef{scene_.jamming.jam_time, scene_.jamming.settled_kinetic_energy});
-  recorder_->efflux.create(path("efflux.csv"), "t,id,orifice,color,x_exit\n");
-  recorder_->events.create(path("events.jsonl"), "");
-  if (passes) {
-    recorder_->passes.create(path("passes.csv"), "id,color,t_entry,t_exit,x_entry,x_exit,state,first\n");
-    for (const Point& p : points_) recorder_->entries[p.id] = {p.x, 0.0, true};
+  controller_ = std::make_unique<Controller>(scene_.protocol);
+  if (config_.resume) {
+    if (!fs::exists(path("checkpoint.jck")))
+      throw InputError(fmt::format("--resume: no checkpoint in {} (start without --resume)", config_.out));
+    if (resume() == "done") {
+      log_ << fmt::format("jamix: {} has finished already (its summary.json stands)\n", config_.out);
+      return 0;
+    }
+  } else {
+    start_fresh();
+    checkpoint("discharge");
   }
-  valve_open_.assign(n_o, true);
-  chain_flowing_.assign(n_o, true);
-  update_fluxes();
-  if (scene_.observe.mixing) {
-    std::vector<Vec3> pos;
-    std::vector<int> color;
-    for (const Point& p : points_) pos.emplace_back(p.x, 0.5 * g_.thickness, p.z), color.push_back(p.color);
-    mixer_ = std::make_unique<MixingMeter>(
-        MixingMeterDef{scene_.mixing.heights, scene_.mixing.box_height, scene_.mixing.box_width}, g_, pos, color);
-    std::string header = "t,drop,M";
-    for (double h : scene_.mixing.heights) header += fmt::format(",M_z{:g}", h);
-    mixing_file_.create(path("mixing.csv"), header + "\n");
-    write_mixing_row();
-  }
-  Controller controller(scene_.protocol);
-  controller.start(*this);
 
   const bool by_drop = !scene_.duration && (scene_.drop || scene_.protocol.kind == ProtocolKind::Controlled);
   const double total = scene_.duration ? *scene_.duration
                        : scene_.drop   ? *scene_.drop
                                        : scene_.protocol.switches * scene_.protocol.T;
   Progress progress("kinematic", total, by_drop ? "d of drop" : "tau");
-  std::string ended_because;
-  auto done = [&] {
-    if (!ended_because.empty()) return true;
-    if (scene_.duration) return t_ + 1e-9 >= *scene_.duration;
-    if (scene_.drop) return drop_ >= *scene_.drop;
-    return controller.finished(drop_);
-  };
   const double dt = kd.dt;
   const auto sample_steps = std::max<long>(1, std::lround(scene_.output.sample_every / dt));
-  long next_jam_check_k = 1;
-  const auto t0 = Clock::now();
-  double point_steps = 0.0;
+  auto segment_start = Clock::now();
+  long samples_this_segment = 0;
   while (!done()) {
     for (long s = 0; s < sample_steps; ++s) {
       markov_step(dt);
-      point_steps += static_cast<double>(points_.size());
+      point_steps_ += static_cast<double>(points_.size());
       step(dt);
     }
     // Mean drop: <v> over the points in the silo (the DEM's <-v_z> over grains with z > 0).
@@ -498,27 +630,41 @@ int KinematicRun::run() {
     const double vz = points_.empty() ? 0.0 : vsum / static_cast<double>(points_.size());
     drop_ += vz * sample_steps * dt;
     vz_integral_ += vz * sample_steps * dt;
-    controller.update(*this, t_, drop_);
-    if (scene_.observe.events && t_ + 1e-9 >= next_jam_check_k * scene_.jamming.check_every) {
+    controller_->update(*this, t_, drop_);
+    if (scene_.observe.events && t_ + 1e-9 >= next_jam_check_k_ * scene_.jamming.check_every) {
       recorder_->monitor.advance(t_, [&](int k) {
         arches::BlockCheck c;
         c.arch.blocked = !chain_flowing_[k - 1];
         return c;
       });
       recorder_->write_events();
-      ++next_jam_check_k;
+      ++next_jam_check_k_;
       if (scene_.jamming.stop_when_all_jammed) {
         bool all = true;
         for (int k = 1; k <= n_o; ++k) all = all && recorder_->monitor.state(k) == arches::OrificeState::Jammed;
-        if (all) ended_because = fmt::format("every orifice jammed (t = {:.2f} tau): nothing flows any more", t_);
+        if (all) ended_because_ = fmt::format("every orifice jammed (t = {:.2f} tau): nothing flows any more", t_);
       }
     }
     if (mixer_ && t_ + 1e-9 >= next_mixing_k_ * scene_.mixing.every) write_mixing_row();
     if (!config_.quiet)
       progress.update(by_drop ? drop_ : t_, fmt::format("t {:.1f} tau, drop {:.2f} d", t_, drop_));
-    if (points_.empty()) ended_because = "the silo is empty";
+    if (points_.empty()) ended_because_ = "the silo is empty";
+    ++samples_this_segment;
+    const bool stop_now = config_.stop_after_samples >= 0 && samples_this_segment >= config_.stop_after_samples;
+    if (stop_now || std::chrono::duration<double>(Clock::now() - last_checkpoint_).count() >=
+                        scene_.output.checkpoint_every) {
+      wall_s_ += std::chrono::duration<double>(Clock::now() - segment_start).count();
+      segment_start = Clock::now();
+      checkpoint("discharge");
+      if (stop_now) {
+        log_ << fmt::format("jamix: stopped at t = {:.2f} tau as asked; --resume continues\n", t_);
+        return 4;
+      }
+    }
   }
-  const double wall_s = std::chrono::duration<double>(Clock::now() - t0).count();
+  wall_s_ += std::chrono::duration<double>(Clock::now() - segment_start).count();
+  const std::string& ended_because = ended_because_;
+  const double wall_s = wall_s_;
   if (!config_.quiet) progress.finish(fmt::format("t {:.1f} tau, drop {:.2f} d", t_, drop_));
   if (mixer_ && std::fabs(t_ - (next_mixing_k_ - 1) * scene_.mixing.every) > 1e-9) write_mixing_row();
 
@@ -535,7 +681,7 @@ int KinematicRun::run() {
       {"drop", drop_},
       {"mean_vz", t_ > 0 ? vz_integral_ / t_ : 0.0},
       {"wall_s", wall_s},
-      {"grain_steps_per_s", wall_s > 0 ? point_steps / wall_s : 0.0},
+      {"grain_steps_per_s", wall_s > 0 ? point_steps_ / wall_s : 0.0},
       {"threads", 1},
       {"jams", recorder_->jams},
       {"ended_because", ended_because.empty() ? "planned end" : ended_because},
@@ -553,6 +699,7 @@ int KinematicRun::run() {
   if (recorder_->passes.is_open()) recorder_->passes.flush();
   if (mixing_file_.is_open()) mixing_file_.flush();
   std::ofstream(path("summary.json")) << summary.dump(2) << "\n";
+  checkpoint("done");  // a --resume of a finished run leaves it as it is
   log_ << fmt::format("jamix: kinematic model: {:.1f} tau, mean drop {:.1f} d in {:.2f} s; flow rate per orifice "
                       "[grains/tau] {}\n",
                       t_, drop_, wall_s, flow["flow_rate"].dump());

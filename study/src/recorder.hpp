@@ -7,9 +7,14 @@
 #include <fmt/format.h>
 
 #include <cstdint>
+#include <cstdio>
+#include <fstream>
 #include <map>
 #include <sstream>
+#include <string>
 #include <vector>
+
+#include <nlohmann/json.hpp>
 
 #include "jamix/arches/events.hpp"
 #include "jamix/arches/jam_monitor.hpp"
@@ -73,6 +78,48 @@ class Recorder : public dem::SiloObserver {
     for (std::size_t k = 0; k < open_since.size(); ++k)
       if (open_since[k] >= 0.0 && open_since[k] < t1) s |= 1u << k;
     return s;
+  }
+
+  /// What a checkpoint needs to carry on: open passes, closures, the
+  /// monitor, the jam count and how far each file is written (flushed now).
+  nlohmann::json save() {
+    nlohmann::json e = nlohmann::json::array(), c = nlohmann::json::array();
+    for (const auto& [id, en] : entries) e.push_back({id, en.x, en.t, en.first});
+    for (const auto& cl : closures) c.push_back({cl.orifice, cl.from, cl.to});
+    return {{"entries", e},
+            {"closures", c},
+            {"open_since", open_since},
+            {"monitor", monitor.save()},
+            {"jams", jams},
+            {"files",
+             {{"efflux", efflux.flush()},
+              {"events", events.flush()},
+              {"passes", passes.is_open() ? passes.flush() : 0}}}};
+  }
+  /// Back to a saved state: the files reopened and cut to where the
+  /// checkpoint left them, the exit times read back from efflux.csv.
+  /// `dir` holds the run's files; `j` is what save() returned.
+  void restore(const nlohmann::json& j, const std::string& dir) {
+    const auto& files = j.at("files");
+    efflux.reopen(dir + "/efflux.csv", files.at("efflux"));
+    events.reopen(dir + "/events.jsonl", files.at("events"));
+    if (multipass_) passes.reopen(dir + "/passes.csv", files.at("passes"));
+    for (const auto& e : j.at("entries")) entries[e[0].get<std::int64_t>()] = {e[1], e[2], e[3]};
+    for (const auto& cl : j.at("closures")) closures.push_back({cl[0], cl[1], cl[2]});
+    open_since = j.at("open_since").get<std::vector<double>>();
+    monitor.restore(j.at("monitor"));
+    jams = j.at("jams");
+    std::ifstream in(dir + "/efflux.csv");
+    std::string line;
+    std::getline(in, line);
+    const int n = static_cast<int>(exit_times.size());
+    while (std::getline(in, line)) {
+      double t;
+      long long id;
+      int orifice;
+      if (std::sscanf(line.c_str(), "%lf,%lld,%d", &t, &id, &orifice) == 3 && orifice >= 1 && orifice <= n)
+        exit_times[orifice - 1].push_back(t);
+    }
   }
 
   struct Entry {

@@ -34,7 +34,7 @@ namespace {
 
 namespace fs = std::filesystem;
 using Clock = std::chrono::steady_clock;
-constexpr int kCheckpointVersion = 1;
+constexpr int kCheckpointVersion = 2;  // 2: the recorder saves itself (Recorder::save)
 
 double seconds_since(Clock::time_point t0) { return std::chrono::duration<double>(Clock::now() - t0).count(); }
 
@@ -463,10 +463,6 @@ void Runner::checkpoint() {
     mix.put_vector(std::vector<std::int32_t>(mixing_initial_color_.begin(), mixing_initial_color_.end()));
     mix.put_vector(mixing_initial_mobile_);
     c.sections["mixing_initial"] = mix.bytes();
-    nlohmann::json entries = nlohmann::json::array();
-    for (const auto& [id, e] : recorder_->entries) entries.push_back({id, e.x, e.t, e.first});
-    nlohmann::json closures = nlohmann::json::array();
-    for (const auto& cl : recorder_->closures) closures.push_back({cl.orifice, cl.from, cl.to});
     meta["runner"] = {{"drop", drop_},
                       {"vz_integral", vz_integral_},
                       {"last_sample_t", last_sample_t_},
@@ -478,20 +474,12 @@ void Runner::checkpoint() {
                       {"jam_checks", jam_checks_},
                       {"arch_detections", arch_detections_},
                       {"jam_check_s", jam_check_s_},
-                      {"jams", recorder_->jams},
                       {"ended_because", ended_because_},
-                      {"monitor", recorder_->monitor.save()},
                       {"wall_s", discharge_wall_s_},
                       {"grain_steps", discharge_grain_steps_},
                       {"controller", controller_->save()},
-                      {"entries", entries},
-                      {"closures", closures},
-                      {"open_since", recorder_->open_since},
-                      {"files",
-                       {{"efflux", recorder_->efflux.flush()},
-                        {"events", recorder_->events.flush()},
-                        {"passes", recorder_->passes.is_open() ? recorder_->passes.flush() : 0},
-                        {"mixing", mixing_file_.is_open() ? mixing_file_.flush() : 0}}}};
+                      {"recorder", recorder_->save()},
+                      {"mixing_file", mixing_file_.is_open() ? mixing_file_.flush() : 0}};
   }
   const std::string m = meta.dump();
   c.sections["meta"] = std::vector<std::uint8_t>(m.begin(), m.end());
@@ -547,27 +535,7 @@ void Runner::resume() {
 
   const int n = scene_.silo.geometry.orifices;
   recorder_ = std::make_unique<Recorder>(n, records_passes(), jam_def());
-  const auto& files = r.at("files");
-  recorder_->efflux.reopen(path("efflux.csv"), files.at("efflux"));
-  recorder_->events.reopen(path("events.jsonl"), files.at("events"));
-  if (records_passes()) recorder_->passes.reopen(path("passes.csv"), files.at("passes"));
-  for (const auto& e : r.at("entries")) recorder_->entries[e[0].get<std::int64_t>()] = {e[1], e[2], e[3]};
-  for (const auto& cl : r.at("closures")) recorder_->closures.push_back({cl[0], cl[1], cl[2]});
-  recorder_->open_since = r.at("open_since").get<std::vector<double>>();
-  recorder_->monitor.restore(r.at("monitor"));
-  recorder_->jams = r.at("jams");
-  {  // exit times back from the (truncated) efflux file
-    std::ifstream in(path("efflux.csv"));
-    std::string line;
-    std::getline(in, line);
-    while (std::getline(in, line)) {
-      double t;
-      long long id;
-      int orifice;
-      if (std::sscanf(line.c_str(), "%lf,%lld,%d", &t, &id, &orifice) == 3 && orifice >= 1 && orifice <= n)
-        recorder_->exit_times[orifice - 1].push_back(t);
-    }
-  }
+  recorder_->restore(r.at("recorder"), out_);
   silo_->subscribe(recorder_.get());
   controller_ = std::make_unique<Controller>(scene_.protocol);
   controller_->restore(r.at("controller"));
@@ -580,7 +548,7 @@ void Runner::resume() {
     mixer_ = std::make_unique<MixingMeter>(
         MixingMeterDef{scene_.mixing.heights, scene_.mixing.box_height, scene_.mixing.box_width},
         scene_.silo.geometry, mixing_initial_pos_, mixing_initial_color_, mixing_initial_mobile_);
-    mixing_file_.reopen(path("mixing.csv"), files.at("mixing"));
+    mixing_file_.reopen(path("mixing.csv"), r.at("mixing_file"));
   }
 }
 

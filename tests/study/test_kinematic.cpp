@@ -241,6 +241,47 @@ TEST(KinematicRun, MultipassPassesChain) {
   EXPECT_GT(chained, 100);
 }
 
+TEST(KinematicRun, StoppedAndResumedRepeatsTheUninterruptedRun) {
+  // Multipass, controlled valves and mixing: every piece of state a checkpoint carries
+  // (points, random streams, valves, controller, open passes, files) is exercised.
+  const std::vector<std::string> scene_set = {"silo.feed=\"multipass\"", "integration.duration=40",
+                                              "protocol.kind=\"controlled\"", "protocol.T=2.0",
+                                              "protocol.switch_orifices=[1, 3]"};
+  const fs::path a = fs::temp_directory_path() / "jamix_kin_whole", b = fs::temp_directory_path() / "jamix_kin_stopped";
+  fs::remove_all(a);
+  fs::remove_all(b);
+  const auto whole = run_kin(kScene, a.string(), scene_set);
+  // The same run stopped twice on the way (as a kill would leave it) and resumed each time.
+  Scene s = parse_scene(kScene, "kin.toml", scene_set);
+  RunConfig c;
+  c.out = b.string();
+  c.quiet = true;
+  c.stop_after_samples = 150;
+  std::ostringstream log;
+  ASSERT_EQ(run_kinematic(s, c, log), 4) << log.str();
+  c.resume = true;
+  ASSERT_EQ(run_kinematic(s, c, log), 4) << log.str();
+  c.stop_after_samples = -1;
+  ASSERT_EQ(run_kinematic(s, c, log), 0) << log.str();
+  for (const char* f : {"efflux.csv", "events.jsonl", "passes.csv", "mixing.csv"}) {
+    ASSERT_FALSE(slurp(a / f).empty()) << f;
+    EXPECT_EQ(slurp(a / f), slurp(b / f)) << f << " differs after stop and resume";
+  }
+  nlohmann::json resumed;
+  std::ifstream(b / "summary.json") >> resumed;
+  EXPECT_EQ(resumed["flow_rate"], whole["flow_rate"]);
+  EXPECT_EQ(resumed["drop"], whole["drop"]);
+  EXPECT_EQ(resumed["steps"], whole["steps"]);
+  // A resume of the finished run changes nothing; a resume without a checkpoint is refused.
+  const std::string before = slurp(b / "summary.json");
+  ASSERT_EQ(run_kinematic(s, c, log), 0);
+  EXPECT_EQ(slurp(b / "summary.json"), before);
+  RunConfig none = c;
+  none.out = (fs::temp_directory_path() / "jamix_kin_nothing").string();
+  fs::remove_all(none.out);
+  EXPECT_THROW(run_kinematic(s, none, log), jamix::InputError);
+}
+
 // Grain moves made by the model's own field at a known B (the exact formula,
 // RK4 with a fixed 0.01 tau step: not the fit's integrator), with Gaussian
 // scatter <dx^2> = 2 b_p dz at arrival.

@@ -37,9 +37,11 @@
 // exactly as it does for the DEM (jam_monitor.hpp), so both write the same
 // events.jsonl. Valves (the controlled protocol) set q_k = 0 too.
 //
-// Outputs: those of `jamix run` (run.hpp) except snapshots, pictures and
-// checkpoints: summary.json (with "model": "kinematic" and the parameters),
-// efflux.csv, events.jsonl, mixing.csv, passes.csv.
+// Outputs: those of `jamix run` (run.hpp) except snapshots and pictures:
+// summary.json (with "model": "kinematic" and the parameters), efflux.csv,
+// events.jsonl, mixing.csv, passes.csv, and checkpoint.jck (every
+// output.checkpoint_every seconds; --resume continues a stopped run and
+// repeats the uninterrupted one byte for byte).
 
 #include <cstdint>
 #include <iosfwd>

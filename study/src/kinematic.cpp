@@ -299,6 +299,7 @@ class KinematicRun final : public Valves {
   std::vector<Point> points_;
   std::vector<double> flow_rate_;       // [grains/tau] per orifice while flowing
   std::vector<bool> valve_open_, chain_flowing_;
+  std::vector<double> jammed_since_;   // [tau] when each chain jammed (meaningless while it flows)
   MarkovRates markov_;
   double n_ = 0.0;                      // grains per d^2
   double height_ = 0.0;                 // [d] column top
@@ -347,8 +348,17 @@ void KinematicRun::markov_step(double dt) {
     int m = 0;  // adjacent orifices open and flowing
     if (k > 0 && valve_open_[k - 1] && chain_flowing_[k - 1]) ++m;
     if (k + 1 < n && valve_open_[k + 1] && chain_flowing_[k + 1]) ++m;
-    const double rate = chain_flowing_[k] ? markov_.jam[m] : markov_.unjam[m];
-    if (rate > 0.0 && uniform_(rng_) < -std::expm1(-rate * dt)) next[k] = !chain_flowing_[k];
+    double rate = markov_.jam[m];
+    if (!chain_flowing_[k]) {
+      // A jam lasts the monitor's jam_time at least (header), then ends at the rate that keeps its mean 1 / r_u.
+      const double tj = scene_.jamming.jam_time, ru = markov_.unjam[m];
+      if (t_ - jammed_since_[k] + 1e-12 < tj) continue;
+      rate = ru <= 0.0 ? 0.0 : ru * tj >= 1.0 ? 1e300 : ru / (1.0 - ru * tj);
+    }
+    if (rate > 0.0 && uniform_(rng_) < -std::expm1(-rate * dt)) {
+      next[k] = !chain_flowing_[k];
+      if (!next[k]) jammed_since_[k] = t_;
+    }
   }
   if (next != chain_flowing_) {
     chain_flowing_ = next;
@@ -454,6 +464,7 @@ void KinematicRun::start_fresh() {
   }
   valve_open_.assign(g_.orifices, true);
   chain_flowing_.assign(g_.orifices, true);
+  jammed_since_.assign(g_.orifices, 0.0);
   update_fluxes();
   if (scene_.observe.mixing) {
     for (const Point& p : points_)
@@ -502,6 +513,7 @@ void KinematicRun::checkpoint(const std::string& phase) {
       {"ended_because", ended_because_},
       {"valve_open", std::vector<int>(valve_open_.begin(), valve_open_.end())},
       {"chain_flowing", std::vector<int>(chain_flowing_.begin(), chain_flowing_.end())},
+      {"jammed_since", jammed_since_},
       {"controller", controller_->save()},
       {"recorder", recorder_->save()},
       {"mixing_file", mixing_file_.is_open() ? mixing_file_.flush() : 0}};
@@ -547,6 +559,7 @@ std::string KinematicRun::resume() {
   const auto vo = meta.at("valve_open").get<std::vector<int>>(), cf = meta.at("chain_flowing").get<std::vector<int>>();
   valve_open_.assign(vo.begin(), vo.end());
   chain_flowing_.assign(cf.begin(), cf.end());
+  jammed_since_ = meta.at("jammed_since").get<std::vector<double>>();
   update_fluxes();
   controller_->restore(meta.at("controller"));
   recorder_->restore(meta.at("recorder"), config_.out);

@@ -204,16 +204,28 @@ TEST(KinematicRun, JamsAtTheMarkovRateSeenThroughTheJamMonitor) {
                          {"integration.duration=4000", "kinematic.markov_rates=\"" + (dir / "rates.json").string() + "\"",
                           "jamming.stop_when_all_jammed=false", "observe.mixing=false", "silo.fill_height=5.0",
                           "kinematic.dt=0.05", "output.sample_every=0.1"});
-  // Stationary chain: flowing a fraction ru / (rj + ru) of the time. The monitor
-  // sees a jam only when it lasts jam_time = 5 tau (probability exp(-ru 5));
-  // expected jams = 3 orifices x T x flowing fraction x rj x exp(-5 ru).
+  // Every jam lasts jam_time = 5 tau at least and 1 / ru = 10 tau on average
+  // (kinematic.hpp), so the chain flows a fraction ru / (rj + ru) of the time
+  // and the monitor sees every jam: expected jams = 3 orifices x T x that
+  // fraction x rj = 200.
   const double T = 4000.0;
-  const double expected = 3 * T * ru / (rj + ru) * rj * std::exp(-5.0 * ru);
+  const double expected = 3 * T * ru / (rj + ru) * rj;
   const double jams = j["jams"].get<double>();
   // Poisson: 4 standard deviations (the chain's correlations make it a little wider).
   EXPECT_NEAR(jams, expected, 4.0 * std::sqrt(expected)) << "expected " << expected;
-  // Must fail: the jam count is not that of twice the rate.
+  // Must fail: not twice the rate, and not the plain chain's count (jams shorter than 5 tau unseen: x exp(-5 ru)).
   EXPECT_GT(std::fabs(jams - 2 * expected), 4.0 * std::sqrt(expected));
+  EXPECT_GT(std::fabs(jams - expected * std::exp(-5.0 * ru)), 4.0 * std::sqrt(expected));
+  // The jams last 10 tau on average, as 1 / ru says: the time spent jammed is T x 3 x rj / (rj + ru).
+  // (Jams still on at the end are left out: at most 3 of ~200.)
+  double jammed = 0.0;
+  std::ifstream ev(dir / "run" / "events.jsonl");
+  for (std::string line; std::getline(ev, line);) {
+    const auto e = nlohmann::json::parse(line);
+    if (e["event"] == "unjam") jammed += e["duration"].get<double>();
+  }
+  const double jammed_expected = T * 3 * rj / (rj + ru);
+  EXPECT_NEAR(jammed, jammed_expected, 0.15 * jammed_expected);  // ~200 jams: 7 % standard error on their mean length
 }
 
 TEST(KinematicRun, MultipassPassesChain) {

@@ -30,12 +30,19 @@
 // the floor leaves through the nearest flowing orifice. Orifice k flowing
 // lets out W_k grains per tau, q_k = W_k / n.
 //
-// Jamming: each open orifice is a two-state Markov chain (flowing, jammed)
-// with the pooled rates of a markov_rates.json (`jamix jamstats`),
-// conditioned on the number of adjacent orifices flowing. A jammed orifice
-// has q_k = 0; the run's jam monitor then sees it fall quiet and logs the jam
-// exactly as it does for the DEM (jam_monitor.hpp), so both write the same
-// events.jsonl. Valves (the controlled protocol) set q_k = 0 too.
+// Jamming: each open orifice is a two-state chain (flowing, jammed) with
+// the pooled rates of a markov_rates.json (`jamix jamstats`), conditioned on
+// the number of adjacent orifices flowing. A jammed orifice has q_k = 0; the
+// run's jam monitor then sees it fall quiet and logs the jam exactly as it
+// does for the DEM (jam_monitor.hpp), so both write the same events.jsonl.
+// The DEM's jams are those pauses that last the monitor's jam_time t_j, and
+// their durations are counted from the last efflux: so r_j is a rate of
+// such pauses per flowing time and 1 / r_u their mean length, t_j included.
+// The chain reproduces both: a jam cannot end before t_j, and after it ends
+// at r_u / (1 - r_u t_j) (at once if r_u t_j >= 1), which keeps the mean
+// length 1 / r_u. (A plain two-state chain would have every jam shorter
+// than t_j go unseen and give exp(-r_u t_j) of the jams: 0.37 of them at
+// r_u = 0.2 / tau.) Valves (the controlled protocol) set q_k = 0 too.
 //
 // Outputs: those of `jamix run` (run.hpp) except snapshots and pictures:
 // summary.json (with "model": "kinematic" and the parameters), efflux.csv,

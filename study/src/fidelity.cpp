@@ -573,7 +573,17 @@ int fidelity_study(const FidelityDef& def, std::ostream& log) {
             << std::flush;  // a line per run as it starts, also when the log is a file
         fs::create_directories(dir);
         std::ofstream run_log((fs::path(dir).parent_path() / fmt::format("seed{}.log", seed)).string(), std::ios::app);
-        run_scene(s, rc, run_log);
+        try {
+          run_scene(s, rc, run_log);
+        } catch (const InputError& e) {
+          if (!rc.resume) throw;
+          // A checkpoint this build cannot continue (an older format, a changed scene): the run starts again.
+          log << fmt::format("jamix fidelity: cannot resume {} ({}); running it again from the start\n", dir, e.what())
+              << std::flush;
+          fs::remove(fs::path(dir) / "checkpoint.jck");
+          rc.resume = false;
+          run_scene(s, rc, run_log);
+        }
       }
     }
   }

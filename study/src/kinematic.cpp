@@ -652,11 +652,9 @@ int KinematicRun::run() {
       });
       recorder_->write_events();
       ++next_jam_check_k_;
-      if (scene_.jamming.stop_when_all_jammed) {
-        bool all = true;
-        for (int k = 1; k <= n_o; ++k) all = all && recorder_->monitor.state(k) == arches::OrificeState::Jammed;
-        if (all) ended_because_ = fmt::format("every orifice jammed (t = {:.2f} tau): nothing flows any more", t_);
-      }
+      if (scene_.jamming.stop_when_all_jammed)
+        if (std::string why = nothing_can_flow(recorder_->monitor, n_o, *controller_, t_); !why.empty())
+          ended_because_ = why;
     }
     if (mixer_ && t_ + 1e-9 >= next_mixing_k_ * scene_.mixing.every) write_mixing_row();
     if (!config_.quiet)

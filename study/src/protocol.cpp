@@ -1,5 +1,7 @@
 #include "jamix/study/protocol.hpp"
 
+#include <fmt/format.h>
+
 namespace jamix::study {
 
 Controller::Controller(const ProtocolDef& def) : def_(def), done_(def.schedule.size(), false) {}
@@ -46,6 +48,28 @@ void Controller::update(Valves& silo, double t, double drop) {
 
 bool Controller::finished(double drop) const {
   return def_.kind == ProtocolKind::Controlled && def_.T > 0.0 && drop >= def_.switches * def_.T;
+}
+
+bool Controller::may_act_by_time() const {
+  if (def_.kind != ProtocolKind::Schedule) return false;
+  for (std::size_t i = 0; i < def_.schedule.size(); ++i)
+    if (!done_[i] && def_.schedule[i].time) return true;
+  return false;
+}
+
+std::string nothing_can_flow(const arches::JamMonitor& monitor, int orifices, const Controller& controller, double t) {
+  int jammed = 0, closed = 0;
+  for (int k = 1; k <= orifices; ++k) {
+    const arches::OrificeState s = monitor.state(k);
+    jammed += s == arches::OrificeState::Jammed;
+    closed += s == arches::OrificeState::ValveClosed;
+  }
+  if (jammed == orifices) return fmt::format("every orifice jammed (t = {:.2f} tau): nothing flows any more", t);
+  if (jammed > 0 && jammed + closed == orifices && !controller.may_act_by_time())
+    return fmt::format("every open orifice jammed and the other {} closed by the protocol, whose valves move only as "
+                       "grains flow (t = {:.2f} tau): nothing flows any more",
+                       closed, t);
+  return "";
 }
 
 nlohmann::json Controller::save() const { return {{"period", period_}, {"done", done_}}; }

@@ -324,12 +324,10 @@ void Runner::check_jams() {
                               arches::window_kinetic_energy(snap, scene_.silo.geometry, arch_def, k)};
   });
   recorder_->write_events();
-  if (scene_.jamming.stop_when_all_jammed) {
-    bool all = true;
-    for (int k = 1; k <= scene_.silo.geometry.orifices; ++k)
-      all = all && recorder_->monitor.state(k) == arches::OrificeState::Jammed;
-    if (all) ended_because_ = fmt::format("every orifice jammed (t = {:.2f} tau): nothing flows any more", t);
-  }
+  if (scene_.jamming.stop_when_all_jammed)
+    if (std::string why = nothing_can_flow(recorder_->monitor, scene_.silo.geometry.orifices, *controller_, t);
+        !why.empty())
+      ended_because_ = why;
 }
 
 bool Runner::done() const {

@@ -104,6 +104,22 @@ int count(const Result& r, jamix::arches::EventKind kind, int orifice = 0) {
   return n;
 }
 
+TEST(Extremes, ControlledRunWhoseOpenOrificesJamEnds) {
+  // The controlled protocol switches on drop: with orifice 1 closed (period 0) and 2, 3 jammed nothing
+  // flows, the drop stops, and the valve would never move. The run must end with that reason
+  // (it used to wait for the drop for ever), long before its planned 14 periods of 5 d.
+  const Result r = run("small_controlled", {"silo.orifice_width=1.2", "silo.edge=3.0", "protocol.kind=\"controlled\"",
+                                            "protocol.T=5.0", "protocol.switch_orifices=[1, 3]",
+                                            "protocol.switches=14", "integration.duration=200"});
+  // (The 200 tau cap keeps a regression from hanging the test: it would end at the cap instead.)
+  const std::string why = r.summary["ended_because"];
+  EXPECT_NE(why.find("every open orifice jammed"), std::string::npos) << why;
+  EXPECT_LT(r.summary["t_end"].get<double>(), 60.0);
+  EXPECT_LT(r.summary["drop"].get<double>(), 5.0);  // not one period of drop
+  EXPECT_EQ(count(r, jamix::arches::EventKind::Jam, 1), 0);  // the closed one is closed, not jammed
+  EXPECT_EQ(count(r, jamix::arches::EventKind::Jam), 2);
+}
+
 TEST(Extremes, TNearZeroSwitchesOncePerSampleAndEndsAfterSwitchesTimesT) {
   const Result r = run("t_small", {"protocol.kind=\"controlled\"", "protocol.T=0.001", "protocol.switches=14",
                                    "protocol.switch_orifices=[1, 3]"});

@@ -11,10 +11,12 @@
 //   random      nothing to do: the orifices jam and unjam by themselves
 //   schedule    the listed actions at their time or drop
 
+#include <string>
 #include <vector>
 
 #include <nlohmann/json.hpp>
 
+#include "jamix/arches/jam_monitor.hpp"
 #include "jamix/dem/silo.hpp"
 #include "jamix/study/scene.hpp"
 
@@ -39,6 +41,15 @@ class SiloValves final : public Valves {
   dem::Silo& silo_;
 };
 
+class Controller;
+
+/// Why a run with stop_when_all_jammed should end now ("" when it should
+/// not): every orifice is jammed, or every one is jammed or closed by a
+/// valve (at least one jammed) and no valve will move unless grains flow.
+/// Without the second case a controlled run whose open orifices jam waits
+/// for a drop that never comes.
+std::string nothing_can_flow(const arches::JamMonitor& monitor, int orifices, const Controller& controller, double t);
+
 class Controller {
  public:
   explicit Controller(const ProtocolDef& def);
@@ -49,6 +60,10 @@ class Controller {
   void update(Valves& silo, double t, double drop);
   /// The protocol's own end (controlled: all periods done); others never end by themselves.
   bool finished(double drop) const;
+  /// Whether a valve may still move with time alone (a schedule entry given
+  /// by time, not yet done). The controlled protocol switches on drop, so
+  /// once nothing flows it never switches again.
+  bool may_act_by_time() const;
   /// Periods begun so far (controlled).
   int period() const { return period_; }
 

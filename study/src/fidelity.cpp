@@ -348,8 +348,20 @@ Scene fit_kinematic(const Scene& base, const FidelityDef& def, const std::string
     const double L = sm["scene"]["silo"]["width"].get<double>();
     const double n = sm["grains"].get<double>() / (L * sm["fill"]["surface_height"].get<double>());
     per_area.push_back(n);
-    // Flow while flowing: the reference's rate per area, at the kinematic column's density.
-    for (int k = 0; k < n_o; ++k) flow[k] += sm["flow_rate"][k].get<double>() / n;
+    // Flow while flowing (open and not jammed), per area, at the kinematic column's density:
+    // the run's flow rate over its flow window (the start-up left out) divided by the fraction
+    // of that window the orifice was flowing (its avalanches, from events.jsonl). The mean rate
+    // alone would count the time a valve held an orifice shut and halve a controlled outer one.
+    const double w0 = sm["flow_window"][0].get<double>(), w1 = sm["flow_window"][1].get<double>();
+    const arches::JamStatistics av = arches::analyze_runs({arches::read_run_dir(dir)});
+    std::vector<double> flowing(n_o, 0.0);
+    for (const arches::Avalanche& a : av.avalanches)
+      if (a.orifice >= 1 && a.orifice <= n_o)
+        flowing[a.orifice - 1] += std::max(0.0, std::min(a.t_end, w1) - std::max(a.t_begin, w0));
+    for (int k = 0; k < n_o; ++k) {
+      const double fraction = w1 > w0 ? flowing[k] / (w1 - w0) : 1.0;
+      flow[k] += sm["flow_rate"][k].get<double>() / std::max(fraction, 1e-3) / n;
+    }
     jams += sm.value("jams", 0L);
   }
   const double n = stat_of(per_area).mean;

@@ -289,10 +289,10 @@ namespace {
 std::vector<TransportSample> transport_samples(const std::string& dir) {
   const nlohmann::json sm = read_summary(dir);
   std::vector<TransportSample> out;
-  if (sm["scene"]["silo"]["feed"] == "multipass") {
+  if (sm.at("scene").at("silo").value("feed", "") == "multipass") {
     const fs::path f = fs::path(dir) / "passes.csv";
     if (!fs::exists(f)) return out;
-    const double top = sm["fill"]["surface_height"].get<double>();
+    const double top = sm.at("fill").at("surface_height").get<double>();
     const mapping::PassFile passes = mapping::read_passes_csv_file(f.string());
     for (std::size_t k = 0; k < passes.passes.size(); ++k) {
       const auto& p = passes.passes[k];
@@ -352,7 +352,7 @@ Scene fit_kinematic(const Scene& base, const FidelityDef& def, const std::string
     // the run's flow rate over its flow window (the start-up left out) divided by the fraction
     // of that window the orifice was flowing (its avalanches, from events.jsonl). The mean rate
     // alone would count the time a valve held an orifice shut and halve a controlled outer one.
-    const double w0 = sm["flow_window"][0].get<double>(), w1 = sm["flow_window"][1].get<double>();
+    const double w0 = sm.at("flow_window").at(0).get<double>(), w1 = sm.at("flow_window").at(1).get<double>();
     const arches::JamStatistics av = arches::analyze_runs({arches::read_run_dir(dir)});
     std::vector<double> flowing(n_o, 0.0);
     for (const arches::Avalanche& a : av.avalanches)
@@ -587,12 +587,12 @@ int fidelity_study(const FidelityDef& def, std::ostream& log) {
         std::ofstream run_log((fs::path(dir).parent_path() / fmt::format("seed{}.log", seed)).string(), std::ios::app);
         try {
           run_scene(s, rc, run_log);
-        } catch (const InputError& e) {
-          if (!rc.resume) throw;
-          // A checkpoint this build cannot continue (an older format, a changed scene): the run starts again.
+        } catch (const CheckpointIncompatible& e) {
+          // A checkpoint this build cannot continue (an older format, a changed scene): the run starts
+          // again. Any other error stops the study and keeps the checkpoint.
           log << fmt::format("jamix fidelity: cannot resume {} ({}); running it again from the start\n", dir, e.what())
               << std::flush;
-          fs::remove(fs::path(dir) / "checkpoint.jck");
+          fs::rename(fs::path(dir) / "checkpoint.jck", fs::path(dir) / "checkpoint.jck.unusable");
           rc.resume = false;
           run_scene(s, rc, run_log);
         }
@@ -638,7 +638,7 @@ int fidelity_study(const FidelityDef& def, std::ostream& log) {
   // Multipass: M_cycle is compared after the last cycle every reference run resolves.
   const bool multipass = base.run.feed == dem::FeedMode::Multipass;
   int window_cycles = 0;
-  if (multipass && !ref_dirs.empty()) {
+  if (multipass && base.observe.passes && !ref_dirs.empty()) {
     window_cycles = 50;
     for (const auto& dir : ref_dirs)
       window_cycles = std::min(window_cycles, static_cast<int>(mixing_per_cycle(dir, 50).M.size()) - 1);
@@ -652,7 +652,11 @@ int fidelity_study(const FidelityDef& def, std::ostream& log) {
       p.why_skipped = "no DEM level has finished to learn it from";
       continue;
     }
-    if (window_cycles <= kMapLearnPasses) {
+    if (!base.observe.passes) {
+      p.why_skipped = "the scene does not record passes (observe.passes = false): nothing to learn the map from";
+      continue;
+    }
+    if (window_cycles <= kMapLearnPasses + 1) {
       p.why_skipped = fmt::format("the reference runs resolve {} cycles; the map learns from passes 2..{} and needs "
                                   "a cycle after them",
                                   window_cycles, kMapLearnPasses + 1);
@@ -666,13 +670,14 @@ int fidelity_study(const FidelityDef& def, std::ostream& log) {
       md.run_dir = ref;
       md.cycles = window_cycles;
       md.learn_passes = kMapLearnPasses;
+      md.start_cycle = kMapLearnPasses + 1;  // after the last learned pass: every predicted cycle is out of sample
       md.seed = seed;
       md.kernel_only = true;
       const MapComparison r = compare_map_with_dem(md);
       const nlohmann::json rm = measure_run(ref, 0.0);
       const double per_cycle = r.map_iterate_s / (window_cycles - r.start_cycle);
       // A cycle is the reference's mean drop per pass of a grain.
-      const double drop_per_cycle = rm["drop"].get<double>() / rm["cycles"].get<double>();
+      const double drop_per_cycle = rm.at("drop").get<double>() / rm.at("cycles").get<double>();
       const nlohmann::json j = {{"model", "map"},
                                 {"learned_from", fmt::format("{}: {}", ref, r.learned_from)},
                                 {"samples", r.samples},

@@ -114,16 +114,18 @@ std::pair<double, double> KinematicField::velocity_exact(double x, double z) con
 namespace {
 
 // The mean path from (x, z) down to z1 (midpoint steps of at most 0.05 d and
-// 0.1 tau): the time it takes and x on arrival; t_max caps the time.
-std::pair<double, double> mean_path_to(const KinematicField& field, double L, double x, double z, double z1,
-                                       double t_max) {
+// 0.1 tau), drifting sideways at `drift` u as the model's points do on
+// average (u (1 + b_p / B), the header): the time it takes and x on arrival;
+// t_max caps the time.
+std::pair<double, double> mean_path_to(const KinematicField& field, double L, double drift, double x, double z,
+                                       double z1, double t_max) {
   double t = 0.0;
   while (z > z1 && t < t_max) {
     const auto [u, v] = field.velocity(x, z);
-    const double h = std::min(0.1, 0.05 / std::max(std::hypot(u, v), 1e-9));
-    const double xm = std::clamp(x + 0.5 * h * u, 0.0, L), zm = z - 0.5 * h * v;
+    const double h = std::min(0.1, 0.05 / std::max(std::hypot(drift * u, v), 1e-9));
+    const double xm = std::clamp(x + 0.5 * h * drift * u, 0.0, L), zm = z - 0.5 * h * v;
     const auto [um, vm] = field.velocity(xm, std::max(zm, 0.0));
-    const double xn = std::clamp(x + h * um, 0.0, L), zn = z - h * vm;
+    const double xn = std::clamp(x + h * drift * um, 0.0, L), zn = z - h * vm;
     if (zn <= z1) {  // arrive within this step: interpolate
       const double f = (z - z1) / std::max(z - zn, 1e-12);
       return {t + f * h, x + f * (xn - x)};
@@ -137,14 +139,14 @@ struct PathMisfit {
   double rms_log_time = 0.0, sum_r2 = 0.0, sum_dz = 0.0;
 };
 
-PathMisfit path_misfit(const dem::SiloGeometry& g, double height, const std::vector<double>& q, double B,
+PathMisfit path_misfit(const dem::SiloGeometry& g, double height, const std::vector<double>& q, double B, double b_p,
                        const std::vector<TransportSample>& samples) {
   KinematicField field(g, height, B, 0.25);
   field.set_fluxes(q);
   PathMisfit m;
   double sum = 0.0;
   for (const TransportSample& p : samples) {
-    const auto [t, x] = mean_path_to(field, g.width(), p.x0, p.z0, p.z1, 10.0 * p.dt);
+    const auto [t, x] = mean_path_to(field, g.width(), 1.0 + b_p / B, p.x0, p.z0, p.z1, 10.0 * p.dt);
     const double l = std::log(std::max(t, 1e-3 * p.dt) / p.dt);
     sum += l * l;
     m.sum_r2 += (p.x1 - x) * (p.x1 - x);
@@ -168,26 +170,35 @@ TransportFit fit_transport(const dem::SiloGeometry& geometry, double height, con
   for (std::size_t k = 0; k < all.size(); k += stride) samples.push_back(all[k]);
   TransportFit fit;
   fit.samples = samples.size();
-  // Scan B = 0.25 .. 16 d on a log grid (4 points per factor 2).
-  std::size_t best = 0;
-  for (int k = 0; k <= 24; ++k) {
-    const double B = 0.25 * std::exp2(k / 4.0);
-    fit.scan.emplace_back(B, path_misfit(geometry, height, q, B, samples).rms_log_time);
-    if (fit.scan.back().second < fit.scan[best].second) best = fit.scan.size() - 1;
+  // B and b_p together: the mean path's drift u (1 + b_p / B) needs b_p, and b_p the path. Start at
+  // b_p = 0 and alternate (B by the scan, b_p from the scatter); three rounds settle both.
+  double b_p = 0.0;
+  for (int round = 0; round < 3; ++round) {
+    // Scan B = 0.25 .. 16 d on a log grid (4 points per factor 2).
+    fit.scan.clear();
+    std::size_t best = 0;
+    for (int k = 0; k <= 24; ++k) {
+      const double B = 0.25 * std::exp2(k / 4.0);
+      fit.scan.emplace_back(B, path_misfit(geometry, height, q, B, b_p, samples).rms_log_time);
+      if (fit.scan.back().second < fit.scan[best].second) best = fit.scan.size() - 1;
+    }
+    double lnB = std::log(fit.scan[best].first);
+    if (best > 0 && best + 1 < fit.scan.size()) {
+      // Parabola through the best point and its neighbours, in ln B.
+      const double h = std::log(2.0) / 4.0, a = fit.scan[best - 1].second, b = fit.scan[best].second,
+                   c = fit.scan[best + 1].second;
+      const double curv = a - 2.0 * b + c;
+      if (curv > 0.0) lnB += 0.5 * h * (a - c) / curv;
+    }
+    fit.diffusion_length = std::exp(lnB);
+    const PathMisfit at = path_misfit(geometry, height, q, fit.diffusion_length, b_p, samples);
+    fit.rms_log_time = at.rms_log_time;
+    b_p = at.sum_dz > 0.0 ? at.sum_r2 / (2.0 * at.sum_dz) : 0.0;
   }
-  double lnB = std::log(fit.scan[best].first);
-  if (best > 0 && best + 1 < fit.scan.size()) {
-    // Parabola through the best point and its neighbours, in ln B.
-    const double h = std::log(2.0) / 4.0, a = fit.scan[best - 1].second, b = fit.scan[best].second,
-                 c = fit.scan[best + 1].second;
-    const double curv = a - 2.0 * b + c;
-    if (curv > 0.0) lnB += 0.5 * h * (a - c) / curv;
-  }
-  fit.diffusion_length = std::exp(lnB);
-  const PathMisfit at = path_misfit(geometry, height, q, fit.diffusion_length, samples);
-  fit.rms_log_time = at.rms_log_time;
-  fit.grain_diffusion = at.sum_dz > 0.0 ? at.sum_r2 / (2.0 * at.sum_dz) : 0.0;
-  fit.rms_log_time_at_default = path_misfit(geometry, height, q, KinematicDef{}.diffusion_length, samples).rms_log_time;
+  fit.grain_diffusion = b_p;
+  const KinematicDef literature;
+  fit.rms_log_time_at_default =
+      path_misfit(geometry, height, q, literature.diffusion_length, literature.grain_diffusion, samples).rms_log_time;
   return fit;
 }
 
@@ -328,6 +339,9 @@ constexpr int kKinematicCheckpointVersion = 1;
 void KinematicRun::set_valve(int k, bool open) {
   if (valve_open_[k - 1] == open) return;
   valve_open_[k - 1] = open;
+  // A closed orifice has no jam: it reopens flowing, as jamstats counts a reopened orifice (valve_open starts
+  // an avalanche), and a jam it had does not carry over the closure.
+  if (!open) chain_flowing_[k - 1] = true;
   recorder_->on_valve({t_, k, open, 0});
   update_fluxes();
 }
@@ -527,13 +541,13 @@ std::string KinematicRun::resume() {
   const dem::Checkpoint c = dem::Checkpoint::read(path("checkpoint.jck"));
   const auto meta = nlohmann::json::parse(std::string(c.at("meta").begin(), c.at("meta").end()));
   if (meta.value("model", "") != "kinematic")
-    throw InputError(fmt::format("--resume: the checkpoint in {} is a DEM run's, not the kinematic model's",
+    throw CheckpointIncompatible(fmt::format("--resume: the checkpoint in {} is a DEM run's, not the kinematic model's",
                                  config_.out));
   if (meta.at("version") != kKinematicCheckpointVersion)
-    throw InputError(fmt::format("{}: kinematic checkpoint version {} is not supported (expected {})",
+    throw CheckpointIncompatible(fmt::format("{}: kinematic checkpoint version {} is not supported (expected {})",
                                  path("checkpoint.jck"), meta.at("version").dump(), kKinematicCheckpointVersion));
   if (meta.at("scene") != scene_key())
-    throw InputError(fmt::format("cannot resume: the scene differs from the one the checkpoint in {} was made with "
+    throw CheckpointIncompatible(fmt::format("cannot resume: the scene differs from the one the checkpoint in {} was made with "
                                  "(only [output] may change); checkpoint scene: {}",
                                  config_.out, meta.at("scene").dump()));
   const std::string phase = meta.at("phase");
@@ -652,8 +666,9 @@ int KinematicRun::run() {
       });
       recorder_->write_events();
       ++next_jam_check_k_;
-      if (scene_.jamming.stop_when_all_jammed)
-        if (std::string why = nothing_can_flow(recorder_->monitor, n_o, *controller_, t_); !why.empty())
+      // (A chain with a non-zero unjam rate when no neighbour flows can restart alone: then the run goes on.)
+      if (scene_.jamming.stop_when_all_jammed && !(markov_.any && markov_.unjam[0] > 0.0))
+        if (std::string why = nothing_can_flow(recorder_->monitor, n_o, *controller_, t_, drop_); !why.empty())
           ended_because_ = why;
     }
     if (mixer_ && t_ + 1e-9 >= next_mixing_k_ * scene_.mixing.every) write_mixing_row();

@@ -164,7 +164,7 @@ int main(int argc, char** argv) {
   } catch (const std::exception& e) {
     // A bug or an unreadable file we did not anticipate: say what, not "terminate called".
     std::cerr << "jamix: internal error: " << e.what() << "\n";
-    return 4;
+    return 5;  // (4 is a run stopped on request, to be resumed)
   }
   return 0;
 }

@@ -22,6 +22,9 @@ void MapComparisonDef::validate() const {
   if (cycles < 1 || cycles > 100000)
     throw InputError(fmt::format("map learn: --cycles {}: must be in [1, 100000]", cycles));
   if (learn_passes < 0) throw InputError(fmt::format("map learn: --learn-passes {}: must be >= 0", learn_passes));
+  if (start_cycle < 0 || (start_cycle > 0 && start_cycle >= cycles))
+    throw InputError(fmt::format("map learn: start cycle {}: must be 0 (automatic) or in [1, cycles = {})", start_cycle,
+                                 cycles));
   if (tracers < 100) throw InputError(fmt::format("map learn: tracers = {}: must be >= 100", tracers));
 }
 
@@ -231,7 +234,7 @@ MapComparison compare_map_with_dem(const MapComparisonDef& def) {
   r.kernel = mapping::learn_kernel(samples, {def.cells, L});
   const mapping::MixingSetup setup{geometry, mapping::bands_between_orifices(geometry), box_width};
   const std::vector<GrainPasses> grains_list = grains_with_start(passes, by_grain);
-  r.start_cycle = std::max(1, def.learn_passes);
+  r.start_cycle = def.start_cycle > 0 ? def.start_cycle : std::max(1, def.learn_passes);
   if (def.kernel_only) {
     r.map_learn_s = seconds_since(t_learn);
     dem_mixing_per_pass(passes, grains_list, setup, def.cycles, r);

@@ -158,7 +158,7 @@ LinePlot& LinePlot::add(Series s) {
     throw InputError(fmt::format("plot: {} has {} y values but {} y_err values; give none or one per point", name,
                                  s.y.size(), s.y_err.size()));
   for (std::size_t j = 0; j < s.y_err.size(); ++j)
-    if (!(s.y_err[j] >= 0.0))
+    if (!(s.y_err[j] >= 0.0) || !std::isfinite(s.y_err[j]))
       throw InputError(fmt::format("plot: {} y_err {} = {}: must be >= 0 and finite", name, j, s.y_err[j]));
   if (!s.point_labels.empty() && s.point_labels.size() != s.x.size())
     throw InputError(fmt::format("plot: {} has {} points but {} point labels; give none or one per point", name,

@@ -50,14 +50,17 @@ bool Controller::finished(double drop) const {
   return def_.kind == ProtocolKind::Controlled && def_.T > 0.0 && drop >= def_.switches * def_.T;
 }
 
-bool Controller::may_act_by_time() const {
+bool Controller::may_act_without_flow(double drop) const {
+  if (def_.kind == ProtocolKind::Controlled)
+    return def_.T > 0.0 && static_cast<int>(drop / def_.T) > period_ && period_ + 1 < def_.switches;
   if (def_.kind != ProtocolKind::Schedule) return false;
   for (std::size_t i = 0; i < def_.schedule.size(); ++i)
-    if (!done_[i] && def_.schedule[i].time) return true;
+    if (!done_[i] && (def_.schedule[i].time || drop >= *def_.schedule[i].drop)) return true;
   return false;
 }
 
-std::string nothing_can_flow(const arches::JamMonitor& monitor, int orifices, const Controller& controller, double t) {
+std::string nothing_can_flow(const arches::JamMonitor& monitor, int orifices, const Controller& controller, double t,
+                             double drop) {
   int jammed = 0, closed = 0;
   for (int k = 1; k <= orifices; ++k) {
     const arches::OrificeState s = monitor.state(k);
@@ -65,7 +68,7 @@ std::string nothing_can_flow(const arches::JamMonitor& monitor, int orifices, co
     closed += s == arches::OrificeState::ValveClosed;
   }
   if (jammed == orifices) return fmt::format("every orifice jammed (t = {:.2f} tau): nothing flows any more", t);
-  if (jammed > 0 && jammed + closed == orifices && !controller.may_act_by_time())
+  if (jammed > 0 && jammed + closed == orifices && !controller.may_act_without_flow(drop))
     return fmt::format("every open orifice jammed and the other {} closed by the protocol, whose valves move only as "
                        "grains flow (t = {:.2f} tau): nothing flows any more",
                        closed, t);

@@ -325,7 +325,7 @@ void Runner::check_jams() {
   });
   recorder_->write_events();
   if (scene_.jamming.stop_when_all_jammed)
-    if (std::string why = nothing_can_flow(recorder_->monitor, scene_.silo.geometry.orifices, *controller_, t);
+    if (std::string why = nothing_can_flow(recorder_->monitor, scene_.silo.geometry.orifices, *controller_, t, drop_);
         !why.empty())
       ended_because_ = why;
 }
@@ -489,10 +489,10 @@ void Runner::resume() {
   const dem::Checkpoint c = dem::Checkpoint::read(path("checkpoint.jck"));
   const auto meta = nlohmann::json::parse(std::string(c.at("meta").begin(), c.at("meta").end()));
   if (meta.at("version") != kCheckpointVersion)
-    throw InputError(fmt::format("{}: checkpoint version {} is not supported (expected {})", path("checkpoint.jck"),
+    throw CheckpointIncompatible(fmt::format("{}: checkpoint version {} is not supported (expected {})", path("checkpoint.jck"),
                                  meta.at("version").dump(), kCheckpointVersion));
   if (meta.at("scene") != scene_key())
-    throw InputError(fmt::format("cannot resume: the scene differs from the one the checkpoint in {} was made with "
+    throw CheckpointIncompatible(fmt::format("cannot resume: the scene differs from the one the checkpoint in {} was made with "
                                  "(only [output] may change); checkpoint scene: {}",
                                  out_, meta.at("scene").dump()));
   dem::World world(world_def());

@@ -326,7 +326,7 @@ TEST(FidelityStudy, MapLevelOnAMultipassScene) {
   ASSERT_EQ(t["reference"], "soft_2e4");
   const int N = t["window_cycles"].get<int>();
   // N is the last cycle both reference runs resolve, and the map needs one after its learning passes 2..3.
-  ASSERT_GT(N, kMapLearnPasses) << t.dump();
+  ASSERT_GT(N, kMapLearnPasses + 1) << t.dump();
   std::map<std::string, nlohmann::json> by;
   for (const auto& l : t["levels"]) by[l["name"]] = l;
   ASSERT_EQ(by["map"]["status"], "ran") << by["map"].dump();
@@ -343,11 +343,14 @@ TEST(FidelityStudy, MapLevelOnAMultipassScene) {
   const auto& mc = by["map"]["observables"]["M_cycle"];
   ASSERT_TRUE(mc["error"].is_number() && mc["error_err"].is_number()) << mc.dump();
   EXPECT_LT(std::fabs(mc["error"].get<double>()), 3.0 * mc["error_err"].get<double>() + 0.05) << mc.dump();
-  // A map that had moved nothing after pass 2 would keep M at the DEM's M(2): the prediction has moved on.
+  // The prediction starts from the DEM's state after pass 3, the last it learned from (so every
+  // predicted cycle is out of sample), and a map that moved nothing would keep M at the DEM's M(3).
   nlohmann::json m1;
   std::ifstream(dir / "out" / "map" / "seed1" / "map_level.json") >> m1;
   const auto M_ref_run = m1["M_reference_run"].get<std::vector<double>>();
-  EXPECT_GT(m1["M_cycle"].get<double>(), M_ref_run.at(kMapLearnPasses) + 0.02) << m1.dump();
+  EXPECT_EQ(m1["start_cycle"].get<int>(), kMapLearnPasses + 1);
+  EXPECT_TRUE(m1["M_per_cycle"].at(kMapLearnPasses).is_null());
+  EXPECT_GT(m1["M_cycle"].get<double>(), M_ref_run.at(kMapLearnPasses + 1) + 0.02) << m1.dump();
   // The kinematic model writes passes too, so it has an M_cycle; every level has a cost per cycle,
   // and the map's is far below the DEM's.
   EXPECT_TRUE(by["kinematic"]["observables"]["M_cycle"]["value"].is_number()) << by["kinematic"].dump();

@@ -256,9 +256,19 @@ TEST(KinematicRun, MultipassPassesChain) {
 TEST(KinematicRun, StoppedAndResumedRepeatsTheUninterruptedRun) {
   // Multipass, controlled valves and mixing: every piece of state a checkpoint carries
   // (points, random streams, valves, controller, open passes, files) is exercised.
+  // Jam chains too (rates high enough that several jam and unjam within the run).
+  const fs::path rates_file = fs::temp_directory_path() / "jamix_kin_resume_rates.json";
+  nlohmann::json rates = {{"model", "jamix.markov_jamming"},
+                          {"pooled", {{"jam", nlohmann::json::array()}, {"unjam", nlohmann::json::array()}}}};
+  for (int m = 0; m < 3; ++m) {
+    rates["pooled"]["jam"].push_back({{"neighbours_flowing", m}, {"rate", 0.05}, {"events", 1}, {"exposure", 20}});
+    rates["pooled"]["unjam"].push_back({{"neighbours_flowing", m}, {"rate", 0.1}, {"events", 1}, {"exposure", 10}});
+  }
+  std::ofstream(rates_file) << rates.dump();
   const std::vector<std::string> scene_set = {"silo.feed=\"multipass\"", "integration.duration=40",
                                               "protocol.kind=\"controlled\"", "protocol.T=2.0",
-                                              "protocol.switch_orifices=[1, 3]"};
+                                              "protocol.switch_orifices=[1, 3]",
+                                              "kinematic.markov_rates=\"" + rates_file.string() + "\""};
   const fs::path a = fs::temp_directory_path() / "jamix_kin_whole", b = fs::temp_directory_path() / "jamix_kin_stopped";
   fs::remove_all(a);
   fs::remove_all(b);
@@ -275,6 +285,7 @@ TEST(KinematicRun, StoppedAndResumedRepeatsTheUninterruptedRun) {
   ASSERT_EQ(run_kinematic(s, c, log), 4) << log.str();
   c.stop_after_samples = -1;
   ASSERT_EQ(run_kinematic(s, c, log), 0) << log.str();
+  EXPECT_GT(whole["jams"].get<int>(), 0) << "no jam: the chains' state was not exercised";
   for (const char* f : {"efflux.csv", "events.jsonl", "passes.csv", "mixing.csv"}) {
     ASSERT_FALSE(slurp(a / f).empty()) << f;
     EXPECT_EQ(slurp(a / f), slurp(b / f)) << f << " differs after stop and resume";
@@ -295,8 +306,9 @@ TEST(KinematicRun, StoppedAndResumedRepeatsTheUninterruptedRun) {
 }
 
 // Grain moves made by the model's own field at a known B (the exact formula,
-// RK4 with a fixed 0.01 tau step: not the fit's integrator), with Gaussian
-// scatter <dx^2> = 2 b_p dz at arrival.
+// RK4 with a fixed 0.01 tau step: not the fit's integrator), drifting at
+// u (1 + b_p / B) as the model's points do on average, with Gaussian scatter
+// <dx^2> = 2 b_p dz at arrival.
 std::vector<TransportSample> moves_at(double B, double b_p, std::uint64_t seed) {
   const auto g = three_orifices();
   KinematicField f(g, 17.0, B, 0.25);
@@ -311,7 +323,7 @@ std::vector<TransportSample> moves_at(double B, double b_p, std::uint64_t seed) 
     const double h = 0.01;
     auto vel = [&](double a, double b) {
       const auto [u, v] = f.velocity_exact(std::clamp(a, 0.0, 30.0), std::max(b, 0.0));
-      return std::pair{u, -v};
+      return std::pair{u * (1.0 + b_p / B), -v};
     };
     while (z > z1 && t < 400.0) {
       const auto [k1x, k1z] = vel(x, z);

@@ -13,6 +13,15 @@ class InputError : public std::runtime_error {
   using std::runtime_error::runtime_error;
 };
 
+/// A checkpoint this build cannot continue: another format version, or a
+/// scene that differs from the one it was made with. Still bad input (the
+/// CLI exits with status 2), but a batch driver may choose to start the run
+/// again, which it must not do for any other InputError.
+class CheckpointIncompatible : public InputError {
+ public:
+  using InputError::InputError;
+};
+
 /// The simulation reached a state it cannot continue from (NaN, a blow-up):
 /// the message names the step, the grain and the likely cause.
 class SimulationError : public std::runtime_error {

@@ -105,18 +105,19 @@ struct TransportSample {
 /// B and b_p fitted to a steady flow's grain moves.
 ///
 /// B: least squares on ln(dt_model / dt) over the samples, where dt_model is
-/// the time the field's mean path from (x0, z0) takes to come down to z1
-/// (fluxes q fixed: the flow rate is fitted separately), by a scan of B on a
-/// log grid with a parabolic refinement of the best point. b_p: the
-/// horizontal scatter about the mean path at arrival, b_p = sum r^2 / (2 sum
-/// (z0 - z1)) with r = x1 - x_path(z1) (the model's <dx^2> = 2 b_p |dz|);
-/// it includes whatever the mean path misses, so it bounds the grains' own
-/// diffusion from above.
+/// the time the model's mean path from (x0, z0) (drift u (1 + b_p / B))
+/// takes to come down to z1 (fluxes q fixed: the flow rate is fitted
+/// separately), by a scan of B on a log grid with a parabolic refinement of
+/// the best point. b_p: the horizontal scatter about the mean path at
+/// arrival, b_p = sum r^2 / (2 sum (z0 - z1)) with r = x1 - x_path(z1) (the
+/// model's <dx^2> = 2 b_p |dz|); it includes whatever the mean path misses,
+/// so it bounds the grains' own diffusion from above. The two are found
+/// together, alternating three times from b_p = 0.
 struct TransportFit {
   double diffusion_length = 0.0;       ///< [d] B at the least squares
   double grain_diffusion = 0.0;        ///< [d] b_p
   double rms_log_time = 0.0;           ///< [-] rms of ln(dt_model / dt) at the fit
-  double rms_log_time_at_default = 0.0;///< [-] the same at KinematicDef's B = 2 d
+  double rms_log_time_at_default = 0.0;///< [-] the same at KinematicDef's B = 2 d, b_p = 0.5 d
   std::size_t samples = 0;
   std::vector<std::pair<double, double>> scan;  ///< (B, rms of ln ratio) over the grid
 };

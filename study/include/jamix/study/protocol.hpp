@@ -48,7 +48,8 @@ class Controller;
 /// valve (at least one jammed) and no valve will move unless grains flow.
 /// Without the second case a controlled run whose open orifices jam waits
 /// for a drop that never comes.
-std::string nothing_can_flow(const arches::JamMonitor& monitor, int orifices, const Controller& controller, double t);
+std::string nothing_can_flow(const arches::JamMonitor& monitor, int orifices, const Controller& controller, double t,
+                             double drop);
 
 class Controller {
  public:
@@ -60,10 +61,11 @@ class Controller {
   void update(Valves& silo, double t, double drop);
   /// The protocol's own end (controlled: all periods done); others never end by themselves.
   bool finished(double drop) const;
-  /// Whether a valve may still move with time alone (a schedule entry given
-  /// by time, not yet done). The controlled protocol switches on drop, so
-  /// once nothing flows it never switches again.
-  bool may_act_by_time() const;
+  /// Whether a valve may still move without more drop: a schedule entry
+  /// given by time and not yet done, or a controlled switch already due at
+  /// `drop` (switches happen at most one per sample). Otherwise, once
+  /// nothing flows, no valve moves again.
+  bool may_act_without_flow(double drop) const;
   /// Periods begun so far (controlled).
   int period() const { return period_; }
 

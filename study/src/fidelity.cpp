@@ -497,13 +497,16 @@ void write_table(const FidelityDef& def, const nlohmann::json& table) {
   plot.x_axis = {"CPU seconds per d of mean drop (the observables of one level are spread a little in x)",
                  max_cost > 0 ? std::optional<double>(0.5 * min_cost) : std::nullopt,
                  max_cost > 0 ? std::optional<double>(4.0 * max_cost) : std::nullopt, true};
-  const Rgb colors[] = {{31, 119, 180}, {214, 39, 40}, {44, 160, 44}, {148, 103, 189}, {255, 127, 14}, {140, 86, 75}};
+  // One colour per observable (fidelity_observables() has seven).
+  const Rgb colors[] = {{31, 119, 180}, {214, 39, 40}, {44, 160, 44}, {23, 190, 207},
+                        {255, 127, 14}, {140, 86, 75}, {148, 103, 189}};
+  constexpr int kColors = sizeof(colors) / sizeof(colors[0]);
   int c = 0, added = 0;
   std::set<std::string> labelled;
   for (const auto& o : obs) {
     Series s;
     s.label = o;
-    s.color = colors[c % 6];
+    s.color = colors[c % kColors];
     s.marker = Marker::Circle;
     s.line = false;
     const double spread = std::pow(1.07, c - 0.5 * (static_cast<double>(obs.size()) - 1.0));

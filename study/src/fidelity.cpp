@@ -123,6 +123,20 @@ Scene scene_at_level(const Scene& scene, const std::string& level, const LadderD
 
 // ------------------------------------------------------------ measuring one run
 
+namespace {
+
+/// Rows of a CSV file below its header line (blank lines not counted).
+double data_rows(const fs::path& file) {
+  std::ifstream in(file);
+  std::string line;
+  std::getline(in, line);
+  double rows = 0.0;
+  while (std::getline(in, line)) rows += line.empty() ? 0 : 1;
+  return rows;
+}
+
+}  // namespace
+
 nlohmann::json measure_run(const std::string& dir, double window, int cycles) {
   const fs::path d(dir);
   const nlohmann::json s = read_summary(dir);
@@ -144,14 +158,7 @@ nlohmann::json measure_run(const std::string& dir, double window, int cycles) {
   const int orifices = s["orifices"].get<int>();
   const double jams = s.value("jams", 0.0);
   if (t_end > 0) m["jam_rate"] = jams / (orifices * t_end);
-  if (jams > 0) {
-    double exits = 0.0;
-    std::ifstream ef(d / "efflux.csv");
-    std::string line;
-    std::getline(ef, line);
-    while (std::getline(ef, line)) exits += line.empty() ? 0 : 1;
-    m["avalanche"] = exits / jams;
-  }
+  if (jams > 0) m["avalanche"] = data_rows(d / "efflux.csv") / jams;
   // Seconds of CPU per d of mean drop (the discharge only) and the fill's.
   const double drop = s["drop"].get<double>();
   const double cpu = s["wall_s"].get<double>() * s.value("threads", 1);
@@ -161,12 +168,7 @@ nlohmann::json measure_run(const std::string& dir, double window, int cycles) {
 
   // Multipass: CPU seconds per cycle (passes per grain) and M after each grain's `cycles`-th pass.
   if (s["scene"]["silo"].value("feed", "") == "multipass" && fs::exists(d / "passes.csv")) {
-    std::ifstream pf(d / "passes.csv");
-    std::string line;
-    std::getline(pf, line);
-    double passes = 0.0;
-    while (std::getline(pf, line)) passes += line.empty() ? 0 : 1;
-    const double per_grain = passes / std::max(1.0, s["grains"].get<double>());
+    const double per_grain = data_rows(d / "passes.csv") / std::max(1.0, s["grains"].get<double>());
     if (per_grain > 0) m["cost_per_cycle"] = cpu / per_grain;
     m["cycles"] = per_grain;
     if (cycles > 0) {
@@ -312,14 +314,8 @@ std::vector<TransportSample> transport_samples(const std::string& dir) {
   // Grains that left: their exit (efflux.csv: t, id, orifice, color, x_exit).
   std::unordered_map<std::int64_t, std::pair<double, double>> exits;
   std::ifstream ef(fs::path(dir) / "efflux.csv");
-  std::string line;
-  std::getline(ef, line);
-  while (std::getline(ef, line)) {
-    double t, x;
-    long long id;
-    int o, c;
-    if (std::sscanf(line.c_str(), "%lf,%lld,%d,%d,%lf", &t, &id, &o, &c, &x) == 5) exits[id] = {t, x};
-  }
+  for (const arches::EffluxRecord& e : arches::read_efflux_csv(ef, (fs::path(dir) / "efflux.csv").string()))
+    exits[e.id] = {e.t, e.x_exit};
   for (std::size_t i = 0; i < s0.size(); ++i) {
     if (s0.is_frozen(i)) continue;
     const Vec3 p0 = s0.position[i];
@@ -638,6 +634,16 @@ int fidelity_study(const FidelityDef& def, std::ostream& log) {
     }
   }
 
+  // M is compared over the scene's drop, or (a scene run for a duration) over
+  // 95 % of the least drop a reference run reached.
+  double window = base.drop ? *base.drop : 0.0;
+  if (!base.drop && !ref_dirs.empty()) {
+    window = 1e300;
+    for (const auto& dir : ref_dirs) {
+      const nlohmann::json sm = read_summary(dir);
+      window = std::min(window, 0.95 * sm["drop"].get<double>());
+    }
+  }
   // Multipass: M_cycle is compared after the last cycle every reference run resolves.
   const bool multipass = base.run.feed == dem::FeedMode::Multipass;
   int window_cycles = 0;
@@ -646,6 +652,14 @@ int fidelity_study(const FidelityDef& def, std::ostream& log) {
     for (const auto& dir : ref_dirs)
       window_cycles = std::min(window_cycles, static_cast<int>(mixing_per_cycle(dir, 50).M.size()) - 1);
   }
+
+  // Every finished run measured once (the map level below needs its reference's drop per cycle).
+  std::map<std::string, nlohmann::json> measured;
+  auto measure = [&](const std::string& dir) -> const nlohmann::json& {
+    auto it = measured.find(dir);
+    if (it == measured.end()) it = measured.emplace(dir, measure_run(dir, window, window_cycles)).first;
+    return it->second;
+  };
 
   // The map level: learned from each reference run's first passes, iterated
   // from that run's state after them (cheap: always redone).
@@ -677,7 +691,7 @@ int fidelity_study(const FidelityDef& def, std::ostream& log) {
       md.seed = seed;
       md.kernel_only = true;
       const MapComparison r = compare_map_with_dem(md);
-      const nlohmann::json rm = measure_run(ref, 0.0);
+      const nlohmann::json& rm = measure(ref);
       const double per_cycle = r.map_iterate_s / (window_cycles - r.start_cycle);
       // A cycle is the reference's mean drop per pass of a grain.
       const double drop_per_cycle = rm.at("drop").get<double>() / rm.at("cycles").get<double>();
@@ -699,17 +713,7 @@ int fidelity_study(const FidelityDef& def, std::ostream& log) {
     }
   }
 
-  // Measure every finished run, then the errors against the reference.
-  // M is compared over the scene's drop, or (a scene run for a duration) over
-  // 95 % of the least drop a reference run reached.
-  double window = base.drop ? *base.drop : 0.0;
-  if (!base.drop && !ref_dirs.empty()) {
-    window = 1e300;
-    for (const auto& dir : ref_dirs) {
-      const nlohmann::json sm = read_summary(dir);
-      window = std::min(window, 0.95 * sm["drop"].get<double>());
-    }
-  }
+  // The errors against the reference.
   std::map<std::string, std::map<std::string, std::vector<double>>> values;  // level -> observable -> per seed
   std::map<std::string, int> runs;
   for (const LevelPlan& p : plans) {
@@ -723,7 +727,7 @@ int fidelity_study(const FidelityDef& def, std::ostream& log) {
         in >> m;
       } else {
         if (!finished(dir)) continue;
-        m = measure_run(dir, window, window_cycles);
+        m = measure(dir);
       }
       ++runs[p.name];
       for (const auto& [k, v] : m.items())

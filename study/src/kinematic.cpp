@@ -19,6 +19,7 @@
 #include "jamix/study/progress.hpp"
 #include "jamix/study/protocol.hpp"
 #include "recorder.hpp"
+#include "run_state.hpp"
 
 namespace jamix::study {
 
@@ -291,12 +292,6 @@ class KinematicRun final : public Valves {
   void checkpoint(const std::string& phase);
   std::string resume();  // the checkpoint's phase
   bool done() const;
-  nlohmann::json scene_key() const {
-    nlohmann::json j = scene_.to_json();
-    j.erase("output");
-    j.erase("source");
-    return j;
-  }
 
   const Scene& scene_;
   RunConfig config_;
@@ -321,8 +316,7 @@ class KinematicRun final : public Valves {
   std::unique_ptr<MixingMeter> mixer_;
   RecordFile mixing_file_;
   long next_mixing_k_ = 0;
-  std::vector<Vec3> mixing_initial_pos_;
-  std::vector<int> mixing_initial_color_;
+  MixingReference mixing_initial_;
   std::unique_ptr<Controller> controller_;
   std::string ended_because_;
   long next_jam_check_k_ = 1;
@@ -334,7 +328,7 @@ class KinematicRun final : public Valves {
 // valves, the controller, the recorder and the mixing reference; the
 // field, density and rates are rebuilt from the scene (the scene must be
 // the same, [output] aside).
-constexpr int kKinematicCheckpointVersion = 1;
+constexpr int kKinematicCheckpointVersion = 2;  // 2: the mixing reference as the DEM run saves it
 
 void KinematicRun::set_valve(int k, bool open) {
   if (valve_open_[k - 1] == open) return;
@@ -482,13 +476,9 @@ void KinematicRun::start_fresh() {
   update_fluxes();
   if (scene_.observe.mixing) {
     for (const Point& p : points_)
-      mixing_initial_pos_.emplace_back(p.x, 0.5 * g_.thickness, p.z), mixing_initial_color_.push_back(p.color);
-    mixer_ = std::make_unique<MixingMeter>(
-        MixingMeterDef{scene_.mixing.heights, scene_.mixing.box_height, scene_.mixing.box_width}, g_,
-        mixing_initial_pos_, mixing_initial_color_);
-    std::string header = "t,drop,M";
-    for (double h : scene_.mixing.heights) header += fmt::format(",M_z{:g}", h);
-    mixing_file_.create(path("mixing.csv"), header + "\n");
+      mixing_initial_.position.emplace_back(p.x, 0.5 * g_.thickness, p.z), mixing_initial_.color.push_back(p.color);
+    mixer_ = mixing_initial_.meter(scene_);
+    mixing_file_.create(path("mixing.csv"), mixing_csv_header(scene_));
     write_mixing_row();
   }
   controller_->start(*this);
@@ -503,17 +493,14 @@ void KinematicRun::checkpoint(const std::string& phase) {
   for (const Point& p : points_) x.push_back(p.x), z.push_back(p.z), id.push_back(p.id), color.push_back(p.color);
   pts.put_vector(x), pts.put_vector(z), pts.put_vector(id), pts.put_vector(color);
   c.sections["points"] = pts.bytes();
-  dem::ByteWriter mix;
-  mix.put_vector(mixing_initial_pos_);
-  mix.put_vector(std::vector<std::int32_t>(mixing_initial_color_.begin(), mixing_initial_color_.end()));
-  c.sections["mixing_initial"] = mix.bytes();
+  c.sections["mixing_initial"] = mixing_initial_.save();
   std::ostringstream streams;  // the engines and distributions print their whole state
   streams << rng_ << ' ' << normal_ << ' ' << uniform_;
   const nlohmann::json meta = {
       {"version", kKinematicCheckpointVersion},
       {"model", "kinematic"},
       {"phase", phase},
-      {"scene", scene_key()},
+      {"scene", checkpoint_scene_key(scene_)},
       {"random", streams.str()},
       {"t", t_},
       {"drop", drop_},
@@ -531,25 +518,14 @@ void KinematicRun::checkpoint(const std::string& phase) {
       {"controller", controller_->save()},
       {"recorder", recorder_->save()},
       {"mixing_file", mixing_file_.is_open() ? mixing_file_.flush() : 0}};
-  const std::string m = meta.dump();
-  c.sections["meta"] = std::vector<std::uint8_t>(m.begin(), m.end());
+  set_checkpoint_meta(c, meta);
   c.write_atomic(path("checkpoint.jck"));
   last_checkpoint_ = Clock::now();
 }
 
 std::string KinematicRun::resume() {
   const dem::Checkpoint c = dem::Checkpoint::read(path("checkpoint.jck"));
-  const auto meta = nlohmann::json::parse(std::string(c.at("meta").begin(), c.at("meta").end()));
-  if (meta.value("model", "") != "kinematic")
-    throw CheckpointIncompatible(fmt::format("--resume: the checkpoint in {} is a DEM run's, not the kinematic model's",
-                                 config_.out));
-  if (meta.at("version") != kKinematicCheckpointVersion)
-    throw CheckpointIncompatible(fmt::format("{}: kinematic checkpoint version {} is not supported (expected {})",
-                                 path("checkpoint.jck"), meta.at("version").dump(), kKinematicCheckpointVersion));
-  if (meta.at("scene") != scene_key())
-    throw CheckpointIncompatible(fmt::format("cannot resume: the scene differs from the one the checkpoint in {} was made with "
-                                 "(only [output] may change); checkpoint scene: {}",
-                                 config_.out, meta.at("scene").dump()));
+  const auto meta = read_checkpoint_meta(c, "kinematic", kKinematicCheckpointVersion, scene_, config_.out);
   const std::string phase = meta.at("phase");
   if (phase == "done") return phase;
   dem::ByteReader pts(c.at("points"), "points");
@@ -578,13 +554,8 @@ std::string KinematicRun::resume() {
   controller_->restore(meta.at("controller"));
   recorder_->restore(meta.at("recorder"), config_.out);
   if (scene_.observe.mixing) {
-    dem::ByteReader mix(c.at("mixing_initial"), "mixing_initial");
-    mixing_initial_pos_ = mix.get_vector<Vec3>();
-    const auto colors = mix.get_vector<std::int32_t>();
-    mixing_initial_color_.assign(colors.begin(), colors.end());
-    mixer_ = std::make_unique<MixingMeter>(
-        MixingMeterDef{scene_.mixing.heights, scene_.mixing.box_height, scene_.mixing.box_width}, g_,
-        mixing_initial_pos_, mixing_initial_color_);
+    mixing_initial_ = MixingReference::restore(c.at("mixing_initial"));
+    mixer_ = mixing_initial_.meter(scene_);
     mixing_file_.reopen(path("mixing.csv"), meta.at("mixing_file"));
   }
   log_ << fmt::format("jamix: resuming {} (kinematic model) from its checkpoint at t = {:.2f} tau\n", config_.out, t_);

@@ -27,6 +27,7 @@
 #include "jamix/study/protocol.hpp"
 #include "jamix/study/record_file.hpp"
 #include "recorder.hpp"
+#include "run_state.hpp"
 
 namespace jamix::study {
 
@@ -69,12 +70,6 @@ class Runner {
   }
   void check_jams();
   bool records_passes() const { return scene_.run.feed == dem::FeedMode::Multipass && scene_.observe.passes; }
-  nlohmann::json scene_key() const {
-    nlohmann::json j = scene_.to_json();
-    j.erase("output");
-    j.erase("source");
-    return j;
-  }
 
   const Scene& scene_;
   RunConfig config_;
@@ -87,9 +82,7 @@ class Runner {
   std::unique_ptr<Controller> controller_;
   std::unique_ptr<MixingMeter> mixer_;
   RecordFile mixing_file_;
-  std::vector<Vec3> mixing_initial_pos_;
-  std::vector<int> mixing_initial_color_;
-  std::vector<std::uint8_t> mixing_initial_mobile_;
+  MixingReference mixing_initial_;
 
   std::string phase_ = "fill";
   FillResult fill_result_;
@@ -182,8 +175,7 @@ void Runner::fill_phase() {
   const nlohmann::json meta = {{"settled", fill_result_.settled}, {"time", fill_result_.time},
                                {"steps", fill_result_.steps}, {"ke_per_grain", fill_result_.ke_per_grain},
                                {"surface_height", fill_result_.surface_height}, {"hash", scene_.fill_hash()}};
-  const std::string m = meta.dump();
-  c.sections["meta"] = std::vector<std::uint8_t>(m.begin(), m.end());
+  set_checkpoint_meta(c, meta);
   if (!config_.fill_cache.empty()) {
     fs::create_directories(config_.fill_cache);
     c.write_atomic((fs::path(config_.fill_cache) / ("fill-" + scene_.fill_hash() + ".jck")).string());
@@ -211,16 +203,12 @@ void Runner::begin_discharge() {
 
   if (scene_.observe.mixing) {
     const auto& s = world.state();
-    mixing_initial_pos_ = s.position;
-    mixing_initial_color_.assign(world.info().color.begin(), world.info().color.end());
-    mixing_initial_mobile_.resize(s.size());
-    for (std::size_t i = 0; i < s.size(); ++i) mixing_initial_mobile_[i] = world.info().wall[i] ? 0 : 1;
-    mixer_ = std::make_unique<MixingMeter>(
-        MixingMeterDef{scene_.mixing.heights, scene_.mixing.box_height, scene_.mixing.box_width},
-        scene_.silo.geometry, mixing_initial_pos_, mixing_initial_color_, mixing_initial_mobile_);
-    std::string header = "t,drop,M";
-    for (double h : scene_.mixing.heights) header += fmt::format(",M_z{:g}", h);
-    mixing_file_.create(path("mixing.csv"), header + "\n");
+    mixing_initial_.position = s.position;
+    mixing_initial_.color.assign(world.info().color.begin(), world.info().color.end());
+    mixing_initial_.mobile.resize(s.size());
+    for (std::size_t i = 0; i < s.size(); ++i) mixing_initial_.mobile[i] = world.info().wall[i] ? 0 : 1;
+    mixer_ = mixing_initial_.meter(scene_);
+    mixing_file_.create(path("mixing.csv"), mixing_csv_header(scene_));
   }
   controller_ = std::make_unique<Controller>(scene_.protocol);
   {
@@ -450,17 +438,13 @@ void Runner::checkpoint() {
   c.sections["layout"] = layout.bytes();
   nlohmann::json meta = {{"version", kCheckpointVersion},
                          {"phase", phase_},
-                         {"scene", scene_key()},
+                         {"scene", checkpoint_scene_key(scene_)},
                          {"fill",
                           {{"settled", fill_result_.settled}, {"time", fill_result_.time},
                            {"steps", fill_result_.steps}, {"ke_per_grain", fill_result_.ke_per_grain},
                            {"surface_height", fill_result_.surface_height}, {"wall_s", fill_wall_s_}}}};
   if (phase_ != "fill") {
-    dem::ByteWriter mix;
-    mix.put_vector(mixing_initial_pos_);
-    mix.put_vector(std::vector<std::int32_t>(mixing_initial_color_.begin(), mixing_initial_color_.end()));
-    mix.put_vector(mixing_initial_mobile_);
-    c.sections["mixing_initial"] = mix.bytes();
+    c.sections["mixing_initial"] = mixing_initial_.save();
     meta["runner"] = {{"drop", drop_},
                       {"vz_integral", vz_integral_},
                       {"last_sample_t", last_sample_t_},
@@ -479,22 +463,14 @@ void Runner::checkpoint() {
                       {"recorder", recorder_->save()},
                       {"mixing_file", mixing_file_.is_open() ? mixing_file_.flush() : 0}};
   }
-  const std::string m = meta.dump();
-  c.sections["meta"] = std::vector<std::uint8_t>(m.begin(), m.end());
+  set_checkpoint_meta(c, meta);
   c.write_atomic(path("checkpoint.jck"));
   last_checkpoint_ = Clock::now();
 }
 
 void Runner::resume() {
   const dem::Checkpoint c = dem::Checkpoint::read(path("checkpoint.jck"));
-  const auto meta = nlohmann::json::parse(std::string(c.at("meta").begin(), c.at("meta").end()));
-  if (meta.at("version") != kCheckpointVersion)
-    throw CheckpointIncompatible(fmt::format("{}: checkpoint version {} is not supported (expected {})", path("checkpoint.jck"),
-                                 meta.at("version").dump(), kCheckpointVersion));
-  if (meta.at("scene") != scene_key())
-    throw CheckpointIncompatible(fmt::format("cannot resume: the scene differs from the one the checkpoint in {} was made with "
-                                 "(only [output] may change); checkpoint scene: {}",
-                                 out_, meta.at("scene").dump()));
+  const auto meta = read_checkpoint_meta(c, "dem", kCheckpointVersion, scene_, out_);
   dem::World world(world_def());
   dem::restore_world(world, c.at("world"));
   dem::ByteReader layout(c.at("layout"), "layout");
@@ -538,14 +514,8 @@ void Runner::resume() {
   controller_ = std::make_unique<Controller>(scene_.protocol);
   controller_->restore(r.at("controller"));
   if (scene_.observe.mixing) {
-    dem::ByteReader mix(c.at("mixing_initial"), "mixing_initial");
-    mixing_initial_pos_ = mix.get_vector<Vec3>();
-    const auto colors = mix.get_vector<std::int32_t>();
-    mixing_initial_color_.assign(colors.begin(), colors.end());
-    mixing_initial_mobile_ = mix.get_vector<std::uint8_t>();
-    mixer_ = std::make_unique<MixingMeter>(
-        MixingMeterDef{scene_.mixing.heights, scene_.mixing.box_height, scene_.mixing.box_width},
-        scene_.silo.geometry, mixing_initial_pos_, mixing_initial_color_, mixing_initial_mobile_);
+    mixing_initial_ = MixingReference::restore(c.at("mixing_initial"));
+    mixer_ = mixing_initial_.meter(scene_);
     mixing_file_.reopen(path("mixing.csv"), r.at("mixing_file"));
   }
 }

@@ -3,19 +3,23 @@
 //
 //   build/bin/bench_silo [--steps 20000] [--repeats 3] [--warmup 10] [--threads 1,2]
 //                        [--lammps lmp] [--mpi 2] [--skin 0.1,0.2] [--newton on,off] [--jamix-skin 0.1] [--no-lammps] [--2d]
+//                        [--state-cache FILE]
 //
 // The scene (scenes/validation_flow.toml unless --scene): five orifices,
 // D = 3 d, w = 15 d, L = 105 d, thickness 3 d, ~7,850 grains + 630 wall grains,
 // k_n = 2e5, dt = 1e-4, multipass feed. It is filled (or the fill is reused
 // from --fill-cache), opened and run for --warmup tau so grains flow; that
 // flowing state is what both engines step. Throughput counts every particle,
-// wall grains included, as LAMMPS's "atom-steps" do.
+// wall grains included, as LAMMPS's "atom-steps" do. --state-cache keeps that
+// flowing state in a checkpoint file and reuses it, so A/B runs of two builds
+// (docs/performance.md) skip the warm-up and step the very same state.
 #include <fmt/format.h>
 
 #include <algorithm>
 #include <chrono>
 #include <cstdio>
 #include <cstdlib>
+#include <cstring>
 #include <filesystem>
 #include <fstream>
 #include <iostream>
@@ -24,6 +28,7 @@
 #include <string>
 #include <vector>
 
+#include "jamix/dem/checkpoint.hpp"
 #include "jamix/dem/silo.hpp"
 #include "jamix/study/lammps_export.hpp"
 #include "jamix/study/run.hpp"
@@ -48,6 +53,7 @@ struct Options {
   double jamix_skin = 0.0;  // 0: the scene's
   bool run_lammps = true;
   bool two_d = false;
+  std::string state_cache;  // checkpoint of the flowing state; empty = warm up every time
 };
 
 std::vector<double> parse_list(const std::string& s) {
@@ -87,6 +93,7 @@ Options parse(int argc, char** argv) {
     } else if (a == "--jamix-skin") o.jamix_skin = std::stod(next());
     else if (a == "--no-lammps") o.run_lammps = false;
     else if (a == "--2d") o.two_d = true;
+    else if (a == "--state-cache") o.state_cache = next();
     else throw std::runtime_error("unknown option " + a + " (see the comment at the top of bench/bench_silo.cpp)");
   }
   return o;
@@ -108,9 +115,29 @@ double time_jamix(const jamix::dem::Silo& flowing, long steps, int threads, doub
   jamix::dem::Silo silo = flowing;
   silo.mutable_world().set_threads(threads);
   if (skin > 0.0) silo.mutable_world().set_skin(skin);
+  const std::uint64_t builds0 = silo.world().neighbors().builds();
   const auto t0 = std::chrono::steady_clock::now();
   silo.run(static_cast<std::uint64_t>(steps));
   const double s = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+  static bool told = false;
+  if (!told) {
+    const std::uint64_t builds = silo.world().neighbors().builds() - builds0;
+    std::fprintf(stderr, "neighbour list rebuilt %llu times in %ld steps (every %.0f steps)\n",
+                 static_cast<unsigned long long>(builds), steps, builds ? static_cast<double>(steps) / builds : 0.0);
+    // The state after the timed steps, as bits: two builds of the same
+    // physics must print the same checksum (an A/B that changed the
+    // arithmetic shows here).
+    std::uint64_t sum = 0;
+    for (const auto& x : silo.world().state().position)
+      for (int a = 0; a < 3; ++a) {
+        std::uint64_t bits;
+        std::memcpy(&bits, &x[a], sizeof bits);
+        sum = sum * 1099511628211ull + bits;
+      }
+    std::fprintf(stderr, "state checksum after %ld steps on %d thread%s: %016llx\n", steps, threads,
+                 threads > 1 ? "s" : "", static_cast<unsigned long long>(sum));
+    told = true;
+  }
   return static_cast<double>(flowing.world().size()) * steps / s;
 }
 
@@ -148,7 +175,20 @@ int main(int argc, char** argv) try {
   jamix::dem::Silo silo = jamix::study::filled_silo(scene, config, quiet_log);
   silo.remove_plugs();
   const double dt = scene.time_step();
-  silo.run(static_cast<std::uint64_t>(o.warmup / dt));
+  if (!o.state_cache.empty() && fs::exists(o.state_cache)) {
+    const jamix::dem::Checkpoint c = jamix::dem::Checkpoint::read(o.state_cache);
+    jamix::dem::restore_world(silo.mutable_world(), c.at("world"));
+    silo.restore_state(jamix::dem::restore_silo_state(c.at("silo")));
+    std::printf("flowing state from %s\n", o.state_cache.c_str());
+  } else {
+    silo.run(static_cast<std::uint64_t>(o.warmup / dt));
+    if (!o.state_cache.empty()) {
+      jamix::dem::Checkpoint c;
+      c.sections["world"] = jamix::dem::save_world(silo.world());
+      c.sections["silo"] = jamix::dem::save_silo_state(silo.save_state());
+      c.write_atomic(o.state_cache);
+    }
+  }
   std::uint64_t exits = 0;
   for (auto e : silo.exits()) exits += e;
   std::printf("scene %s: %zu particles (%zu grains, %zu wall), dt = %g, flowing after %.1f tau warm-up (%llu exits)\n",

@@ -4,6 +4,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <limits>
 #include <tuple>
 
 #include "jamix/dem/errors.hpp"
@@ -117,7 +118,9 @@ void NeighborList::rebuild(ParticleState& state, std::span<const std::uint32_t> 
       else kept.push_back({b, a, -shear_[k]});
     }
   }
-  std::sort(kept.begin(), kept.end(), [](const Kept& l, const Kept& r) { return std::tie(l.a, l.b) < std::tie(r.a, r.b); });
+  // Without a slot map the rows already come in (a, b) order.
+  if (!old_to_new.empty())
+    std::sort(kept.begin(), kept.end(), [](const Kept& l, const Kept& r) { return std::tie(l.a, l.b) < std::tie(r.a, r.b); });
 
   // 2. Wrap into the periodic box; images are fixed from here to the next build.
   const double py = def_.period_y, pz = def_.period_z, z0 = def_.domain_lo[2];
@@ -143,7 +146,15 @@ void NeighborList::rebuild(ParticleState& state, std::span<const std::uint32_t> 
   };
   offsets_.assign(n + 1, 0);
   partners_.clear();
-  std::vector<std::uint32_t> row;
+  // Minimum image without branches: a component beyond half a period gets
+  // image code 2 (subtract the period) or 1 (add it); no period, no image.
+  const double half_y = py > 0.0 ? 0.5 * py : std::numeric_limits<double>::infinity();
+  const double half_z = pz > 0.0 ? 0.5 * pz : std::numeric_limits<double>::infinity();
+  const Vec3* pos = state.position.data();
+  const double* rad = state.radius.data();
+  const double* inv_mass = state.inv_mass.data();
+  const double skin = def_.skin;
+  std::vector<std::uint32_t>& row = row_scratch_;
   for (std::size_t i = 0; i < n; ++i) {
     const std::uint32_t c = grain_cell_[i];
     const int cx = static_cast<int>(c % ncell_[0]);
@@ -151,44 +162,41 @@ void NeighborList::rebuild(ParticleState& state, std::span<const std::uint32_t> 
     const int cz = static_cast<int>(c / (ncell_[0] * ncell_[1]));
     nsy = layers(cy, ncell_[1], py > 0.0, stencil_y);
     nsz = layers(cz, ncell_[2], pz > 0.0, stencil_z);
-    const Vec3 xi = state.position[i];
-    const double ri = state.radius[i];
-    const bool frozen_i = state.is_frozen(i);
-    row.clear();
+    const double xi0 = pos[i][0], xi1 = pos[i][1], xi2 = pos[i][2];
+    const double ri_skin = rad[i] + skin;
+    const bool frozen_i = inv_mass[i] == 0.0;
+    // Every candidate is written into the next place of the row and kept
+    // (the count advanced) only when it is a list entry: the tests are
+    // unpredictable, so the loop does not branch on them.
+    std::size_t m = 0;
     for (int sz = 0; sz < nsz; ++sz) {
       const int z = stencil_z[sz];
       for (int s = 0; s < nsy; ++s) {
-        for (int dx = -1; dx <= 1; ++dx) {
-          const int x = cx + dx;
-          if (x < 0 || x >= ncell_[0]) continue;
-          const std::uint32_t nc = static_cast<std::uint32_t>((z * ncell_[1] + stencil_y[s]) * ncell_[0] + x);
-          for (std::uint32_t q = cell_start_[nc]; q < cell_start_[nc + 1]; ++q) {
-            const std::uint32_t j = cell_grains_[q];
-            if (j <= i) continue;
-            if (frozen_i && state.is_frozen(j)) continue;
-            Vec3 d = xi - state.position[j];
-            // Minimum image: code 1 adds a period, code 2 subtracts one.
-            auto image = [&d](int axis, double period) -> std::uint32_t {
-              if (period <= 0.0) return 0;
-              if (d[axis] > 0.5 * period) {
-                d[axis] -= period;
-                return 2;
-              }
-              if (d[axis] < -0.5 * period) {
-                d[axis] += period;
-                return 1;
-              }
-              return 0;
-            };
-            const std::uint32_t code_y = image(1, py), code_z = image(2, pz);
-            const double reach = ri + state.radius[j] + def_.skin;
-            if (d.squaredNorm() < reach * reach) row.push_back(j | (code_y << 28) | (code_z << 30));
-          }
+        const int x_lo = std::max(cx - 1, 0), x_hi = std::min(cx + 1, ncell_[0] - 1);
+        const std::uint32_t first = static_cast<std::uint32_t>((z * ncell_[1] + stencil_y[s]) * ncell_[0]);
+        // Cells x_lo .. x_hi of one row of the grid are contiguous in cell_grains_.
+        const std::uint32_t q_end = cell_start_[first + x_hi + 1];
+        std::uint32_t q = cell_start_[first + x_lo];
+        if (row.size() < m + (q_end - q)) row.resize(2 * (m + (q_end - q)));
+        for (; q < q_end; ++q) {
+          const std::uint32_t j = cell_grains_[q];
+          double d1 = xi1 - pos[j][1], d2 = xi2 - pos[j][2];
+          const std::uint32_t code_y = d1 > half_y ? 2u : (d1 < -half_y ? 1u : 0u);
+          const std::uint32_t code_z = d2 > half_z ? 2u : (d2 < -half_z ? 1u : 0u);
+          d1 += shift_y_[code_y];
+          d2 += shift_z_[code_z];
+          const double d0 = xi0 - pos[j][0];
+          const double reach = ri_skin + rad[j];
+          const bool near = d0 * d0 + d1 * d1 + d2 * d2 < reach * reach;
+          const bool listed = near & (j > i) & !(frozen_i & (inv_mass[j] == 0.0));
+          row[m] = j | (code_y << 28) | (code_z << 30);
+          m += listed;
         }
       }
     }
-    std::sort(row.begin(), row.end(), [](std::uint32_t l, std::uint32_t r) { return index_of(l) < index_of(r); });
-    partners_.insert(partners_.end(), row.begin(), row.end());
+    std::sort(row.begin(), row.begin() + m,
+              [](std::uint32_t l, std::uint32_t r) { return index_of(l) < index_of(r); });
+    partners_.insert(partners_.end(), row.begin(), row.begin() + m);
     offsets_[i + 1] = static_cast<std::uint32_t>(partners_.size());
   }
 
@@ -208,9 +216,16 @@ void NeighborList::rebuild(ParticleState& state, std::span<const std::uint32_t> 
     while (q < kept.size() && kept[q].a == i) ++q;
   }
 
+  fill_rows();
   position_at_build_.assign(state.position.begin(), state.position.end());
   valid_ = true;
   ++builds_;
+}
+
+void NeighborList::fill_rows() {
+  rows_.resize(partners_.size());
+  for (std::size_t i = 0; i + 1 < offsets_.size(); ++i)
+    std::fill(rows_.begin() + offsets_[i], rows_.begin() + offsets_[i + 1], static_cast<std::uint32_t>(i));
 }
 
 std::vector<std::uint32_t> NeighborList::cell_order(const ParticleState& state) {
@@ -238,12 +253,14 @@ void NeighborList::restore(std::vector<std::uint32_t> offsets, std::vector<std::
   touch_.resize(shear_.size());
   for (std::size_t k = 0; k < shear_.size(); ++k) touch_[k] = shear_[k].isZero(0.0) ? 0 : 1;
   position_at_build_ = std::move(position_at_build);
+  fill_rows();
   builds_ = builds;
   valid_ = true;
 }
 
 std::size_t NeighborList::memory_bytes() const {
   return offsets_.capacity() * sizeof(std::uint32_t) + partners_.capacity() * sizeof(std::uint32_t) +
+         rows_.capacity() * sizeof(std::uint32_t) +
          shear_.capacity() * sizeof(Vec3) + touch_.capacity() + position_at_build_.capacity() * sizeof(Vec3) +
          cell_start_.capacity() * sizeof(std::uint32_t) + cell_grains_.capacity() * sizeof(std::uint32_t) +
          grain_cell_.capacity() * sizeof(std::uint32_t);

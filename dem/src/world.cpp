@@ -143,6 +143,7 @@ void World::check_time_step() const {
 void World::setup() {
   check_time_step();
   if (neighbors_.needs_rebuild(state_.position)) neighbors_.rebuild(state_);
+  refresh_scan_points();
   stage_contact_forces(/*update_history=*/false);
   stage_body_forces();
   needs_setup_ = false;
@@ -179,12 +180,16 @@ void World::stage_kick_drift() {
   const bool can_test = at_build.size() == n && neighbors_.is_valid();
   const Vec3* x0 = at_build.data();
   const double limit_sq = neighbors_.rebuild_distance_sq();
+  scan_points_.resize(n);
+  ScanPoint* xr = scan_points_.data();
+  const double* rad = state_.radius.data();
   int moved = can_test ? 0 : 1;
 #pragma omp parallel for schedule(static) num_threads(threads_) if (threads_ > 1) reduction(| : moved)
   for (std::size_t i = 0; i < n; ++i) {
     v[i] += (dtf * im[i]) * f[i];
     x[i] += dt * v[i];
     w[i] += (dtf * ii[i]) * t[i];
+    xr[i] = {x[i][0], x[i][1], x[i][2], rad[i]};
     if (can_test) moved |= (x[i] - x0[i]).squaredNorm() > limit_sq ? 1 : 0;
   }
   list_stale_ = moved != 0;
@@ -207,6 +212,16 @@ void World::stage_neighbors() {
   if (!list_stale_) return;  // set by stage_kick_drift (the same test as NeighborList::needs_rebuild)
   if (def_.sort_every > 0 && neighbors_.builds() % static_cast<std::uint64_t>(def_.sort_every) == 0) reorder_by_cell();
   else neighbors_.rebuild(state_);
+  refresh_scan_points();  // the rebuild wrapped positions into the periodic box (and may have reordered them)
+}
+
+void World::refresh_scan_points() {
+  const std::size_t n = state_.size();
+  scan_points_.resize(n);
+  for (std::size_t i = 0; i < n; ++i) {
+    const Vec3& x = state_.position[i];
+    scan_points_[i] = {x[0], x[1], x[2], state_.radius[i]};
+  }
 }
 
 void World::reorder_by_cell() {
@@ -294,7 +309,6 @@ void World::balance_rows() {
 
 void World::contact_rows(std::size_t row_begin, std::size_t row_end, std::size_t own_end, Vec3* f, Vec3* t,
                          bool update_history, std::vector<Spill>* spill) {
-  const Vec3* x = state_.position.data();
   const Vec3* v = state_.velocity.data();
   const Vec3* w = state_.angular_velocity.data();
   const double* rad = state_.radius.data();
@@ -322,9 +336,11 @@ void World::contact_rows(std::size_t row_begin, std::size_t row_end, std::size_t
       batch.vx[b] = v[i][0] - v[j][0], batch.vy[b] = v[i][1] - v[j][1], batch.vz[b] = v[i][2] - v[j][2];
       batch.wix[b] = w[i][0], batch.wiy[b] = w[i][1], batch.wiz[b] = w[i][2];
       batch.wjx[b] = w[j][0], batch.wjy[b] = w[j][1], batch.wjz[b] = w[j][2];
-      batch.meff[b] = 1.0 / (im[i] + im[j]);
+      batch.meff[b] = im[i] + im[j];  // inverted below, in SIMD lanes (a scalar division per pair was 10 % of this)
       batch.sx[b] = shear[k][0], batch.sy[b] = shear[k][1], batch.sz[b] = shear[k][2];
     }
+#pragma omp simd
+    for (int b = 0; b < lanes; ++b) batch.meff[b] = 1.0 / batch.meff[b];
     batch.size = lanes;
     hooke_history_batch(law_, batch, dt, update_history);
     for (int b = 0; b < lanes; ++b) {
@@ -344,29 +360,31 @@ void World::contact_rows(std::size_t row_begin, std::size_t row_end, std::size_t
     lanes = 0;
   };
 
-  for (std::size_t i = row_begin; i < row_end; ++i) {
-    const double xi0 = x[i][0], xi1 = x[i][1], xi2 = x[i][2];
-    const double ri = rad[i];
-    for (std::uint32_t k = offsets[i]; k < offsets[i + 1]; ++k) {
-      const std::uint32_t p = partners[k];
-      const std::uint32_t j = NeighborList::index_of(p);
-      const double d0 = xi0 - x[j][0];
-      const double d1 = xi1 - x[j][1] + shift_y[(p >> 28) & 3u];
-      const double d2 = xi2 - x[j][2] + shift_z[p >> 30];
-      const double rsq = d0 * d0 + d1 * d1 + d2 * d2;
-      const double radsum = ri + rad[j];
-      // Whether a pair touches is unpredictable, so the scan does not branch
-      // on it: every entry is written into the next lane, and the lane count
-      // advances only for touching pairs.
-      const bool touching = rsq < radsum * radsum;
-      const std::uint8_t was = touch[k];
-      touch[k] = touching;
-      if (was && !touching) shear[k].setZero();  // a contact ended: the tangential spring is released (rare)
-      batch.dx[lanes] = d0, batch.dy[lanes] = d1, batch.dz[lanes] = d2, batch.rsq[lanes] = rsq;
-      lane_i[lanes] = static_cast<std::uint32_t>(i), lane_j[lanes] = j, lane_k[lanes] = k;
-      lanes += touching;
-      if (lanes == ContactBatch::kCapacity) flush();
-    }
+  // One flat loop over the rows' entries (rows() names each entry's grain i).
+  const ScanPoint* xr = scan_points_.data();
+  const std::uint32_t* rows = neighbors_.rows().data();
+  const std::uint32_t k_end = offsets[row_end];
+  for (std::uint32_t k = offsets[row_begin]; k < k_end; ++k) {
+    const std::uint32_t p = partners[k];
+    const std::uint32_t i = rows[k];
+    const std::uint32_t j = NeighborList::index_of(p);
+    const ScanPoint a = xr[i], b = xr[j];
+    const double d0 = a.x - b.x;
+    const double d1 = a.y - b.y + shift_y[(p >> 28) & 3u];
+    const double d2 = a.z - b.z + shift_z[p >> 30];
+    const double rsq = d0 * d0 + d1 * d1 + d2 * d2;
+    const double radsum = a.r + b.r;
+    // Whether a pair touches is unpredictable, so the scan does not branch
+    // on it: every entry is written into the next lane, and the lane count
+    // advances only for touching pairs.
+    const bool touching = rsq < radsum * radsum;
+    const std::uint8_t was = touch[k];
+    touch[k] = touching;
+    if (was && !touching) shear[k].setZero();  // a contact ended: the tangential spring is released (rare)
+    batch.dx[lanes] = d0, batch.dy[lanes] = d1, batch.dz[lanes] = d2, batch.rsq[lanes] = rsq;
+    lane_i[lanes] = i, lane_j[lanes] = j, lane_k[lanes] = k;
+    lanes += touching;
+    if (lanes == ContactBatch::kCapacity) flush();
   }
   flush();
 }

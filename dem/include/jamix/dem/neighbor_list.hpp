@@ -66,6 +66,10 @@ class NeighborList {
   // Read access for the force loop (CSR layout).
   std::span<const std::uint32_t> offsets() const { return offsets_; }
   std::span<const std::uint32_t> partners() const { return partners_; }
+  /// The row (grain i) of each entry, so the force loop runs over entries in
+  /// one flat loop instead of a short inner loop per grain (rows hold about
+  /// three entries: the inner loop's exit was mispredicted once per grain).
+  std::span<const std::uint32_t> rows() const { return rows_; }
   std::span<Vec3> shear() { return shear_; }
   std::span<const Vec3> shear() const { return shear_; }
   /// One byte per entry: 1 when the pair touched at the last force evaluation
@@ -105,12 +109,14 @@ class NeighborList {
  private:
   struct CellGrid;
   void bin(const ParticleState& state);
+  void fill_rows();
 
   NeighborListDef def_{};
   double shift_y_[4] = {0, 0, 0, 0};
   double shift_z_[4] = {0, 0, 0, 0};
   std::vector<std::uint32_t> offsets_{0};
   std::vector<std::uint32_t> partners_;
+  std::vector<std::uint32_t> rows_;
   std::vector<Vec3> shear_;
   std::vector<std::uint8_t> touch_;
   std::vector<Vec3> position_at_build_;
@@ -123,6 +129,7 @@ class NeighborList {
   std::vector<std::uint32_t> cell_start_;
   std::vector<std::uint32_t> cell_grains_;
   std::vector<std::uint32_t> grain_cell_;
+  std::vector<std::uint32_t> row_scratch_;
 };
 
 }  // namespace jamix::dem

@@ -150,6 +150,8 @@ class World {
   void balance_rows();
   void stage_body_forces();
   void stage_kick();
+  /// Copies positions and radii into scan_points_ (after a rebuild moved grains into the periodic box).
+  void refresh_scan_points();
   void check_time_step() const;
 
   WorldDef def_;
@@ -162,6 +164,15 @@ class World {
   std::int64_t next_id_ = 1;
   bool needs_setup_ = true;
   int threads_ = 1;
+  /// Position and radius of each grain packed in 32 aligned bytes: the list
+  /// scan reads one of these per entry (one cache access instead of a
+  /// 24-byte position, which straddles lines, plus a radius elsewhere). A
+  /// copy of state_, refreshed by every drift (and after a rebuild), so it
+  /// is never older than the step that reads it.
+  struct alignas(32) ScanPoint {
+    double x, y, z, r;
+  };
+  std::vector<ScanPoint> scan_points_;
   std::vector<std::vector<Spill>> spills_;                        // per thread: contributions to others' grains
   std::vector<std::size_t> row_bounds_;                           // threads_ + 1 row boundaries
   std::uint64_t row_bounds_build_ = ~0ull;                        // list build they were made for

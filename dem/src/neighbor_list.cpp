@@ -1,6 +1,9 @@
 #include "jamix/dem/neighbor_list.hpp"
 
 #include <fmt/format.h>
+#ifdef _OPENMP
+#include <omp.h>
+#endif
 
 #include <algorithm>
 #include <cmath>
@@ -96,43 +99,49 @@ void NeighborList::bin(const ParticleState& state) {
 void NeighborList::rebuild(ParticleState& state, std::span<const std::uint32_t> old_to_new) {
   const std::size_t n = state.size();
   if (n > kIndexMask) throw InputError(fmt::format("{} grains exceed the neighbour list's limit of {}", n, kIndexMask));
+  const int nt = std::max(1, threads_);
 
-  // 1. Keep the history of touching pairs (non-zero shear), in new slots,
-  //    oriented a < b (the stored shear is seen from the lower slot).
+  // 1. The old list is kept aside: its history goes into the new one at the
+  //    end. When slots moved (old_to_new given: reordering, removal), the
+  //    history of touching pairs (non-zero shear) is listed in new slots,
+  //    oriented a < b (the stored shear is seen from the lower slot), and
+  //    sorted; otherwise old row i is merged straight into new row i.
+  old_offsets_.swap(offsets_);
+  old_partners_.swap(partners_);
+  old_shear_.swap(shear_);
   struct Kept {
     std::uint32_t a, b;
     Vec3 shear;
   };
   std::vector<Kept> kept;
-  const std::size_t old_n = offsets_.size() - 1;
-  for (std::size_t i = 0; i < old_n; ++i) {
-    for (std::uint32_t k = offsets_[i]; k < offsets_[i + 1]; ++k) {
-      if (shear_[k].isZero(0.0)) continue;
-      std::uint32_t a = static_cast<std::uint32_t>(i), b = index_of(partners_[k]);
-      if (!old_to_new.empty()) {
-        a = old_to_new[a];
-        b = old_to_new[b];
+  const std::size_t old_n = old_offsets_.empty() ? 0 : old_offsets_.size() - 1;
+  if (!old_to_new.empty()) {
+    for (std::size_t i = 0; i < old_n; ++i) {
+      for (std::uint32_t k = old_offsets_[i]; k < old_offsets_[i + 1]; ++k) {
+        if (old_shear_[k].isZero(0.0)) continue;
+        const std::uint32_t a = old_to_new[i], b = old_to_new[index_of(old_partners_[k])];
         if (a == kRemoved || b == kRemoved) continue;
+        if (a < b) kept.push_back({a, b, old_shear_[k]});
+        else kept.push_back({b, a, -old_shear_[k]});
       }
-      if (a < b) kept.push_back({a, b, shear_[k]});
-      else kept.push_back({b, a, -shear_[k]});
     }
-  }
-  // Without a slot map the rows already come in (a, b) order.
-  if (!old_to_new.empty())
     std::sort(kept.begin(), kept.end(), [](const Kept& l, const Kept& r) { return std::tie(l.a, l.b) < std::tie(r.a, r.b); });
+  }
 
   // 2. Wrap into the periodic box; images are fixed from here to the next build.
   const double py = def_.period_y, pz = def_.period_z, z0 = def_.domain_lo[2];
-  if (py > 0.0)
-    for (Vec3& x : state.position) x[1] -= py * std::floor(x[1] / py);
-  if (pz > 0.0)
-    for (Vec3& x : state.position) x[2] -= pz * std::floor((x[2] - z0) / pz);
+  Vec3* pos = state.position.data();
+#pragma omp parallel for schedule(static) num_threads(nt) if (nt > 1)
+  for (std::size_t i = 0; i < n; ++i) {
+    if (py > 0.0) pos[i][1] -= py * std::floor(pos[i][1] / py);
+    if (pz > 0.0) pos[i][2] -= pz * std::floor((pos[i][2] - z0) / pz);
+  }
 
-  // 3. Cells, then the half list row by row.
+  // 3. Cells, then the half list row by row: each thread builds the rows of
+  //    a contiguous range of grains into its own buffer; the buffers are then
+  //    laid end to end. Rows do not depend on each other, so the list is the
+  //    same for any thread count.
   bin(state);
-  int stencil_y[3], stencil_z[3];
-  int nsy = 0, nsz = 0;
   // Distinct neighbour layers along an axis (with 1 or 2 periodic layers, -1 and +1 coincide).
   auto layers = [](int c, int n, bool periodic, int* out) {
     int m = 0;
@@ -144,79 +153,126 @@ void NeighborList::rebuild(ParticleState& state, std::span<const std::uint32_t> 
     }
     return m;
   };
-  offsets_.assign(n + 1, 0);
-  partners_.clear();
   // Minimum image without branches: a component beyond half a period gets
   // image code 2 (subtract the period) or 1 (add it); no period, no image.
   const double half_y = py > 0.0 ? 0.5 * py : std::numeric_limits<double>::infinity();
   const double half_z = pz > 0.0 ? 0.5 * pz : std::numeric_limits<double>::infinity();
-  const Vec3* pos = state.position.data();
   const double* rad = state.radius.data();
   const double* inv_mass = state.inv_mass.data();
   const double skin = def_.skin;
-  std::vector<std::uint32_t>& row = row_scratch_;
-  for (std::size_t i = 0; i < n; ++i) {
-    const std::uint32_t c = grain_cell_[i];
-    const int cx = static_cast<int>(c % ncell_[0]);
-    const int cy = static_cast<int>((c / ncell_[0]) % ncell_[1]);
-    const int cz = static_cast<int>(c / (ncell_[0] * ncell_[1]));
-    nsy = layers(cy, ncell_[1], py > 0.0, stencil_y);
-    nsz = layers(cz, ncell_[2], pz > 0.0, stencil_z);
-    const double xi0 = pos[i][0], xi1 = pos[i][1], xi2 = pos[i][2];
-    const double ri_skin = rad[i] + skin;
-    const bool frozen_i = inv_mass[i] == 0.0;
-    // Every candidate is written into the next place of the row and kept
-    // (the count advanced) only when it is a list entry: the tests are
-    // unpredictable, so the loop does not branch on them.
-    std::size_t m = 0;
-    for (int sz = 0; sz < nsz; ++sz) {
-      const int z = stencil_z[sz];
-      for (int s = 0; s < nsy; ++s) {
-        const int x_lo = std::max(cx - 1, 0), x_hi = std::min(cx + 1, ncell_[0] - 1);
-        const std::uint32_t first = static_cast<std::uint32_t>((z * ncell_[1] + stencil_y[s]) * ncell_[0]);
-        // Cells x_lo .. x_hi of one row of the grid are contiguous in cell_grains_.
-        const std::uint32_t q_end = cell_start_[first + x_hi + 1];
-        std::uint32_t q = cell_start_[first + x_lo];
-        if (row.size() < m + (q_end - q)) row.resize(2 * (m + (q_end - q)));
-        for (; q < q_end; ++q) {
-          const std::uint32_t j = cell_grains_[q];
-          double d1 = xi1 - pos[j][1], d2 = xi2 - pos[j][2];
-          const std::uint32_t code_y = d1 > half_y ? 2u : (d1 < -half_y ? 1u : 0u);
-          const std::uint32_t code_z = d2 > half_z ? 2u : (d2 < -half_z ? 1u : 0u);
-          d1 += shift_y_[code_y];
-          d2 += shift_z_[code_z];
-          const double d0 = xi0 - pos[j][0];
-          const double reach = ri_skin + rad[j];
-          const bool near = d0 * d0 + d1 * d1 + d2 * d2 < reach * reach;
-          const bool listed = near & (j > i) & !(frozen_i & (inv_mass[j] == 0.0));
-          row[m] = j | (code_y << 28) | (code_z << 30);
-          m += listed;
+  offsets_.assign(n + 1, 0);
+  thread_partners_.resize(nt);
+  row_scratch_.resize(nt);
+#pragma omp parallel num_threads(nt) if (nt > 1)
+  {
+#ifdef _OPENMP
+    const int id = omp_get_thread_num();
+#else
+    const int id = 0;
+#endif
+    const std::size_t i_begin = n * id / nt, i_end = n * (id + 1) / nt;
+    std::vector<std::uint32_t>& out = thread_partners_[id];
+    std::vector<std::uint32_t>& row = row_scratch_[id];
+    out.clear();
+    for (std::size_t i = i_begin; i < i_end; ++i) {
+      const std::uint32_t c = grain_cell_[i];
+      const int cx = static_cast<int>(c % ncell_[0]);
+      const int cy = static_cast<int>((c / ncell_[0]) % ncell_[1]);
+      const int cz = static_cast<int>(c / (ncell_[0] * ncell_[1]));
+      int stencil_y[3], stencil_z[3];
+      const int nsy = layers(cy, ncell_[1], py > 0.0, stencil_y);
+      const int nsz = layers(cz, ncell_[2], pz > 0.0, stencil_z);
+      const double xi0 = pos[i][0], xi1 = pos[i][1], xi2 = pos[i][2];
+      const double ri_skin = rad[i] + skin;
+      const bool frozen_i = inv_mass[i] == 0.0;
+      // Every candidate is written into the next place of the row and kept
+      // (the count advanced) only when it is a list entry: the tests are
+      // unpredictable, so the loop does not branch on them.
+      std::size_t m = 0;
+      for (int sz = 0; sz < nsz; ++sz) {
+        for (int sy = 0; sy < nsy; ++sy) {
+          const int x_lo = std::max(cx - 1, 0), x_hi = std::min(cx + 1, ncell_[0] - 1);
+          const std::uint32_t first = static_cast<std::uint32_t>((stencil_z[sz] * ncell_[1] + stencil_y[sy]) * ncell_[0]);
+          // Cells x_lo .. x_hi of one row of the grid are contiguous in cell_grains_.
+          const std::uint32_t q_end = cell_start_[first + x_hi + 1];
+          std::uint32_t q = cell_start_[first + x_lo];
+          if (row.size() < m + (q_end - q)) row.resize(2 * (m + (q_end - q)));
+          for (; q < q_end; ++q) {
+            const std::uint32_t j = cell_grains_[q];
+            double d1 = xi1 - pos[j][1], d2 = xi2 - pos[j][2];
+            const std::uint32_t code_y = d1 > half_y ? 2u : (d1 < -half_y ? 1u : 0u);
+            const std::uint32_t code_z = d2 > half_z ? 2u : (d2 < -half_z ? 1u : 0u);
+            d1 += shift_y_[code_y];
+            d2 += shift_z_[code_z];
+            const double d0 = xi0 - pos[j][0];
+            const double reach = ri_skin + rad[j];
+            const bool near = d0 * d0 + d1 * d1 + d2 * d2 < reach * reach;
+            const bool listed = near & (j > i) & !(frozen_i & (inv_mass[j] == 0.0));
+            row[m] = j | (code_y << 28) | (code_z << 30);
+            m += listed;
+          }
         }
       }
+      std::sort(row.begin(), row.begin() + m,
+                [](std::uint32_t l, std::uint32_t r) { return index_of(l) < index_of(r); });
+      out.insert(out.end(), row.begin(), row.begin() + m);
+      offsets_[i + 1] = static_cast<std::uint32_t>(m);  // row length; summed below
     }
-    std::sort(row.begin(), row.begin() + m,
-              [](std::uint32_t l, std::uint32_t r) { return index_of(l) < index_of(r); });
-    partners_.insert(partners_.end(), row.begin(), row.begin() + m);
-    offsets_[i + 1] = static_cast<std::uint32_t>(partners_.size());
   }
+  for (std::size_t i = 0; i < n; ++i) offsets_[i + 1] += offsets_[i];
+  const std::size_t entries = offsets_[n];
+  partners_.resize(entries);
+  shear_.assign(entries, Vec3::Zero());
+  touch_.assign(entries, 0);
+  rows_.resize(entries);
 
-  // 4. Carry the kept history into the new rows (both sorted by (a, b)).
-  shear_.assign(partners_.size(), Vec3::Zero());
-  touch_.assign(partners_.size(), 0);
-  std::size_t q = 0;
-  for (std::size_t i = 0; i < n && q < kept.size(); ++i) {
-    for (std::uint32_t k = offsets_[i]; k < offsets_[i + 1] && q < kept.size(); ++k) {
-      const std::uint32_t j = index_of(partners_[k]);
-      while (q < kept.size() && std::tie(kept[q].a, kept[q].b) < std::tie(i, j)) ++q;
-      if (q < kept.size() && kept[q].a == i && kept[q].b == j) {
-        shear_[k] = kept[q].shear;
-        touch_[k] = 1;
+  // 4. Lay the buffers end to end and carry the history over, each thread
+  //    on its own grains again.
+#pragma omp parallel num_threads(nt) if (nt > 1)
+  {
+#ifdef _OPENMP
+    const int id = omp_get_thread_num();
+#else
+    const int id = 0;
+#endif
+    const std::size_t i_begin = n * id / nt, i_end = n * (id + 1) / nt;
+    const std::vector<std::uint32_t>& out = thread_partners_[id];
+    std::copy(out.begin(), out.end(), partners_.begin() + offsets_[i_begin]);
+    for (std::size_t i = i_begin; i < i_end; ++i)
+      std::fill(rows_.begin() + offsets_[i], rows_.begin() + offsets_[i + 1], static_cast<std::uint32_t>(i));
+    if (old_to_new.empty()) {
+      // Both rows are sorted by partner: a merge.
+      for (std::size_t i = i_begin; i < std::min(i_end, old_n); ++i) {
+        std::uint32_t q = old_offsets_[i];
+        const std::uint32_t q_end = old_offsets_[i + 1];
+        for (std::uint32_t k = offsets_[i]; k < offsets_[i + 1] && q < q_end; ++k) {
+          const std::uint32_t j = index_of(partners_[k]);
+          while (q < q_end && index_of(old_partners_[q]) < j) ++q;
+          if (q < q_end && index_of(old_partners_[q]) == j && !old_shear_[q].isZero(0.0)) {
+            shear_[k] = old_shear_[q];
+            touch_[k] = 1;
+          }
+        }
+      }
+    } else {
+      // The kept pairs of this thread's grains start where a reaches i_begin.
+      std::size_t q = static_cast<std::size_t>(
+          std::lower_bound(kept.begin(), kept.end(), i_begin, [](const Kept& l, std::size_t a) { return l.a < a; }) -
+          kept.begin());
+      for (std::size_t i = i_begin; i < i_end && q < kept.size(); ++i) {
+        for (std::uint32_t k = offsets_[i]; k < offsets_[i + 1] && q < kept.size(); ++k) {
+          const std::uint32_t j = index_of(partners_[k]);
+          while (q < kept.size() && std::tie(kept[q].a, kept[q].b) < std::tie(i, j)) ++q;
+          if (q < kept.size() && kept[q].a == i && kept[q].b == j) {
+            shear_[k] = kept[q].shear;
+            touch_[k] = 1;
+          }
+        }
+        while (q < kept.size() && kept[q].a == i) ++q;
       }
     }
-    while (q < kept.size() && kept[q].a == i) ++q;
   }
 
-  fill_rows();
   position_at_build_.assign(state.position.begin(), state.position.end());
   valid_ = true;
   ++builds_;
@@ -259,11 +315,15 @@ void NeighborList::restore(std::vector<std::uint32_t> offsets, std::vector<std::
 }
 
 std::size_t NeighborList::memory_bytes() const {
+  std::size_t scratch = 0;
+  for (const auto& v : thread_partners_) scratch += v.capacity() * sizeof(std::uint32_t);
+  for (const auto& v : row_scratch_) scratch += v.capacity() * sizeof(std::uint32_t);
   return offsets_.capacity() * sizeof(std::uint32_t) + partners_.capacity() * sizeof(std::uint32_t) +
-         rows_.capacity() * sizeof(std::uint32_t) +
+         rows_.capacity() * sizeof(std::uint32_t) + old_offsets_.capacity() * sizeof(std::uint32_t) +
+         old_partners_.capacity() * sizeof(std::uint32_t) + old_shear_.capacity() * sizeof(Vec3) +
          shear_.capacity() * sizeof(Vec3) + touch_.capacity() + position_at_build_.capacity() * sizeof(Vec3) +
          cell_start_.capacity() * sizeof(std::uint32_t) + cell_grains_.capacity() * sizeof(std::uint32_t) +
-         grain_cell_.capacity() * sizeof(std::uint32_t);
+         grain_cell_.capacity() * sizeof(std::uint32_t) + scratch;
 }
 
 }  // namespace jamix::dem

@@ -144,8 +144,7 @@ void World::setup() {
   check_time_step();
   if (neighbors_.needs_rebuild(state_.position)) neighbors_.rebuild(state_);
   refresh_scan_points();
-  stage_contact_forces(/*update_history=*/false);
-  stage_body_forces();
+  stage_forces_and_kick(/*update_history=*/false, /*kick=*/false);
   needs_setup_ = false;
 }
 
@@ -153,9 +152,7 @@ void World::step() {
   if (needs_setup_) setup();
   stage_kick_drift();
   stage_neighbors();
-  stage_contact_forces(/*update_history=*/true);
-  stage_body_forces();
-  stage_kick();
+  stage_forces_and_kick(/*update_history=*/true, /*kick=*/true);
   ++step_;
   time_ += def_.dt;
 }
@@ -198,6 +195,7 @@ void World::stage_kick_drift() {
 void World::set_threads(int threads) {
   if (threads < 1) throw InputError(fmt::format("threads = {}: must be at least 1", threads));
   threads_ = threads;
+  neighbors_.set_threads(threads);
 }
 
 void World::set_skin(double skin) {
@@ -240,7 +238,7 @@ void World::reorder_by_cell() {
   neighbors_.rebuild(state_, old_to_new);
 }
 
-void World::stage_contact_forces(bool update_history) {
+void World::stage_forces_and_kick(bool update_history, bool kick) {
   const std::size_t n = state_.size();
   Vec3* f = state_.force.data();
   Vec3* t = state_.torque.data();
@@ -248,6 +246,8 @@ void World::stage_contact_forces(bool update_history) {
     std::fill(f, f + n, Vec3::Zero());
     std::fill(t, t + n, Vec3::Zero());
     contact_rows(0, n, n, f, t, update_history, nullptr);
+    stage_body_forces(0, n);
+    if (kick) stage_kick(0, n);
     return;
   }
   // Threads take contiguous row ranges of about equal work and own the
@@ -256,7 +256,9 @@ void World::stage_contact_forces(bool update_history) {
   // so only pairs across the boundary with the next ranges spill). After a
   // barrier each thread adds the spills aimed at its range, in thread order:
   // no two threads write the same memory, and the sums are the same from run
-  // to run for a given thread count.
+  // to run for a given thread count. The forces of a range are then final,
+  // so the same thread goes on to gravity and the kick of its range: one
+  // parallel region per step for all three stages.
   const int nt = threads_;
   if (row_bounds_.size() != static_cast<std::size_t>(nt + 1) || row_bounds_build_ != neighbors_.builds() ||
       row_bounds_.back() != n)
@@ -282,6 +284,8 @@ void World::stage_contact_forces(bool update_history) {
           f[s.slot] -= s.force;
           t[s.slot] -= s.torque;
         }
+    stage_body_forces(begin, end);
+    if (kick) stage_kick(begin, end);
   }
 }
 
@@ -389,28 +393,24 @@ void World::contact_rows(std::size_t row_begin, std::size_t row_end, std::size_t
   flush();
 }
 
-void World::stage_body_forces() {
-  const std::size_t n = state_.size();
+void World::stage_body_forces(std::size_t begin, std::size_t end) {
   Vec3* f = state_.force.data();
   const double* m = state_.mass.data();
   const double* im = state_.inv_mass.data();
   const Vec3 g = def_.gravity;
-#pragma omp parallel for schedule(static) num_threads(threads_) if (threads_ > 1)
-  for (std::size_t i = 0; i < n; ++i)
+  for (std::size_t i = begin; i < end; ++i)
     if (im[i] != 0.0) f[i] += m[i] * g;  // frozen grains carry no weight
 }
 
-void World::stage_kick() {
+void World::stage_kick(std::size_t begin, std::size_t end) {
   const double dtf = 0.5 * def_.dt;
-  const std::size_t n = state_.size();
   Vec3* v = state_.velocity.data();
   Vec3* w = state_.angular_velocity.data();
   const Vec3* f = state_.force.data();
   const Vec3* t = state_.torque.data();
   const double* im = state_.inv_mass.data();
   const double* ii = state_.inv_inertia.data();
-#pragma omp parallel for schedule(static) num_threads(threads_) if (threads_ > 1)
-  for (std::size_t i = 0; i < n; ++i) {
+  for (std::size_t i = begin; i < end; ++i) {
     v[i] += (dtf * im[i]) * f[i];
     w[i] += (dtf * ii[i]) * t[i];
   }
@@ -492,10 +492,12 @@ Snapshot World::snapshot() const {
 
 std::size_t World::memory_bytes() const {
   auto bytes = [](const auto& v) { return v.capacity() * sizeof(typename std::decay_t<decltype(v)>::value_type); };
+  std::size_t spill_bytes = 0;
+  for (const auto& s : spills_) spill_bytes += bytes(s);
   return bytes(state_.position) + bytes(state_.velocity) + bytes(state_.angular_velocity) + bytes(state_.force) +
          bytes(state_.torque) + bytes(state_.radius) + bytes(state_.mass) + bytes(state_.inv_mass) +
          bytes(state_.inv_inertia) + bytes(info_.id) + bytes(info_.color) + bytes(info_.wall) +
-         neighbors_.memory_bytes();
+         bytes(scan_points_) + spill_bytes + neighbors_.memory_bytes();
 }
 
 }  // namespace jamix::dem

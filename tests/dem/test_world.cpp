@@ -179,6 +179,40 @@ TEST(World, ThreadCountChangesOnlyRounding) {
   EXPECT_LT(worst, 1e-10 * scale);
 }
 
+TEST(NeighborList, ParallelRebuildBuildsTheSameList) {
+  // Rows are built by thread in grain ranges and laid end to end: with two
+  // threads the list, its history and its row index must equal one thread's
+  // exactly, on a plain rebuild and on one that moves slots (removal).
+  World base = random_cluster(5, 150);
+  base.run(3);  // overlapping contacts with history (the cluster flies apart later)
+  std::size_t with_history = 0;
+  for (std::uint8_t t : base.neighbors().touch()) with_history += t;
+  ASSERT_GT(with_history, 50u);
+  for (bool remove : {false, true}) {
+    World one = base, two = base;
+    two.set_threads(2);
+    for (World* w : {&one, &two}) {
+      for (auto& x : w->mutable_state().position) x[0] += 0.01;  // moved: a fresh list
+      if (remove) w->remove_grains(std::vector<std::uint32_t>{3, 77});
+      else w->mutable_neighbors().rebuild(w->mutable_state());
+    }
+    const auto& a = one.neighbors();
+    const auto& b = two.neighbors();
+    ASSERT_EQ(a.entries(), b.entries());
+    EXPECT_TRUE(std::equal(a.offsets().begin(), a.offsets().end(), b.offsets().begin()));
+    EXPECT_TRUE(std::equal(a.partners().begin(), a.partners().end(), b.partners().begin()));
+    EXPECT_TRUE(std::equal(a.rows().begin(), a.rows().end(), b.rows().begin()));
+    EXPECT_TRUE(std::equal(a.shear().begin(), a.shear().end(), b.shear().begin()));
+    EXPECT_TRUE(std::equal(a.touch().begin(), a.touch().end(), b.touch().begin()));
+    // The row index is the CSR layout read the other way.
+    for (std::size_t i = 0; i + 1 < a.offsets().size(); ++i)
+      for (auto k = a.offsets()[i]; k < a.offsets()[i + 1]; ++k) ASSERT_EQ(a.rows()[k], i);
+    std::size_t kept = 0;
+    for (std::uint8_t t : b.touch()) kept += t;
+    EXPECT_GT(kept, with_history / 2) << (remove ? "after removal" : "plain rebuild");  // history carried over
+  }
+}
+
 TEST(World, SameThreadCountRepeatsBitForBit) {
   // For a given thread count the sums are added in a fixed order (own rows,
   // then the spills of earlier threads in thread order): two runs agree exactly.

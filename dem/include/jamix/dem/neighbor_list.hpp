@@ -10,6 +10,7 @@
 // Positions are wrapped into the periodic box at each rebuild only, so an
 // entry's image stays valid until the next rebuild.
 
+#include <algorithm>
 #include <cstdint>
 #include <span>
 #include <vector>
@@ -56,6 +57,9 @@ class NeighborList {
     def_ = d;
     valid_ = false;
   }
+
+  /// Threads for rebuild (OpenMP); the list built is the same for any count.
+  void set_threads(int threads) { threads_ = std::max(1, threads); }
 
   /// Wraps y into the period, bins grains, builds the half list (frozen-frozen
   /// pairs excluded) and carries over the history of touching pairs.
@@ -129,7 +133,12 @@ class NeighborList {
   std::vector<std::uint32_t> cell_start_;
   std::vector<std::uint32_t> cell_grains_;
   std::vector<std::uint32_t> grain_cell_;
-  std::vector<std::uint32_t> row_scratch_;
+  int threads_ = 1;
+  // Rebuild scratch: the previous list (its history is carried over), and
+  // per thread the rows it built and one row's candidates.
+  std::vector<std::uint32_t> old_offsets_, old_partners_;
+  std::vector<Vec3> old_shear_;
+  std::vector<std::vector<std::uint32_t>> thread_partners_, row_scratch_;
 };
 
 }  // namespace jamix::dem

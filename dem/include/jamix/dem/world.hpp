@@ -5,9 +5,10 @@
 // private member below:
 //   stage_kick_drift      v += dt/2 F/m, x += dt v, w += dt/2 T/I   (fix nve/sphere, first half)
 //   stage_neighbors       rebuild the Verlet list when a grain moved skin/2
-//   stage_contact_forces  clear F, T; Hookean history law over the list
-//   stage_body_forces     gravity on mobile grains
-//   stage_kick            v += dt/2 F/m, w += dt/2 T/I                (fix nve/sphere, second half)
+//   stage_forces_and_kick, per thread on its own rows, in one parallel region:
+//     contact_rows        clear F, T; Hookean history law over the list
+//     stage_body_forces   gravity on mobile grains
+//     stage_kick          v += dt/2 F/m, w += dt/2 T/I                (fix nve/sphere, second half)
 // Frozen grains (walls, and grains held by a closed valve) have zero inverse
 // mass and inertia: the integrator leaves them at rest and the contact law
 // sees them as infinitely heavy, exactly as LAMMPS's fix freeze.
@@ -134,7 +135,9 @@ class World {
  private:
   void stage_kick_drift();
   void stage_neighbors();
-  void stage_contact_forces(bool update_history);
+  /// Contact forces, gravity and (with `kick`) the second half kick, each
+  /// thread on its own row range. setup() runs it without history update or kick.
+  void stage_forces_and_kick(bool update_history, bool kick);
   /// A force and torque for another thread's grain: f[slot] -= force, t[slot] -= torque.
   struct Spill {
     std::uint32_t slot;
@@ -148,8 +151,8 @@ class World {
   void reorder_by_cell();
   /// Row ranges of equal work for the threads (recomputed at each list rebuild).
   void balance_rows();
-  void stage_body_forces();
-  void stage_kick();
+  void stage_body_forces(std::size_t begin, std::size_t end);
+  void stage_kick(std::size_t begin, std::size_t end);
   /// Copies positions and radii into scan_points_ (after a rebuild moved grains into the periodic box).
   void refresh_scan_points();
   void check_time_step() const;

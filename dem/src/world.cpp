@@ -364,31 +364,59 @@ void World::contact_rows(std::size_t row_begin, std::size_t row_end, std::size_t
     lanes = 0;
   };
 
-  // One flat loop over the rows' entries (rows() names each entry's grain i).
+  // The scan, block by block of list entries. Phase A (SIMD lanes, gathers
+  // of the packed positions) computes every entry's delta, distance and
+  // whether it touches; phase B, scalar, keeps the touch bytes and lists the
+  // touching entries; phase C copies only those into the batch. (One entry
+  // at a time, the scan was 30 % of the step: it stored seven values for
+  // every entry, touching or not.)
   const ScanPoint* xr = scan_points_.data();
   const std::uint32_t* rows = neighbors_.rows().data();
-  const std::uint32_t k_end = offsets[row_end];
-  for (std::uint32_t k = offsets[row_begin]; k < k_end; ++k) {
-    const std::uint32_t p = partners[k];
-    const std::uint32_t i = rows[k];
-    const std::uint32_t j = NeighborList::index_of(p);
-    const ScanPoint a = xr[i], b = xr[j];
-    const double d0 = a.x - b.x;
-    const double d1 = a.y - b.y + shift_y[(p >> 28) & 3u];
-    const double d2 = a.z - b.z + shift_z[p >> 30];
-    const double rsq = d0 * d0 + d1 * d1 + d2 * d2;
-    const double radsum = a.r + b.r;
-    // Whether a pair touches is unpredictable, so the scan does not branch
-    // on it: every entry is written into the next lane, and the lane count
-    // advances only for touching pairs.
-    const bool touching = rsq < radsum * radsum;
-    const std::uint8_t was = touch[k];
-    touch[k] = touching;
-    if (was && !touching) shear[k].setZero();  // a contact ended: the tangential spring is released (rare)
-    batch.dx[lanes] = d0, batch.dy[lanes] = d1, batch.dz[lanes] = d2, batch.rsq[lanes] = rsq;
-    lane_i[lanes] = i, lane_j[lanes] = j, lane_k[lanes] = k;
-    lanes += touching;
-    if (lanes == ContactBatch::kCapacity) flush();
+  const double period_y = shift_y[1], period_z = shift_z[1];
+  constexpr int kBlock = 32;
+  static_assert(ContactBatch::kCapacity >= kBlock);
+  alignas(64) double bd0[kBlock], bd1[kBlock], bd2[kBlock], brsq[kBlock];
+  alignas(64) std::int32_t bhit[kBlock];
+  int picked[kBlock];
+  const std::uint32_t k_begin = offsets[row_begin], k_end = offsets[row_end];
+  for (std::uint32_t k0 = k_begin; k0 < k_end; k0 += kBlock) {
+    const int nb = static_cast<int>(std::min<std::uint32_t>(kBlock, k_end - k0));
+#pragma omp simd
+    for (int e = 0; e < nb; ++e) {
+      const std::uint32_t p = partners[k0 + e];
+      const std::uint32_t i = rows[k0 + e];
+      const std::uint32_t j = p & NeighborList::kIndexMask;
+      const std::uint32_t cy = (p >> 28) & 3u, cz = p >> 30;
+      // The image tables (0, +period, -period) as selections, so the lanes need no table gather.
+      const double sy = cy == 1u ? period_y : (cy == 2u ? -period_y : 0.0);
+      const double sz = cz == 1u ? period_z : (cz == 2u ? -period_z : 0.0);
+      const double d0 = xr[i].x - xr[j].x;
+      const double d1 = xr[i].y - xr[j].y + sy;
+      const double d2 = xr[i].z - xr[j].z + sz;
+      const double rsq = d0 * d0 + d1 * d1 + d2 * d2;
+      const double radsum = xr[i].r + xr[j].r;
+      bd0[e] = d0, bd1[e] = d1, bd2[e] = d2, brsq[e] = rsq;
+      bhit[e] = rsq < radsum * radsum ? 1 : 0;
+    }
+    // Touching is unpredictable, so B does not branch on it: every entry is
+    // written into the next place of `picked`, which advances only for a touching one.
+    int np = 0;
+    for (int e = 0; e < nb; ++e) {
+      const std::uint32_t k = k0 + static_cast<std::uint32_t>(e);
+      const std::uint8_t was = touch[k];
+      touch[k] = static_cast<std::uint8_t>(bhit[e]);
+      if (was > bhit[e]) shear[k].setZero();  // a contact ended: the tangential spring is released (rare)
+      picked[np] = e;
+      np += bhit[e];
+    }
+    if (lanes + np > ContactBatch::kCapacity) flush();
+    for (int q = 0; q < np; ++q) {
+      const int e = picked[q];
+      const std::uint32_t k = k0 + static_cast<std::uint32_t>(e);
+      batch.dx[lanes] = bd0[e], batch.dy[lanes] = bd1[e], batch.dz[lanes] = bd2[e], batch.rsq[lanes] = brsq[e];
+      lane_i[lanes] = rows[k], lane_j[lanes] = NeighborList::index_of(partners[k]), lane_k[lanes] = k;
+      ++lanes;
+    }
   }
   flush();
 }

@@ -315,7 +315,6 @@ void World::contact_rows(std::size_t row_begin, std::size_t row_end, std::size_t
                          bool update_history, std::vector<Spill>* spill) {
   const Vec3* v = state_.velocity.data();
   const Vec3* w = state_.angular_velocity.data();
-  const double* rad = state_.radius.data();
   const double* im = state_.inv_mass.data();
   const std::uint32_t* offsets = neighbors_.offsets().data();
   const std::uint32_t* partners = neighbors_.partners().data();
@@ -330,13 +329,15 @@ void World::contact_rows(std::size_t row_begin, std::size_t row_end, std::size_t
   // gathers the rest of their data into the structure-of-arrays batch, the
   // law runs over the batch in SIMD lanes (contact_law.hpp), and the results
   // are scattered back.
+  const ScanPoint* xr = scan_points_.data();
+  const std::uint32_t* rows = neighbors_.rows().data();
   ContactBatch batch;
   std::uint32_t lane_i[ContactBatch::kCapacity], lane_j[ContactBatch::kCapacity], lane_k[ContactBatch::kCapacity];
   int lanes = 0;
   auto flush = [&] {
     for (int b = 0; b < lanes; ++b) {
       const std::uint32_t i = lane_i[b], j = lane_j[b], k = lane_k[b];
-      batch.ri[b] = rad[i], batch.rj[b] = rad[j];
+      batch.ri[b] = xr[i].r, batch.rj[b] = xr[j].r;  // the scan just read these lines
       batch.vx[b] = v[i][0] - v[j][0], batch.vy[b] = v[i][1] - v[j][1], batch.vz[b] = v[i][2] - v[j][2];
       batch.wix[b] = w[i][0], batch.wiy[b] = w[i][1], batch.wiz[b] = w[i][2];
       batch.wjx[b] = w[j][0], batch.wjy[b] = w[j][1], batch.wjz[b] = w[j][2];
@@ -353,12 +354,12 @@ void World::contact_rows(std::size_t row_begin, std::size_t row_end, std::size_t
       const Vec3 force(batch.fx[b], batch.fy[b], batch.fz[b]);
       const Vec3 arm(batch.ax[b], batch.ay[b], batch.az[b]);
       f[i] += force;
-      t[i] -= rad[i] * arm;
+      t[i] -= batch.ri[b] * arm;
       if (j < own_end) {
         f[j] -= force;
-        t[j] -= rad[j] * arm;
+        t[j] -= batch.rj[b] * arm;
       } else {
-        spill->push_back({j, force, rad[j] * arm});  // another thread's grain
+        spill->push_back({j, force, batch.rj[b] * arm});  // another thread's grain
       }
     }
     lanes = 0;
@@ -370,8 +371,6 @@ void World::contact_rows(std::size_t row_begin, std::size_t row_end, std::size_t
   // touching entries; phase C copies only those into the batch. (One entry
   // at a time, the scan was 30 % of the step: it stored seven values for
   // every entry, touching or not.)
-  const ScanPoint* xr = scan_points_.data();
-  const std::uint32_t* rows = neighbors_.rows().data();
   const double period_y = shift_y[1], period_z = shift_z[1];
   constexpr int kBlock = 32;
   static_assert(ContactBatch::kCapacity >= kBlock);

@@ -13,6 +13,16 @@
 #include "jamix/dem/errors.hpp"
 
 namespace jamix::dem {
+namespace {
+/// This thread's number inside a parallel region (0 outside one, or without OpenMP).
+int this_thread() {
+#ifdef _OPENMP
+  return omp_get_thread_num();
+#else
+  return 0;
+#endif
+}
+}  // namespace
 
 void NeighborListDef::validate() const {
   if (!(skin > 0.0) || !std::isfinite(skin))
@@ -165,11 +175,7 @@ void NeighborList::rebuild(ParticleState& state, std::span<const std::uint32_t> 
   row_scratch_.resize(nt);
 #pragma omp parallel num_threads(nt) if (nt > 1)
   {
-#ifdef _OPENMP
-    const int id = omp_get_thread_num();
-#else
-    const int id = 0;
-#endif
+    const int id = this_thread();
     const std::size_t i_begin = n * id / nt, i_end = n * (id + 1) / nt;
     std::vector<std::uint32_t>& out = thread_partners_[id];
     std::vector<std::uint32_t>& row = row_scratch_[id];
@@ -230,11 +236,7 @@ void NeighborList::rebuild(ParticleState& state, std::span<const std::uint32_t> 
   //    on its own grains again.
 #pragma omp parallel num_threads(nt) if (nt > 1)
   {
-#ifdef _OPENMP
-    const int id = omp_get_thread_num();
-#else
-    const int id = 0;
-#endif
+    const int id = this_thread();
     const std::size_t i_begin = n * id / nt, i_end = n * (id + 1) / nt;
     const std::vector<std::uint32_t>& out = thread_partners_[id];
     std::copy(out.begin(), out.end(), partners_.begin() + offsets_[i_begin]);

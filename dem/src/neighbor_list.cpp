@@ -194,10 +194,10 @@ void NeighborList::rebuild(ParticleState& state, std::span<const std::uint32_t> 
       // Every candidate is written into the next place of the row and kept
       // (the count advanced) only when it is a list entry: the tests are
       // unpredictable, so the loop does not branch on them.
+      const int x_lo = std::max(cx - 1, 0), x_hi = std::min(cx + 1, ncell_[0] - 1);
       std::size_t m = 0;
       for (int sz = 0; sz < nsz; ++sz) {
         for (int sy = 0; sy < nsy; ++sy) {
-          const int x_lo = std::max(cx - 1, 0), x_hi = std::min(cx + 1, ncell_[0] - 1);
           const std::uint32_t first = static_cast<std::uint32_t>((stencil_z[sz] * ncell_[1] + stencil_y[sy]) * ncell_[0]);
           // Cells x_lo .. x_hi of one row of the grid are contiguous in cell_grains_.
           const std::uint32_t q_end = cell_start_[first + x_hi + 1];
@@ -240,8 +240,7 @@ void NeighborList::rebuild(ParticleState& state, std::span<const std::uint32_t> 
     const std::size_t i_begin = n * id / nt, i_end = n * (id + 1) / nt;
     const std::vector<std::uint32_t>& out = thread_partners_[id];
     std::copy(out.begin(), out.end(), partners_.begin() + offsets_[i_begin]);
-    for (std::size_t i = i_begin; i < i_end; ++i)
-      std::fill(rows_.begin() + offsets_[i], rows_.begin() + offsets_[i + 1], static_cast<std::uint32_t>(i));
+    fill_rows(i_begin, i_end);
     if (old_to_new.empty()) {
       // Both rows are sorted by partner: a merge.
       for (std::size_t i = i_begin; i < std::min(i_end, old_n); ++i) {
@@ -280,9 +279,8 @@ void NeighborList::rebuild(ParticleState& state, std::span<const std::uint32_t> 
   ++builds_;
 }
 
-void NeighborList::fill_rows() {
-  rows_.resize(partners_.size());
-  for (std::size_t i = 0; i + 1 < offsets_.size(); ++i)
+void NeighborList::fill_rows(std::size_t begin, std::size_t end) {
+  for (std::size_t i = begin; i < end; ++i)
     std::fill(rows_.begin() + offsets_[i], rows_.begin() + offsets_[i + 1], static_cast<std::uint32_t>(i));
 }
 
@@ -311,7 +309,8 @@ void NeighborList::restore(std::vector<std::uint32_t> offsets, std::vector<std::
   touch_.resize(shear_.size());
   for (std::size_t k = 0; k < shear_.size(); ++k) touch_[k] = shear_[k].isZero(0.0) ? 0 : 1;
   position_at_build_ = std::move(position_at_build);
-  fill_rows();
+  rows_.resize(partners_.size());
+  fill_rows(0, offsets_.size() - 1);
   builds_ = builds;
   valid_ = true;
 }

@@ -113,7 +113,8 @@ class NeighborList {
  private:
   struct CellGrid;
   void bin(const ParticleState& state);
-  void fill_rows();
+  /// rows_ for grains [begin, end) from offsets_ (rows_ already sized).
+  void fill_rows(std::size_t begin, std::size_t end);
 
   NeighborListDef def_{};
   double shift_y_[4] = {0, 0, 0, 0};

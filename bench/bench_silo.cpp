@@ -119,14 +119,16 @@ double time_jamix(const jamix::dem::Silo& flowing, long steps, int threads, doub
   const auto t0 = std::chrono::steady_clock::now();
   silo.run(static_cast<std::uint64_t>(steps));
   const double s = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
-  static bool told = false;
-  if (!told) {
+  static std::vector<int> told;  // thread counts whose first run was reported
+  if (std::find(told.begin(), told.end(), threads) == told.end()) {
     const std::uint64_t builds = silo.world().neighbors().builds() - builds0;
-    std::fprintf(stderr, "neighbour list rebuilt %llu times in %ld steps (every %.0f steps)\n",
-                 static_cast<unsigned long long>(builds), steps, builds ? static_cast<double>(steps) / builds : 0.0);
+    if (told.empty())
+      std::fprintf(stderr, "neighbour list rebuilt %llu times in %ld steps (every %.0f steps)\n",
+                   static_cast<unsigned long long>(builds), steps, builds ? static_cast<double>(steps) / builds : 0.0);
     // The state after the timed steps, as bits: two builds of the same
     // physics must print the same checksum (an A/B that changed the
-    // arithmetic shows here).
+    // arithmetic shows here), and so must every thread count (the sums are
+    // added in the same order on any number of threads).
     std::uint64_t sum = 0;
     for (const auto& x : silo.world().state().position)
       for (int a = 0; a < 3; ++a) {
@@ -136,7 +138,7 @@ double time_jamix(const jamix::dem::Silo& flowing, long steps, int threads, doub
       }
     std::fprintf(stderr, "state checksum after %ld steps on %d thread%s: %016llx\n", steps, threads,
                  threads > 1 ? "s" : "", static_cast<unsigned long long>(sum));
-    told = true;
+    told.push_back(threads);
   }
   return static_cast<double>(flowing.world().size()) * steps / s;
 }

@@ -83,8 +83,16 @@ void Silo::step() {
   if (world_.step_count() % static_cast<std::uint64_t>(run_.exit_check_every) == 0) stage_exits();
 }
 
+// The same as `steps` calls of step(), in World::run pieces that end at the
+// exit checks (World::run fuses each step's drift into the step before).
 void Silo::run(std::uint64_t steps) {
-  for (std::uint64_t s = 0; s < steps; ++s) step();
+  const auto every = static_cast<std::uint64_t>(run_.exit_check_every);
+  while (steps > 0) {
+    const std::uint64_t piece = std::min(steps, every - world_.step_count() % every);
+    world_.run(piece);
+    steps -= piece;
+    if (world_.step_count() % every == 0) stage_exits();
+  }
 }
 
 void Silo::stage_exits() {

@@ -6,6 +6,7 @@
 #endif
 
 #include <algorithm>
+#include <chrono>
 #include <cmath>
 #include <numeric>
 
@@ -144,52 +145,144 @@ void World::setup() {
   check_time_step();
   if (neighbors_.needs_rebuild(state_.position)) neighbors_.rebuild(state_);
   refresh_scan_points();
-  stage_forces_and_kick(/*update_history=*/false, /*kick=*/false);
+  stage_forces_and_kick(/*update_history=*/false, StepEnd::ForcesOnly);
   needs_setup_ = false;
 }
 
-void World::step() {
+void World::step() { run(1); }
+
+// Within a run the first half kick and drift of the next step ride along at
+// the end of this step's force region (each thread on its own grains, whose
+// forces are final there), so the n steps of a run make one pass over the
+// grains each, not two. Between runs the state is the same as after n
+// single steps, bit for bit: the last step ends with the kick only.
+void World::run(std::uint64_t steps) {
+  if (steps == 0) return;
   if (needs_setup_) setup();
+  forces_cleared_ = false;  // only a step inside this run may leave them cleared
   stage_kick_drift();
-  stage_neighbors();
-  stage_forces_and_kick(/*update_history=*/true, /*kick=*/true);
-  ++step_;
-  time_ += def_.dt;
+  for (std::uint64_t s = 0; s < steps; ++s) {
+    stage_neighbors();
+    stage_forces_and_kick(/*update_history=*/true, s + 1 < steps ? StepEnd::KickAndDrift : StepEnd::Kick);
+    ++step_;
+    time_ += def_.dt;
+  }
 }
 
-void World::run(std::uint64_t steps) {
-  for (std::uint64_t s = 0; s < steps; ++s) step();
-}
+// The integrator's per-grain updates (fix nve/sphere), written once for the
+// stand-alone first half step and for the one fused into the force region.
+struct World::GrainUpdate {
+  Vec3* x;
+  Vec3* v;
+  Vec3* w;
+  Vec3* f;
+  Vec3* t;
+  const double* m;
+  const double* im;
+  const double* ii;
+  const double* rad;
+  ScanPoint* xr;
+  const Vec3* x0;  // positions at the list build, for the rebuild test
+  bool can_test;
+  double limit_sq, dtf, dt;
+  Vec3 g;
+
+  explicit GrainUpdate(World& world) {
+    ParticleState& s = world.state_;
+    const std::size_t n = s.size();
+    x = s.position.data(), v = s.velocity.data(), w = s.angular_velocity.data();
+    f = s.force.data(), t = s.torque.data();
+    m = s.mass.data(), im = s.inv_mass.data(), ii = s.inv_inertia.data(), rad = s.radius.data();
+    xr = world.scan_points_.data();  // sized by the caller
+    const auto at_build = world.neighbors_.position_at_build();
+    can_test = at_build.size() == n && world.neighbors_.is_valid();
+    x0 = at_build.data();
+    limit_sq = world.neighbors_.rebuild_distance_sq();
+    dtf = 0.5 * world.def_.dt, dt = world.def_.dt;
+    g = world.def_.gravity;
+  }
+  // The per-grain updates work on local copies and store each array once:
+  // through the arrays' pointers (which may alias, as far as the compiler
+  // knows) every store would force the next use to load again.
+  Vec3 with_gravity(std::size_t i) const {
+    Vec3 fi = f[i];
+    if (im[i] != 0.0) fi += m[i] * g;  // frozen grains carry no weight
+    return fi;
+  }
+  void half_kick(std::size_t i, const Vec3& fi, const Vec3& ti, Vec3& vi, Vec3& wi) const {
+    vi += (dtf * im[i]) * fi;
+    wi += (dtf * ii[i]) * ti;
+  }
+  /// x += dt v, the packed copy for the scan, and whether the grain moved
+  /// half the skin since the list build (the Verlet list's rebuild test
+  /// rides along, saving a pass over the positions).
+  int drift(std::size_t i, const Vec3& vi) const {
+    const Vec3 xi = x[i] + dt * vi;
+    x[i] = xi;
+    xr[i] = {xi[0], xi[1], xi[2], rad[i]};
+    return !can_test || (xi - x0[i]).squaredNorm() > limit_sq ? 1 : 0;
+  }
+  /// The first half of a step: half kick with the stored forces, drift.
+  int kick_drift(std::size_t i) const {
+    Vec3 vi = v[i], wi = w[i];
+    half_kick(i, f[i], t[i], vi, wi);
+    v[i] = vi, w[i] = wi;
+    return drift(i, vi);
+  }
+  /// The end of a step: gravity, and with `kick` the second half kick.
+  void finish(std::size_t i, bool kick) const {
+    const Vec3 fi = with_gravity(i);
+    f[i] = fi;
+    if (!kick) return;
+    Vec3 vi = v[i], wi = w[i];
+    half_kick(i, fi, t[i], vi, wi);
+    v[i] = vi, w[i] = wi;
+  }
+  /// The end of a step and the first half of the next: gravity, two half
+  /// kicks, drift. F and T are left zero, ready for the next step's sums
+  /// (which then need no pass of their own to clear them).
+  int finish_kick_drift(std::size_t i) const {
+    const Vec3 fi = with_gravity(i), ti = t[i];
+    Vec3 vi = v[i], wi = w[i];
+    half_kick(i, fi, ti, vi, wi);
+    half_kick(i, fi, ti, vi, wi);
+    v[i] = vi, w[i] = wi;
+    f[i].setZero(), t[i].setZero();
+    return drift(i, vi);
+  }
+};
 
 void World::stage_kick_drift() {
-  const double dtf = 0.5 * def_.dt, dt = def_.dt;
+  scan_points_.resize(state_.size());
+  const GrainUpdate u(*this);
   const std::size_t n = state_.size();
-  Vec3* x = state_.position.data();
-  Vec3* v = state_.velocity.data();
-  Vec3* w = state_.angular_velocity.data();
-  const Vec3* f = state_.force.data();
-  const Vec3* t = state_.torque.data();
-  const double* im = state_.inv_mass.data();
-  const double* ii = state_.inv_inertia.data();
-  // The Verlet list's rebuild test (a grain moved half the skin since the
-  // build) rides along, saving a pass over the positions.
-  const auto at_build = neighbors_.position_at_build();
-  const bool can_test = at_build.size() == n && neighbors_.is_valid();
-  const Vec3* x0 = at_build.data();
-  const double limit_sq = neighbors_.rebuild_distance_sq();
-  scan_points_.resize(n);
-  ScanPoint* xr = scan_points_.data();
-  const double* rad = state_.radius.data();
-  int moved = can_test ? 0 : 1;
+  int moved = u.can_test ? 0 : 1;
 #pragma omp parallel for schedule(static) num_threads(threads_) if (threads_ > 1) reduction(| : moved)
-  for (std::size_t i = 0; i < n; ++i) {
-    v[i] += (dtf * im[i]) * f[i];
-    x[i] += dt * v[i];
-    w[i] += (dtf * ii[i]) * t[i];
-    xr[i] = {x[i][0], x[i][1], x[i][2], rad[i]};
-    if (can_test) moved |= (x[i] - x0[i]).squaredNorm() > limit_sq ? 1 : 0;
-  }
+  for (std::size_t i = 0; i < n; ++i) moved |= u.kick_drift(i);
   list_stale_ = moved != 0;
+}
+
+// Gravity, then per `end`: nothing, the second half kick, or that and the
+// next step's first half kick and drift, leaving the forces cleared for the
+// next step's sums (forces_cleared_). One pass over the range's grains.
+// Returns whether one of them moved half the skin (only with KickAndDrift).
+template <class ForEachSlot>
+int World::finish_grains(const GrainUpdate& update, StepEnd step_end, ForEachSlot&& for_each_slot) {
+  const GrainUpdate u = update;  // a local copy: the stores through its pointers cannot alias it
+  int moved = 0;
+  switch (step_end) {
+    case StepEnd::ForcesOnly:
+      for_each_slot([&](std::size_t i) { u.finish(i, /*kick=*/false); });
+      break;
+    case StepEnd::Kick:
+      for_each_slot([&](std::size_t i) { u.finish(i, /*kick=*/true); });
+      break;
+    case StepEnd::KickAndDrift:
+      moved = u.can_test ? 0 : 1;
+      for_each_slot([&](std::size_t i) { moved |= u.finish_kick_drift(i); });
+      break;
+  }
+  return moved;
 }
 
 void World::set_threads(int threads) {
@@ -238,33 +331,52 @@ void World::reorder_by_cell() {
   neighbors_.rebuild(state_, old_to_new);
 }
 
-void World::stage_forces_and_kick(bool update_history, bool kick) {
+namespace {
+double seconds_now() { return std::chrono::duration<double>(std::chrono::steady_clock::now().time_since_epoch()).count(); }
+}  // namespace
+
+void World::stage_forces_and_kick(bool update_history, StepEnd step_end) {
   const std::size_t n = state_.size();
   Vec3* f = state_.force.data();
   Vec3* t = state_.torque.data();
+  const bool cleared = forces_cleared_;
+  forces_cleared_ = step_end == StepEnd::KickAndDrift;
   if (threads_ == 1 || n < 2) {
-    std::fill(f, f + n, Vec3::Zero());
-    std::fill(t, t + n, Vec3::Zero());
-    contact_rows(0, n, n, f, t, update_history, nullptr);
-    stage_body_forces(0, n);
-    if (kick) stage_kick(0, n);
+    if (!cleared) {
+      std::fill(f, f + n, Vec3::Zero());
+      std::fill(t, t + n, Vec3::Zero());
+    }
+    contact_rows(0, n, n, f, t, update_history, {});
+    const int moved = finish_grains(GrainUpdate(*this), step_end, [n](auto&& visit) {
+      for (std::size_t i = 0; i < n; ++i) visit(i);
+    });
+    if (step_end == StepEnd::KickAndDrift) list_stale_ = moved != 0;
     return;
   }
   // Threads take contiguous row ranges of about equal work and own the
-  // forces of their range: a thread writes f[j] directly when j is its own,
-  // and otherwise appends the contribution to its spill list (rows hold j > i,
-  // so only pairs across the boundary with the next ranges spill). After a
-  // barrier each thread adds the spills aimed at its range, in thread order:
-  // no two threads write the same memory, and the sums are the same from run
-  // to run for a given thread count. The forces of a range are then final,
-  // so the same thread goes on to gravity and the kick of its range: one
-  // parallel region per step for all three stages.
+  // forces of their range. Rows hold partners j > i, so a thread reaches
+  // only its own grains and some of the next ranges'. The sums are added in
+  // the one-thread order whatever the split: each grain's contributions in
+  // list-entry order. A contribution to a later thread's grain goes to this
+  // thread's spill list; one to a "shared" grain of its own (a partner in an
+  // earlier thread's rows) is deferred. After a barrier each thread adds, to
+  // its shared grains, the earlier threads' spills in thread order and then
+  // its deferred ones: entry order again. No two threads write the same
+  // memory, and the trajectory is bit for bit the same for any thread count
+  // (tested). Once a range's forces are final the same thread goes on to
+  // gravity, the kick and, inside a run, the next step's first half kick and
+  // drift: one parallel region per step. Unshared grains are final before the
+  // barrier and are finished there; only the shared ones wait.
   const int nt = threads_;
   if (row_bounds_.size() != static_cast<std::size_t>(nt + 1) || row_bounds_build_ != neighbors_.builds() ||
       row_bounds_.back() != n)
     balance_rows();
   const std::vector<std::size_t>& bounds = row_bounds_;
   spills_.resize(nt);
+  deferred_.resize(nt);
+  moved_.assign(nt, 0);
+  ++busy_steps_;
+  const GrainUpdate update(*this);
 #pragma omp parallel num_threads(nt)
   {
 #ifdef _OPENMP
@@ -273,10 +385,27 @@ void World::stage_forces_and_kick(bool update_history, bool kick) {
     const int id = 0;
 #endif
     const std::size_t begin = bounds[id], end = bounds[id + 1];
-    std::fill(f + begin, f + end, Vec3::Zero());
-    std::fill(t + begin, t + end, Vec3::Zero());
+    if (!cleared) {
+      std::fill(f + begin, f + end, Vec3::Zero());
+      std::fill(t + begin, t + end, Vec3::Zero());
+    }
     spills_[id].clear();
-    contact_rows(begin, end, end, f, t, update_history, &spills_[id]);
+    deferred_[id].clear();
+    const double busy_from = seconds_now();
+    contact_rows(begin, end, end, f, t, update_history, {shared_flag_.data(), &spills_[id], &deferred_[id]});
+    // Grains that no earlier thread's rows reach have their final forces now,
+    // and no other thread reads them this step: finish them before the
+    // barrier, so the threads wait only for the few that an earlier one shares.
+    const std::vector<std::uint32_t>& shared = shared_[id];
+    int moved = finish_grains(update, step_end, [&](auto&& visit) {
+      std::size_t i = begin;
+      for (const std::uint32_t s : shared) {
+        for (; i < s; ++i) visit(i);
+        i = s + 1;
+      }
+      for (; i < end; ++i) visit(i);
+    });
+    busy_seconds_[id] += seconds_now() - busy_from;
 #pragma omp barrier
     for (int from = 0; from < id; ++from)
       for (const Spill& s : spills_[from])
@@ -284,35 +413,90 @@ void World::stage_forces_and_kick(bool update_history, bool kick) {
           f[s.slot] -= s.force;
           t[s.slot] -= s.torque;
         }
-    stage_body_forces(begin, end);
-    if (kick) stage_kick(begin, end);
+    for (const Spill& s : deferred_[id]) {
+      f[s.slot] -= s.force;
+      t[s.slot] -= s.torque;
+    }
+    // The drift may move the shared grains now: every thread has passed the
+    // barrier, so no one reads their positions or velocities for this step any more.
+    moved |= finish_grains(update, step_end, [&](auto&& visit) {
+      for (const std::uint32_t s : shared) visit(s);
+    });
+    moved_[id] = moved;
   }
+  if (step_end == StepEnd::KickAndDrift)
+    list_stale_ = std::any_of(moved_.begin(), moved_.end(), [](int m) { return m != 0; });
 }
 
 // Work per entry: a scan for every entry, and about three times as much again
-// for a touching one (gather, law, scatter; measured). Touching is judged by
-// the touch bytes the last force evaluation left, which the rebuild carries.
+// for a touching one (gather, law, scatter); per grain about 1.4 entries' worth
+// for clearing its forces and finish_grains (measured: 1 thread, 5000 steps of
+// the bench scene). Touching is judged by the touch bytes the last force
+// evaluation left, which the rebuild carries.
+//
+// The ranges get work in proportion to each thread's measured speed (work per
+// busy second since the last balance, smoothed): the two vCPUs of a shared
+// machine can differ by a third and change from minute to minute, and a
+// split by work alone then leaves the fast thread waiting at the barrier.
+// Timing may move the split because the split does not move the results
+// (the sums are in entry order for any split).
 void World::balance_rows() {
   const std::size_t n = state_.size();
   const auto offsets = neighbors_.offsets();
   const auto touch = neighbors_.touch();
+  const auto partners = neighbors_.partners();
+  const int nt = threads_;
   std::vector<double> work(n + 1, 0.0);
   for (std::size_t i = 0; i < n; ++i) {
-    double w = 0.0;
+    double w = 1.4;
     for (std::uint32_t k = offsets[i]; k < offsets[i + 1]; ++k) w += 1.0 + 3.0 * touch[k];
     work[i + 1] = work[i] + w;
   }
-  row_bounds_.assign(threads_ + 1, n);
+  if (thread_speed_.size() != static_cast<std::size_t>(nt)) thread_speed_.assign(nt, 0.0);
+  if (busy_seconds_.size() == static_cast<std::size_t>(nt) && range_work_.size() == static_cast<std::size_t>(nt))
+    for (int k = 0; k < nt; ++k) {
+      if (busy_seconds_[k] <= 0.0 || range_work_[k] <= 0.0) continue;
+      const double measured = range_work_[k] * static_cast<double>(busy_steps_) / busy_seconds_[k];
+      thread_speed_[k] = thread_speed_[k] > 0.0 ? 0.5 * thread_speed_[k] + 0.5 * measured : measured;
+    }
+  busy_seconds_.assign(nt, 0.0);
+  busy_steps_ = 0;
+  const bool known = std::all_of(thread_speed_.begin(), thread_speed_.end(), [](double v) { return v > 0.0; });
+  if (known) {
+    // A thread stalled once (the machine ran something else) must not be
+    // starved of work for long: no speed below a quarter of the mean.
+    const double floor = 0.25 * std::accumulate(thread_speed_.begin(), thread_speed_.end(), 0.0) / nt;
+    for (double& v : thread_speed_) v = std::max(v, floor);
+  }
+  const double total_speed = known ? std::accumulate(thread_speed_.begin(), thread_speed_.end(), 0.0) : nt;
+  row_bounds_.assign(nt + 1, n);
   row_bounds_[0] = 0;
-  for (int k = 1; k < threads_; ++k)
-    row_bounds_[k] = static_cast<std::size_t>(
-        std::lower_bound(work.begin(), work.end(), work[n] * k / threads_) - work.begin());
-  for (int k = 1; k < threads_; ++k) row_bounds_[k] = std::min(std::max(row_bounds_[k], row_bounds_[k - 1]), n);
+  double share = 0.0;
+  for (int k = 1; k < nt; ++k) {
+    share += (known ? thread_speed_[k - 1] : 1.0) / total_speed;
+    row_bounds_[k] =
+        static_cast<std::size_t>(std::lower_bound(work.begin(), work.end(), work[n] * share) - work.begin());
+  }
+  for (int k = 1; k < nt; ++k) row_bounds_[k] = std::min(std::max(row_bounds_[k], row_bounds_[k - 1]), n);
+  range_work_.assign(nt, 0.0);
+  for (int k = 0; k < nt; ++k) range_work_[k] = work[row_bounds_[k + 1]] - work[row_bounds_[k]];
+  // Shared grains: partners in the rows of an earlier thread (any partner
+  // past a thread's range belongs to a later one), listed per thread in slot order.
+  shared_flag_.assign(n, 0);
+  for (int k = 0; k < nt; ++k)
+    for (std::uint32_t e = offsets[row_bounds_[k]]; e < offsets[row_bounds_[k + 1]]; ++e) {
+      const std::uint32_t j = NeighborList::index_of(partners[e]);
+      if (j >= row_bounds_[k + 1]) shared_flag_[j] = 1;
+    }
+  shared_.assign(nt, {});
+  for (int k = 1; k < nt; ++k)
+    for (std::size_t j = row_bounds_[k]; j < row_bounds_[k + 1]; ++j)
+      if (shared_flag_[j]) shared_[k].push_back(static_cast<std::uint32_t>(j));
   row_bounds_build_ = neighbors_.builds();
 }
 
 void World::contact_rows(std::size_t row_begin, std::size_t row_end, std::size_t own_end, Vec3* f, Vec3* t,
-                         bool update_history, std::vector<Spill>* spill) {
+                         bool update_history, RowSinks sinks) {
   const Vec3* v = state_.velocity.data();
   const Vec3* w = state_.angular_velocity.data();
   const double* im = state_.inv_mass.data();
@@ -348,18 +532,35 @@ void World::contact_rows(std::size_t row_begin, std::size_t row_end, std::size_t
     for (int b = 0; b < lanes; ++b) batch.meff[b] = 1.0 / batch.meff[b];
     batch.size = lanes;
     hooke_history_batch(law_, batch, dt, update_history);
+    // The torques R a as their own rounded products, in a loop apart from the
+    // sums, so the compiler cannot fuse one into a multiply-add in one path
+    // and not in another: a deferred or spilled term must round exactly as
+    // a direct one.
+    alignas(64) double tix[ContactBatch::kCapacity], tiy[ContactBatch::kCapacity], tiz[ContactBatch::kCapacity];
+    alignas(64) double tjx[ContactBatch::kCapacity], tjy[ContactBatch::kCapacity], tjz[ContactBatch::kCapacity];
+#pragma omp simd
+    for (int b = 0; b < lanes; ++b) {
+      tix[b] = batch.ri[b] * batch.ax[b], tiy[b] = batch.ri[b] * batch.ay[b], tiz[b] = batch.ri[b] * batch.az[b];
+      tjx[b] = batch.rj[b] * batch.ax[b], tjy[b] = batch.rj[b] * batch.ay[b], tjz[b] = batch.rj[b] * batch.az[b];
+    }
     for (int b = 0; b < lanes; ++b) {
       const std::uint32_t i = lane_i[b], j = lane_j[b];
       shear[lane_k[b]] = Vec3(batch.sx[b], batch.sy[b], batch.sz[b]);
       const Vec3 force(batch.fx[b], batch.fy[b], batch.fz[b]);
-      const Vec3 arm(batch.ax[b], batch.ay[b], batch.az[b]);
-      f[i] += force;
-      t[i] -= batch.ri[b] * arm;
-      if (j < own_end) {
-        f[j] -= force;
-        t[j] -= batch.rj[b] * arm;
+      const Vec3 torque_i(tix[b], tiy[b], tiz[b]), torque_j(tjx[b], tjy[b], tjz[b]);
+      if (sinks.shared != nullptr && sinks.shared[i]) {
+        sinks.deferred->push_back({i, -force, torque_i});  // f -= -F is f += F exactly
       } else {
-        spill->push_back({j, force, batch.rj[b] * arm});  // another thread's grain
+        f[i] += force;
+        t[i] -= torque_i;
+      }
+      if (j >= own_end) {
+        sinks.spill->push_back({j, force, torque_j});  // another thread's grain
+      } else if (sinks.shared != nullptr && sinks.shared[j]) {
+        sinks.deferred->push_back({j, force, torque_j});
+      } else {
+        f[j] -= force;
+        t[j] -= torque_j;
       }
     }
     lanes = 0;
@@ -418,29 +619,6 @@ void World::contact_rows(std::size_t row_begin, std::size_t row_end, std::size_t
     }
   }
   flush();
-}
-
-void World::stage_body_forces(std::size_t begin, std::size_t end) {
-  Vec3* f = state_.force.data();
-  const double* m = state_.mass.data();
-  const double* im = state_.inv_mass.data();
-  const Vec3 g = def_.gravity;
-  for (std::size_t i = begin; i < end; ++i)
-    if (im[i] != 0.0) f[i] += m[i] * g;  // frozen grains carry no weight
-}
-
-void World::stage_kick(std::size_t begin, std::size_t end) {
-  const double dtf = 0.5 * def_.dt;
-  Vec3* v = state_.velocity.data();
-  Vec3* w = state_.angular_velocity.data();
-  const Vec3* f = state_.force.data();
-  const Vec3* t = state_.torque.data();
-  const double* im = state_.inv_mass.data();
-  const double* ii = state_.inv_inertia.data();
-  for (std::size_t i = begin; i < end; ++i) {
-    v[i] += (dtf * im[i]) * f[i];
-    w[i] += (dtf * ii[i]) * t[i];
-  }
 }
 
 std::int64_t World::slot_of(std::int64_t id) const {
@@ -519,8 +697,10 @@ Snapshot World::snapshot() const {
 
 std::size_t World::memory_bytes() const {
   auto bytes = [](const auto& v) { return v.capacity() * sizeof(typename std::decay_t<decltype(v)>::value_type); };
-  std::size_t spill_bytes = 0;
+  std::size_t spill_bytes = bytes(shared_flag_);
   for (const auto& s : spills_) spill_bytes += bytes(s);
+  for (const auto& s : deferred_) spill_bytes += bytes(s);
+  for (const auto& s : shared_) spill_bytes += bytes(s);
   return bytes(state_.position) + bytes(state_.velocity) + bytes(state_.angular_velocity) + bytes(state_.force) +
          bytes(state_.torque) + bytes(state_.radius) + bytes(state_.mass) + bytes(state_.inv_mass) +
          bytes(state_.inv_inertia) + bytes(info_.id) + bytes(info_.color) + bytes(info_.wall) +

@@ -213,6 +213,36 @@ TEST(Silo, ValveFreezesItsRegionAndStopsTheFlow) {
   EXPECT_THROW(silo.close_orifice(4), jamix::InputError);
 }
 
+TEST(Silo, ThreadsAndRunPiecesLeaveTheFlowBitIdentical) {
+  // Silo::run steps the world in pieces that end at the exit checks (each a
+  // World::run with the drift fused into the step before); on more threads
+  // the force sums keep the one-thread order. Neither may change a bit of the
+  // flow: walls, gravity, exits and reinsertion included.
+  Silo a = settled_silo(FeedMode::Multipass), b = a, c = a;
+  Log log_a, log_b, log_c;
+  a.subscribe(&log_a), b.subscribe(&log_b), c.subscribe(&log_c);
+  b.mutable_world().set_threads(2);
+  c.mutable_world().set_threads(3);
+  a.run(20000);
+  for (int s = 0; s < 20000; ++s) b.step();
+  c.run(12345), c.run(7655);
+  ASSERT_GT(log_a.efflux.size(), 10u);  // the test must see grains leave and come back
+  for (const Silo* other : {&b, &c}) {
+    ASSERT_EQ(other->world().size(), a.world().size());
+    for (std::size_t i = 0; i < a.world().size(); ++i) {
+      ASSERT_EQ(other->world().state().position[i], a.world().state().position[i]) << "grain " << i;
+      ASSERT_EQ(other->world().state().velocity[i], a.world().state().velocity[i]) << "grain " << i;
+    }
+  }
+  for (const Log* other : {&log_b, &log_c}) {
+    ASSERT_EQ(other->efflux.size(), log_a.efflux.size());
+    for (std::size_t e = 0; e < log_a.efflux.size(); ++e) {
+      EXPECT_EQ(other->efflux[e].id, log_a.efflux[e].id);
+      EXPECT_EQ(other->efflux[e].t, log_a.efflux[e].t);
+    }
+  }
+}
+
 TEST(Silo, GuardStopsOnABlowUpAndSaysWhere) {
   Silo silo = settled_silo(FeedMode::None);
   silo.check_health();  // a settled silo is healthy

@@ -3,6 +3,7 @@
 // the 2D mode, the time-step guard and bad input.
 #include <gtest/gtest.h>
 
+#include <cmath>
 #include <random>
 
 #include "jamix/dem/errors.hpp"
@@ -162,21 +163,50 @@ TEST(World, HistorySurvivesRebuildAndRemoval) {
   EXPECT_EQ(w.size(), 99u);
 }
 
-TEST(World, ThreadCountChangesOnlyRounding) {
-  // Same cluster on one and two threads: the force sums are added in a
-  // different order, nothing else differs. Over 100 steps the trajectories
-  // stay within rounding (1e-10 relative), far from the chaotic divergence
-  // a real difference in the physics would cause.
-  World one = random_cluster(21, 150), two = random_cluster(21, 150);
-  two.set_threads(2);
-  one.run(100), two.run(100);
-  double worst = 0.0, scale = 0.0;
-  for (std::size_t i = 0; i < one.size(); ++i) {
-    worst = std::max(worst, (one.state().force[i] - two.state().force[i]).norm());
-    scale = std::max(scale, one.state().force[i].norm());
+// True when two worlds hold the same grains in exactly the same state, bit for bit.
+::testing::AssertionResult same_bits(const World& a, const World& b) {
+  if (a.size() != b.size()) return ::testing::AssertionFailure() << "sizes " << a.size() << " and " << b.size();
+  for (std::size_t i = 0; i < a.size(); ++i) {
+    const auto& x = a.state();
+    const auto& y = b.state();
+    if (x.position[i] != y.position[i] || x.velocity[i] != y.velocity[i] ||
+        x.angular_velocity[i] != y.angular_velocity[i] || x.force[i] != y.force[i] || x.torque[i] != y.torque[i])
+      return ::testing::AssertionFailure() << "grain " << i << " differs";
   }
-  EXPECT_GT(scale, 10.0);
-  EXPECT_LT(worst, 1e-10 * scale);
+  return ::testing::AssertionSuccess();
+}
+
+TEST(World, ThreadCountLeavesTheTrajectoryBitIdentical) {
+  // Each grain's force terms are added in list-entry order on any number of
+  // threads (terms for a grain another thread's rows reach are deferred,
+  // World::stage_forces_and_kick), so 1, 2 and 3 threads give the same bits,
+  // whatever split the timing-driven balance picks.
+  World one = random_cluster(21, 150);
+  one.run(100);
+  for (int threads : {2, 3}) {
+    World many = random_cluster(21, 150);
+    many.set_threads(threads);
+    many.run(60), many.run(40);  // two runs: the balance is redone after a list rebuild
+    EXPECT_TRUE(same_bits(one, many)) << threads << " threads";
+  }
+  // The control that must fail: one coordinate a single ulp away, so same_bits does compare.
+  World nudged = one;
+  auto& x = nudged.mutable_state().position[17][0];
+  x = std::nextafter(x, 1e9);
+  EXPECT_FALSE(same_bits(one, nudged));
+}
+
+TEST(World, RunOfNStepsEqualsNSingleSteps) {
+  // run(n) fuses each step's first half kick and drift into the step before;
+  // the state between runs must not show it.
+  for (int threads : {1, 2}) {
+    World fused = random_cluster(9, 150), single = random_cluster(9, 150);
+    fused.set_threads(threads), single.set_threads(threads);
+    fused.run(80);
+    for (int s = 0; s < 80; ++s) single.step();
+    EXPECT_TRUE(same_bits(fused, single)) << threads << " threads";
+    EXPECT_EQ(fused.step_count(), single.step_count());
+  }
 }
 
 TEST(NeighborList, ParallelRebuildBuildsTheSameList) {
@@ -214,8 +244,8 @@ TEST(NeighborList, ParallelRebuildBuildsTheSameList) {
 }
 
 TEST(World, SameThreadCountRepeatsBitForBit) {
-  // For a given thread count the sums are added in a fixed order (own rows,
-  // then the spills of earlier threads in thread order): two runs agree exactly.
+  // The split among threads follows measured speed, which differs from run
+  // to run; the sums do not: two runs agree exactly.
   World a = random_cluster(21, 150), b = random_cluster(21, 150);
   a.set_threads(2), b.set_threads(2);
   a.run(100), b.run(100);

@@ -7,8 +7,10 @@
 //   stage_neighbors       rebuild the Verlet list when a grain moved skin/2
 //   stage_forces_and_kick, per thread on its own rows, in one parallel region:
 //     contact_rows        clear F, T; Hookean history law over the list
-//     stage_body_forces   gravity on mobile grains
-//     stage_kick          v += dt/2 F/m, w += dt/2 T/I                (fix nve/sphere, second half)
+//     finish_grains       gravity on mobile grains, then
+//                         v += dt/2 F/m, w += dt/2 T/I                (fix nve/sphere, second half)
+// World::run(n) does the next step's stage_kick_drift inside finish_grains on
+// all but the last of its steps (GrainUpdate holds the per-grain formulas).
 // Frozen grains (walls, and grains held by a closed valve) have zero inverse
 // mass and inertia: the integrator leaves them at rest and the contact law
 // sees them as infinitely heavy, exactly as LAMMPS's fix freeze.
@@ -135,24 +137,42 @@ class World {
  private:
   void stage_kick_drift();
   void stage_neighbors();
-  /// Contact forces, gravity and (with `kick`) the second half kick, each
-  /// thread on its own row range. setup() runs it without history update or kick.
-  void stage_forces_and_kick(bool update_history, bool kick);
+  /// What follows the contact forces of a row range in stage_forces_and_kick.
+  enum class StepEnd {
+    ForcesOnly,    // gravity only (setup())
+    Kick,          // gravity and the second half kick (the end of a run)
+    KickAndDrift,  // that, then the next step's first half kick and drift (inside a run)
+  };
+  /// Contact forces, gravity and what `step_end` asks for, each thread on its
+  /// own row range. setup() runs it without history update, with ForcesOnly.
+  void stage_forces_and_kick(bool update_history, StepEnd step_end);
+  struct GrainUpdate;
   /// A force and torque for another thread's grain: f[slot] -= force, t[slot] -= torque.
   struct Spill {
     std::uint32_t slot;
     Vec3 force, torque;
   };
-  /// The force loop over rows [begin, end), accumulating into f and t; for a
-  /// partner j >= own_end the contribution goes to `spill` instead.
+  /// Where contact_rows puts contributions it must not add at once (all
+  /// empty on one thread).
+  struct RowSinks {
+    const std::uint8_t* shared = nullptr;  // per slot: 1 = a partner in an earlier thread's rows
+    std::vector<Spill>* spill = nullptr;    // for grains j >= own_end (later threads')
+    std::vector<Spill>* deferred = nullptr; // for own shared grains, added after the earlier threads' spills
+  };
+  /// The force loop over rows [begin, end), accumulating into f and t, except
+  /// what `sinks` takes.
   void contact_rows(std::size_t begin, std::size_t end, std::size_t own_end, Vec3* f, Vec3* t, bool update_history,
-                    std::vector<Spill>* spill);
+                    RowSinks sinks);
   /// Puts the slots in cell order (and tells the neighbour list where they went).
   void reorder_by_cell();
-  /// Row ranges of equal work for the threads (recomputed at each list rebuild).
+  /// Row ranges for the threads, in proportion to their measured speed, and
+  /// their shared_ grains (recomputed at each list rebuild).
   void balance_rows();
-  void stage_body_forces(std::size_t begin, std::size_t end);
-  void stage_kick(std::size_t begin, std::size_t end);
+  /// Gravity and the integrator on the grains for_each_slot visits, after
+  /// their forces are final; returns the drift's rebuild test (1: one moved
+  /// half the skin).
+  template <class ForEachSlot>
+  int finish_grains(const GrainUpdate& update, StepEnd step_end, ForEachSlot&& for_each_slot);
   /// Copies positions and radii into scan_points_ (after a rebuild moved grains into the periodic box).
   void refresh_scan_points();
   void check_time_step() const;
@@ -176,10 +196,19 @@ class World {
     double x, y, z, r;
   };
   std::vector<ScanPoint> scan_points_;
-  std::vector<std::vector<Spill>> spills_;                        // per thread: contributions to others' grains
+  std::vector<std::vector<Spill>> spills_;                        // per thread: contributions to later threads' grains
+  std::vector<std::vector<Spill>> deferred_;                      // per thread: contributions to its shared grains
+  std::vector<std::uint8_t> shared_flag_;                         // per slot: in shared_
   std::vector<std::size_t> row_bounds_;                           // threads_ + 1 row boundaries
+  std::vector<std::vector<std::uint32_t>> shared_;                // per thread: its grains in earlier threads' rows
   std::uint64_t row_bounds_build_ = ~0ull;                        // list build they were made for
-  bool list_stale_ = true;                                        // a grain moved skin/2 (stage_kick_drift)
+  std::vector<double> range_work_;                                // per thread: work units per step of its range
+  std::vector<double> busy_seconds_;                              // per thread: [s] in its rows since the balance
+  std::uint64_t busy_steps_ = 0;                                  // steps those seconds cover
+  std::vector<double> thread_speed_;                              // per thread: [work units/s], smoothed; 0 = unknown
+  bool list_stale_ = true;                                        // a grain moved skin/2 (the drift's test)
+  bool forces_cleared_ = false;                                   // the last finish_grains zeroed F and T (inside a run)
+  std::vector<int> moved_;                                        // per thread: the drift's test on its range
 };
 
 }  // namespace jamix::dem

@@ -169,6 +169,10 @@ void World::run(std::uint64_t steps) {
   }
 }
 
+// The hot per-grain loops must not call out per grain (GCC left
+// finish_kick_drift out of line, and the call cost the fused pass its gain).
+#define JAMIX_INLINE [[gnu::always_inline]] inline
+
 // The integrator's per-grain updates (fix nve/sphere), written once for the
 // stand-alone first half step and for the one fused into the force region.
 struct World::GrainUpdate {
@@ -204,33 +208,33 @@ struct World::GrainUpdate {
   // The per-grain updates work on local copies and store each array once:
   // through the arrays' pointers (which may alias, as far as the compiler
   // knows) every store would force the next use to load again.
-  Vec3 with_gravity(std::size_t i) const {
+  JAMIX_INLINE Vec3 with_gravity(std::size_t i) const {
     Vec3 fi = f[i];
     if (im[i] != 0.0) fi += m[i] * g;  // frozen grains carry no weight
     return fi;
   }
-  void half_kick(std::size_t i, const Vec3& fi, const Vec3& ti, Vec3& vi, Vec3& wi) const {
+  JAMIX_INLINE void half_kick(std::size_t i, const Vec3& fi, const Vec3& ti, Vec3& vi, Vec3& wi) const {
     vi += (dtf * im[i]) * fi;
     wi += (dtf * ii[i]) * ti;
   }
   /// x += dt v, the packed copy for the scan, and whether the grain moved
   /// half the skin since the list build (the Verlet list's rebuild test
   /// rides along, saving a pass over the positions).
-  int drift(std::size_t i, const Vec3& vi) const {
+  JAMIX_INLINE int drift(std::size_t i, const Vec3& vi) const {
     const Vec3 xi = x[i] + dt * vi;
     x[i] = xi;
     xr[i] = {xi[0], xi[1], xi[2], rad[i]};
     return !can_test || (xi - x0[i]).squaredNorm() > limit_sq ? 1 : 0;
   }
   /// The first half of a step: half kick with the stored forces, drift.
-  int kick_drift(std::size_t i) const {
+  JAMIX_INLINE int kick_drift(std::size_t i) const {
     Vec3 vi = v[i], wi = w[i];
     half_kick(i, f[i], t[i], vi, wi);
     v[i] = vi, w[i] = wi;
     return drift(i, vi);
   }
   /// The end of a step: gravity, and with `kick` the second half kick.
-  void finish(std::size_t i, bool kick) const {
+  JAMIX_INLINE void finish(std::size_t i, bool kick) const {
     const Vec3 fi = with_gravity(i);
     f[i] = fi;
     if (!kick) return;
@@ -241,7 +245,7 @@ struct World::GrainUpdate {
   /// The end of a step and the first half of the next: gravity, two half
   /// kicks, drift. F and T are left zero, ready for the next step's sums
   /// (which then need no pass of their own to clear them).
-  int finish_kick_drift(std::size_t i) const {
+  JAMIX_INLINE int finish_kick_drift(std::size_t i) const {
     const Vec3 fi = with_gravity(i), ti = t[i];
     Vec3 vi = v[i], wi = w[i];
     half_kick(i, fi, ti, vi, wi);
@@ -332,6 +336,7 @@ void World::reorder_by_cell() {
 }
 
 namespace {
+constexpr double kGrainWork = 1.4;  // balance_rows' work units per grain (clearing and finishing it)
 double seconds_now() { return std::chrono::duration<double>(std::chrono::steady_clock::now().time_since_epoch()).count(); }
 }  // namespace
 
@@ -397,16 +402,23 @@ void World::stage_forces_and_kick(bool update_history, StepEnd step_end) {
     // and no other thread reads them this step: finish them before the
     // barrier, so the threads wait only for the few that an earlier one shares.
     const std::vector<std::uint32_t>& shared = shared_[id];
-    int moved = finish_grains(update, step_end, [&](auto&& visit) {
-      std::size_t i = begin;
-      for (const std::uint32_t s : shared) {
-        for (; i < s; ++i) visit(i);
-        i = s + 1;
-      }
-      for (; i < end; ++i) visit(i);
-    });
-    busy_seconds_[id] += seconds_now() - busy_from;
+    // The grains in [lo, hi) that are not shared, in slot order.
+    auto unshared = [&](std::size_t lo, std::size_t hi) {
+      return [&shared, lo, hi](auto&& visit) {
+        std::size_t i = lo;
+        for (auto s = std::lower_bound(shared.begin(), shared.end(), lo); s != shared.end() && *s < hi; ++s) {
+          for (; i < *s; ++i) visit(i);
+          i = *s + 1;
+        }
+        for (; i < hi; ++i) visit(i);
+      };
+    };
+    const std::size_t late = end - std::min(late_grains_[id], end - begin);
+    int moved = finish_grains(update, step_end, unshared(begin, late));
+    const double barrier_from = seconds_now();
+    busy_seconds_[id] += barrier_from - busy_from;
 #pragma omp barrier
+    const double post_from = seconds_now();
     for (int from = 0; from < id; ++from)
       for (const Spill& s : spills_[from])
         if (s.slot >= begin && s.slot < end) {
@@ -422,6 +434,10 @@ void World::stage_forces_and_kick(bool update_history, StepEnd step_end) {
     moved |= finish_grains(update, step_end, [&](auto&& visit) {
       for (const std::uint32_t s : shared) visit(s);
     });
+    // Then the late grains: unshared ones kept back so that every thread has
+    // about as much to do after the barrier as the one with the most shared.
+    moved |= finish_grains(update, step_end, unshared(late, end));
+    post_seconds_[id] += seconds_now() - post_from;
     moved_[id] = moved;
   }
   if (step_end == StepEnd::KickAndDrift)
@@ -448,7 +464,7 @@ void World::balance_rows() {
   const int nt = threads_;
   std::vector<double> work(n + 1, 0.0);
   for (std::size_t i = 0; i < n; ++i) {
-    double w = 1.4;
+    double w = kGrainWork;
     for (std::uint32_t k = offsets[i]; k < offsets[i + 1]; ++k) w += 1.0 + 3.0 * touch[k];
     work[i + 1] = work[i] + w;
   }
@@ -459,6 +475,19 @@ void World::balance_rows() {
       const double measured = range_work_[k] * static_cast<double>(busy_steps_) / busy_seconds_[k];
       thread_speed_[k] = thread_speed_[k] > 0.0 ? 0.5 * thread_speed_[k] + 0.5 * measured : measured;
     }
+  // Late grains: a thread with less to do after the barrier than the busiest
+  // there keeps back that much of its own finishing (in grains, at its speed).
+  if (late_grains_.size() != static_cast<std::size_t>(nt)) late_grains_.assign(nt, 0);
+  if (post_seconds_.size() == static_cast<std::size_t>(nt) && busy_steps_ > 0) {
+    const double most = *std::max_element(post_seconds_.begin(), post_seconds_.end());
+    for (int k = 0; k < nt; ++k) {
+      if (thread_speed_[k] <= 0.0) continue;
+      const double grains_per_second = thread_speed_[k] / kGrainWork;
+      const double more = 0.5 * (most - post_seconds_[k]) / static_cast<double>(busy_steps_) * grains_per_second;
+      late_grains_[k] = static_cast<std::size_t>(std::max(0.0, static_cast<double>(late_grains_[k]) + more));
+    }
+  }
+  post_seconds_.assign(nt, 0.0);
   busy_seconds_.assign(nt, 0.0);
   busy_steps_ = 0;
   const bool known = std::all_of(thread_speed_.begin(), thread_speed_.end(), [](double v) { return v > 0.0; });
@@ -532,22 +561,12 @@ void World::contact_rows(std::size_t row_begin, std::size_t row_end, std::size_t
     for (int b = 0; b < lanes; ++b) batch.meff[b] = 1.0 / batch.meff[b];
     batch.size = lanes;
     hooke_history_batch(law_, batch, dt, update_history);
-    // The torques R a as their own rounded products, in a loop apart from the
-    // sums, so the compiler cannot fuse one into a multiply-add in one path
-    // and not in another: a deferred or spilled term must round exactly as
-    // a direct one.
-    alignas(64) double tix[ContactBatch::kCapacity], tiy[ContactBatch::kCapacity], tiz[ContactBatch::kCapacity];
-    alignas(64) double tjx[ContactBatch::kCapacity], tjy[ContactBatch::kCapacity], tjz[ContactBatch::kCapacity];
-#pragma omp simd
-    for (int b = 0; b < lanes; ++b) {
-      tix[b] = batch.ri[b] * batch.ax[b], tiy[b] = batch.ri[b] * batch.ay[b], tiz[b] = batch.ri[b] * batch.az[b];
-      tjx[b] = batch.rj[b] * batch.ax[b], tjy[b] = batch.rj[b] * batch.ay[b], tjz[b] = batch.rj[b] * batch.az[b];
-    }
     for (int b = 0; b < lanes; ++b) {
       const std::uint32_t i = lane_i[b], j = lane_j[b];
       shear[lane_k[b]] = Vec3(batch.sx[b], batch.sy[b], batch.sz[b]);
       const Vec3 force(batch.fx[b], batch.fy[b], batch.fz[b]);
-      const Vec3 torque_i(tix[b], tiy[b], tiz[b]), torque_j(tjx[b], tjy[b], tjz[b]);
+      const Vec3 arm(batch.ax[b], batch.ay[b], batch.az[b]);
+      const Vec3 torque_i = batch.ri[b] * arm, torque_j = batch.rj[b] * arm;
       if (sinks.shared != nullptr && sinks.shared[i]) {
         sinks.deferred->push_back({i, -force, torque_i});  // f -= -F is f += F exactly
       } else {

@@ -205,6 +205,8 @@ class World {
   std::vector<double> range_work_;                                // per thread: work units per step of its range
   std::vector<double> busy_seconds_;                              // per thread: [s] in its rows since the balance
   std::uint64_t busy_steps_ = 0;                                  // steps those seconds cover
+  std::vector<double> post_seconds_;                              // per thread: [s] after the barrier since the balance
+  std::vector<std::size_t> late_grains_;                          // per thread: own grains finished after the barrier
   std::vector<double> thread_speed_;                              // per thread: [work units/s], smoothed; 0 = unknown
   bool list_stale_ = true;                                        // a grain moved skin/2 (the drift's test)
   bool forces_cleared_ = false;                                   // the last finish_grains zeroed F and T (inside a run)

@@ -475,15 +475,17 @@ void World::balance_rows() {
       const double measured = range_work_[k] * static_cast<double>(busy_steps_) / busy_seconds_[k];
       thread_speed_[k] = thread_speed_[k] > 0.0 ? 0.5 * thread_speed_[k] + 0.5 * measured : measured;
     }
-  // Late grains: a thread with less to do after the barrier than the busiest
-  // there keeps back that much of its own finishing (in grains, at its speed).
+  // Late grains: each thread keeps back some of its own finishing until
+  // after the barrier, so that all have about as much to do there as the one
+  // with the most shared grains (which cannot do less). Each count moves half
+  // way toward the mean time after the barrier, in grains at its speed.
   if (late_grains_.size() != static_cast<std::size_t>(nt)) late_grains_.assign(nt, 0);
   if (post_seconds_.size() == static_cast<std::size_t>(nt) && busy_steps_ > 0) {
-    const double most = *std::max_element(post_seconds_.begin(), post_seconds_.end());
+    const double mean = std::accumulate(post_seconds_.begin(), post_seconds_.end(), 0.0) / nt;
     for (int k = 0; k < nt; ++k) {
       if (thread_speed_[k] <= 0.0) continue;
       const double grains_per_second = thread_speed_[k] / kGrainWork;
-      const double more = 0.5 * (most - post_seconds_[k]) / static_cast<double>(busy_steps_) * grains_per_second;
+      const double more = 0.5 * (mean - post_seconds_[k]) / static_cast<double>(busy_steps_) * grains_per_second;
       late_grains_[k] = static_cast<std::size_t>(std::max(0.0, static_cast<double>(late_grains_[k]) + more));
     }
   }

@@ -111,6 +111,11 @@ struct Stats {
   std::string text() const { return fmt::format("{:.3e} (min {:.3e}, max {:.3e}, n = {})", median(), min(), max(), v.size()); }
 };
 
+// [bytes per particle] after the first timed run of each thread count: the
+// list's rebuild scratch, the old list kept for the history merge and the
+// threads' spill lists have grown to their working size by then.
+std::vector<std::pair<int, double>> memory_after_run;
+
 double time_jamix(const jamix::dem::Silo& flowing, long steps, int threads, double skin) {
   jamix::dem::Silo silo = flowing;
   silo.mutable_world().set_threads(threads);
@@ -138,6 +143,7 @@ double time_jamix(const jamix::dem::Silo& flowing, long steps, int threads, doub
       }
     std::fprintf(stderr, "state checksum after %ld steps on %d thread%s: %016llx\n", steps, threads,
                  threads > 1 ? "s" : "", static_cast<unsigned long long>(sum));
+    memory_after_run.emplace_back(threads, static_cast<double>(silo.world().memory_bytes()) / silo.world().size());
     told.push_back(threads);
   }
   return static_cast<double>(flowing.world().size()) * steps / s;
@@ -204,7 +210,7 @@ int main(int argc, char** argv) try {
                 list.entries(), static_cast<double>(list.entries()) / silo.world().size(), scene.skin, touching,
                 static_cast<double>(touching) / silo.world().size());
   }
-  std::printf("memory: %.0f bytes per particle (state, bookkeeping, neighbour list with history)\n",
+  std::printf("memory before stepping: %.0f bytes per particle (state, bookkeeping, neighbour list with history)\n",
               static_cast<double>(silo.world().memory_bytes()) / silo.world().size());
 
   const bool lammps = o.run_lammps && std::system(("command -v " + o.lammps + " > /dev/null").c_str()) == 0;
@@ -267,6 +273,9 @@ int main(int argc, char** argv) try {
   }
   for (std::size_t t = 1; t < o.threads.size(); ++t)
     std::printf("ratio jamix %d threads / 1 thread: %.2f\n", o.threads[t], ours[t].median() / ours[0].median());
+  for (const auto& [threads, bytes] : memory_after_run)
+    std::printf("memory after stepping on %d thread%s: %.0f bytes per particle\n", threads, threads > 1 ? "s" : "",
+                bytes);
 
   if (o.two_d) {
     jamix::study::Scene s2 = scene;

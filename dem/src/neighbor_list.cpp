@@ -177,7 +177,8 @@ void NeighborList::rebuild(ParticleState& state, std::span<const std::uint32_t> 
   {
     const int id = this_thread();
     const std::size_t i_begin = n * id / nt, i_end = n * (id + 1) / nt;
-    std::vector<std::uint32_t>& out = thread_partners_[id];
+    // Thread 0's rows come first in the list: it builds them in place.
+    std::vector<std::uint32_t>& out = id == 0 ? partners_ : thread_partners_[id];
     std::vector<std::uint32_t>& row = row_scratch_[id];
     out.clear();
     for (std::size_t i = i_begin; i < i_end; ++i) {
@@ -227,7 +228,7 @@ void NeighborList::rebuild(ParticleState& state, std::span<const std::uint32_t> 
   }
   for (std::size_t i = 0; i < n; ++i) offsets_[i + 1] += offsets_[i];
   const std::size_t entries = offsets_[n];
-  partners_.resize(entries);
+  partners_.resize(entries);  // keeps thread 0's rows, built in place
   shear_.assign(entries, Vec3::Zero());
   touch_.assign(entries, 0);
   rows_.resize(entries);
@@ -238,8 +239,10 @@ void NeighborList::rebuild(ParticleState& state, std::span<const std::uint32_t> 
   {
     const int id = this_thread();
     const std::size_t i_begin = n * id / nt, i_end = n * (id + 1) / nt;
-    const std::vector<std::uint32_t>& out = thread_partners_[id];
-    std::copy(out.begin(), out.end(), partners_.begin() + offsets_[i_begin]);
+    if (id > 0) {
+      const std::vector<std::uint32_t>& out = thread_partners_[id];
+      std::copy(out.begin(), out.end(), partners_.begin() + offsets_[i_begin]);
+    }
     fill_rows(i_begin, i_end);
     if (old_to_new.empty()) {
       // Both rows are sorted by partner: a merge.

@@ -196,6 +196,25 @@ TEST(World, ThreadCountLeavesTheTrajectoryBitIdentical) {
   EXPECT_FALSE(same_bits(one, nudged));
 }
 
+TEST(World, MoreThreadsThanGrainsStillGiveTheSameBits) {
+  // Empty row ranges, a thread whose grains are all shared, and threads
+  // changed between runs: the sums keep the one-thread order throughout.
+  World one = random_cluster(3, 6), many = random_cluster(3, 6);
+  for (World* w : {&one, &many})  // a chain of overlapping grains, so that there are contacts to sum
+    for (std::size_t i = 0; i < w->size(); ++i)
+      w->mutable_state().position[i] = Vec3(3.0 + 0.8 * i, 2.0, 3.0 + 0.3 * (i % 2));
+  one.run(3);
+  std::size_t touching = 0;
+  for (std::uint8_t t : one.neighbors().touch()) touching += t;
+  ASSERT_GT(touching, 2u) << "no contacts: the test would compare free flight only";
+  one.run(47);
+  many.set_threads(8);
+  many.run(20);
+  many.set_threads(3);
+  many.run(30);
+  EXPECT_TRUE(same_bits(one, many));
+}
+
 TEST(World, RunOfNStepsEqualsNSingleSteps) {
   // run(n) fuses each step's first half kick and drift into the step before;
   // the state between runs must not show it.

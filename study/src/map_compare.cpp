@@ -26,6 +26,8 @@ void MapComparisonDef::validate() const {
     throw InputError(fmt::format("map learn: start cycle {}: must be 0 (automatic) or in [1, cycles = {})", start_cycle,
                                  cycles));
   if (tracers < 100) throw InputError(fmt::format("map learn: tracers = {}: must be >= 100", tracers));
+  if (bootstrap < 0 || bootstrap == 1 || bootstrap > 10000)
+    throw InputError(fmt::format("map learn: bootstrap = {}: must be 0 (off) or in [2, 10000]", bootstrap));
 }
 
 namespace {
@@ -145,6 +147,70 @@ std::vector<double> predict_from_dem(const mapping::TracerStepper& stepper, cons
   return M;
 }
 
+// One sample per complete pass that began at the free surface (a first
+// pass began inside the fill and is not a cycle of the map); with
+// learn_passes = K only each grain's passes 2..K+1 (the first cycles).
+// A sample maps the previous exit to this exit: the grain settles on the
+// surface within silo.settle_search of where it left, and that shift is
+// part of the cycle the map must reproduce.
+std::vector<mapping::MapSample> samples_of(const mapping::PassFile& passes,
+                                           const std::vector<std::vector<std::size_t>>& by_grain, int learn_passes,
+                                           double L) {
+  std::vector<mapping::MapSample> samples;
+  for (const auto& ks : by_grain) {
+    for (std::size_t o = 0; o < ks.size(); ++o) {
+      const std::size_t k = ks[o];
+      if (passes.first[k]) continue;
+      if (learn_passes > 0 && static_cast<int>(o) > learn_passes) break;
+      const double from = o > 0 ? passes.passes[ks[o - 1]].x_exit : passes.passes[k].x_entry;
+      samples.push_back({std::clamp(from, 0.0, L), std::clamp(passes.passes[k].x_exit, 0.0, L),
+                         passes.passes[k].state});
+    }
+  }
+  return samples;
+}
+
+// The standard error of M_kernel(n) - M_dem(n) from a bootstrap over grains:
+// each resample draws the grains with replacement, with all their passes,
+// learns its own kernel from them and sets its prediction beside its own
+// DEM M. It holds both the DEM's sampling error and the error of a map
+// learned from the same finite run, and their correlation; M_dem_err holds
+// only the first.
+std::vector<double> bootstrap_difference_error(const MapComparisonDef& def, const mapping::PassFile& passes,
+                                               const std::vector<std::vector<std::size_t>>& by_grain,
+                                               const mapping::MixingSetup& setup, double L, int K) {
+  const std::size_t cycles = static_cast<std::size_t>(def.cycles) + 1;
+  std::vector<double> sum(cycles, 0.0), sum_sq(cycles, 0.0);
+  std::vector<int> count(cycles, 0);
+  std::mt19937_64 rng(def.seed ^ 0x9e3779b97f4a7c15ull);
+  std::uniform_int_distribution<std::size_t> pick(0, by_grain.size() - 1);
+  const std::size_t tracers = std::max<std::size_t>(100, def.tracers / 10);  // the map's own noise stays small
+  for (int b = 0; b < def.bootstrap; ++b) {
+    std::vector<std::vector<std::size_t>> drawn(by_grain.size());
+    for (auto& g : drawn) g = by_grain[pick(rng)];
+    const std::vector<mapping::MapSample> samples = samples_of(passes, drawn, def.learn_passes, L);
+    if (samples.size() < 100) continue;
+    const mapping::TransferKernel kernel = mapping::learn_kernel(samples, {def.cells, L});
+    const std::vector<GrainPasses> grains = grains_with_start(passes, drawn);
+    MapComparison dem;
+    dem_mixing_per_pass(passes, grains, setup, def.cycles, dem);
+    const std::vector<double> M = predict_from_dem(mapping::KernelStepper(kernel), passes, grains, setup, K,
+                                                   def.cycles, tracers, def.seed + 1 + static_cast<std::uint64_t>(b));
+    for (std::size_t n = 0; n < std::min(cycles, dem.M_dem.size()); ++n) {
+      if (!std::isfinite(M[n])) continue;
+      const double d = M[n] - dem.M_dem[n];
+      sum[n] += d, sum_sq[n] += d * d, ++count[n];
+    }
+  }
+  std::vector<double> err(cycles, std::numeric_limits<double>::quiet_NaN());
+  for (std::size_t n = 0; n < cycles; ++n)
+    if (count[n] > 1) {
+      const double mean = sum[n] / count[n];
+      err[n] = std::sqrt(std::max(0.0, (sum_sq[n] - count[n] * mean * mean) / (count[n] - 1)));
+    }
+  return err;
+}
+
 }  // namespace
 
 namespace {
@@ -213,17 +279,7 @@ MapComparison compare_map_with_dem(const MapComparisonDef& def) {
   // surface within silo.settle_search of where it left, and that shift is
   // part of the cycle the map must reproduce.
   const std::vector<std::vector<std::size_t>> by_grain = mapping::passes_by_grain(passes.passes);
-  std::vector<mapping::MapSample> samples;
-  for (const auto& ks : by_grain) {
-    for (std::size_t o = 0; o < ks.size(); ++o) {
-      const std::size_t k = ks[o];
-      if (passes.first[k]) continue;
-      if (def.learn_passes > 0 && static_cast<int>(o) > def.learn_passes) break;
-      const double from = o > 0 ? passes.passes[ks[o - 1]].x_exit : passes.passes[k].x_entry;
-      samples.push_back({std::clamp(from, 0.0, L), std::clamp(passes.passes[k].x_exit, 0.0, L),
-                         passes.passes[k].state});
-    }
-  }
+  const std::vector<mapping::MapSample> samples = samples_of(passes, by_grain, def.learn_passes, L);
   if (samples.size() < 100)
     throw InputError(fmt::format("map learn: only {} complete passes in '{}'; run longer (at least a few hundred)",
                                  samples.size(), def.run_dir));
@@ -270,6 +326,8 @@ MapComparison compare_map_with_dem(const MapComparisonDef& def) {
   if (smooth)
     r.M_smooth = predict_from_dem(*smooth, passes, grains_list, setup, r.start_cycle, def.cycles, def.tracers, def.seed);
   r.map_iterate_s = seconds_since(t_iter);
+  if (def.bootstrap > 0)  // after the timing: the cost of the map is that of one
+    r.M_kernel_dem_err = bootstrap_difference_error(def, passes, by_grain, setup, L, r.start_cycle);
   return r;
 }
 

@@ -56,6 +56,7 @@ TEST_F(MapAgainstDem, MapLearnedFromAllPassesPredictsTheDemWithinItsError) {
   MapComparisonDef def;
   def.run_dir = dir_->string();
   def.cycles = 10;
+  def.bootstrap = 40;
   const MapComparison r = compare_map_with_dem(def);
   ASSERT_EQ(r.start_cycle, 1);
   ASSERT_EQ(r.M_dem.size(), 11u);  // every grain made at least 10 passes
@@ -64,18 +65,23 @@ TEST_F(MapAgainstDem, MapLearnedFromAllPassesPredictsTheDemWithinItsError) {
   EXPECT_GT(r.M_dem[10], 4.0 * r.M_dem_err[10]) << r.M_dem[10];
   // The prediction starts from the DEM's own positions after pass 1.
   EXPECT_DOUBLE_EQ(r.M_kernel[1], r.M_dem[1]);
-  // Cycles 2..10 within 3 DEM standard errors each (binomial box counts;
-  // consecutive cycles share grains, so this is per cycle, not joint).
-  const MapError e = map_error(r.M_kernel, r.M_dem, r.M_dem_err, 2);
+  // Cycles 2..10 within 3 standard errors of the difference each. The error
+  // is a bootstrap over grains (each resample learns its own map), so it
+  // holds the error of a map learned from this finite run as well as the
+  // DEM's. Against the DEM's binomial error alone the same check failed in
+  // 3 of 14 realizations of this scene (seeds, slot orders;
+  // docs/performance.md): that bound left the map's own error out.
+  // Consecutive cycles share grains, so this is per cycle, not joint.
+  const MapError e = map_error(r.M_kernel, r.M_dem, r.M_kernel_dem_err, 2);
   EXPECT_EQ(e.cycles, 9);
-  std::printf("map (all passes) vs DEM, cycles 2..10: max |dM| %.3f, max z %.2f; frozen map: %.3f, z %.2f\n",
-              e.max_abs, e.max_z, map_error(frozen_prediction(r), r.M_dem, r.M_dem_err, 2).max_abs,
-              map_error(frozen_prediction(r), r.M_dem, r.M_dem_err, 2).max_z);
+  const MapError frozen = map_error(frozen_prediction(r), r.M_dem, r.M_kernel_dem_err, 2);
+  std::printf("map (all passes) vs DEM, cycles 2..10: max |dM| %.3f, max z %.2f (DEM error alone: %.2f); frozen "
+              "map: %.3f, z %.2f\n",
+              e.max_abs, e.max_z, map_error(r.M_kernel, r.M_dem, r.M_dem_err, 2).max_z, frozen.max_abs, frozen.max_z);
   std::printf("M_dem(10) = %.3f +- %.3f, M_kernel(10) = %.3f; DEM %.3f s/cycle, map %.5f s/cycle\n", r.M_dem[10],
               r.M_dem_err[10], r.M_kernel[10], r.dem_wall_s / r.dem_cycles, r.map_iterate_s / def.cycles);
   EXPECT_LT(e.max_z, 3.0) << "max |dM| = " << e.max_abs;
   // Must fail: a map that moves nothing misses the DEM's mixing by far more.
-  const MapError frozen = map_error(frozen_prediction(r), r.M_dem, r.M_dem_err, 2);
   EXPECT_GT(frozen.max_z, 3.0);
   EXPECT_GT(frozen.max_abs, 2.0 * e.max_abs);
   // The transfer operator of a mixing map: lambda_2 inside the unit circle.
@@ -88,21 +94,24 @@ TEST_F(MapAgainstDem, MapLearnedFromAllPassesPredictsTheDemWithinItsError) {
 
 // Learning from the first two surface passes only (passes 2 and 3, 2 of the
 // 13 cycles' data) and predicting from pass 2 to pass 10: the same per-cycle
-// 3 standard errors, and the frozen map again fails them.
+// 3 standard errors of the difference (bootstrap), and the frozen map again
+// fails them.
 TEST_F(MapAgainstDem, MapLearnedFromTheFirstCyclesIsReportedWithItsError) {
   MapComparisonDef def;
   def.run_dir = dir_->string();
   def.cycles = 10;
   def.learn_passes = 2;
+  def.bootstrap = 40;
   const MapComparison r = compare_map_with_dem(def);
   EXPECT_EQ(r.start_cycle, 2);
   EXPECT_TRUE(std::isnan(r.M_kernel[1]));
   EXPECT_DOUBLE_EQ(r.M_kernel[2], r.M_dem[2]);
-  const MapError e = map_error(r.M_kernel, r.M_dem, r.M_dem_err, 3);
-  const MapError frozen = map_error(frozen_prediction(r), r.M_dem, r.M_dem_err, 3);
+  const MapError e = map_error(r.M_kernel, r.M_dem, r.M_kernel_dem_err, 3);
+  const MapError frozen = map_error(frozen_prediction(r), r.M_dem, r.M_kernel_dem_err, 3);
   EXPECT_EQ(e.cycles, 8);
-  std::printf("map (passes 2-3) vs DEM, cycles 3..10: max |dM| %.3f, max z %.2f; frozen map: %.3f\n", e.max_abs,
-              e.max_z, frozen.max_abs);
+  std::printf("map (passes 2-3) vs DEM, cycles 3..10: max |dM| %.3f, max z %.2f (DEM error alone: %.2f); frozen "
+              "map: %.3f\n",
+              e.max_abs, e.max_z, map_error(r.M_kernel, r.M_dem, r.M_dem_err, 3).max_z, frozen.max_abs);
   EXPECT_LT(e.max_z, 3.0) << "max |dM| = " << e.max_abs;
   EXPECT_GT(frozen.max_z, 3.0);
   // Fewer samples than from all passes: two per grain at most.

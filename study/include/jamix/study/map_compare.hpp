@@ -24,9 +24,11 @@ struct MapComparisonDef {
   std::size_t tracers = 200000;  ///< [-] tracers per map form (the DEM's grains after pass K, repeated)
   std::uint64_t seed = 1;        ///< [-] tracer placement and steps
   int start_cycle = 0;           ///< [-] predict from the DEM's state after this pass; 0 = max(1, learn_passes) (jamix map learn: its first predicted cycle is then one it learned from)
+  int bootstrap = 0;             ///< [-] B > 0: resamples of the grains for M_kernel_dem_err (not with kernel_only)
   bool kernel_only = false;      ///< only the kernel and its prediction (no smooth map, spectrum, refinement, exponents): the fidelity ladder's map level
 
-  /// Throws InputError naming the field: cells in [4, 2000], cycles in [1, 100000], learn_passes >= 0, tracers >= 100.
+  /// Throws InputError naming the field: cells in [4, 2000], cycles in [1, 100000], learn_passes >= 0, tracers >= 100,
+  /// bootstrap 0 or in [2, 10000].
   void validate() const;
 };
 
@@ -54,6 +56,11 @@ struct MapComparison {
   /// entries before K are NaN.
   int start_cycle = 1;
   std::vector<double> M_kernel;  ///< [-] with the kernel
+  /// [-] With bootstrap = B: the standard error of M_kernel(n) - M_dem(n)
+  /// from B resamples of the grains (each learns its own kernel), so it
+  /// holds the error of the map learned from this finite run as well as the
+  /// DEM's; NaN where fewer than 2 resamples reach cycle n. Empty without.
+  std::vector<double> M_kernel_dem_err;
   std::vector<double> M_smooth;  ///< [-] with the smooth map F plus its Gaussian spread (empty when it could not be fitted)
   std::vector<std::string> warnings;
 

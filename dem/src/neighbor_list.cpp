@@ -1,9 +1,6 @@
 #include "jamix/dem/neighbor_list.hpp"
 
 #include <fmt/format.h>
-#ifdef _OPENMP
-#include <omp.h>
-#endif
 
 #include <algorithm>
 #include <cmath>
@@ -11,18 +8,9 @@
 #include <tuple>
 
 #include "jamix/dem/errors.hpp"
+#include "this_thread.hpp"
 
 namespace jamix::dem {
-namespace {
-/// This thread's number inside a parallel region (0 outside one, or without OpenMP).
-int this_thread() {
-#ifdef _OPENMP
-  return omp_get_thread_num();
-#else
-  return 0;
-#endif
-}
-}  // namespace
 
 void NeighborListDef::validate() const {
   if (!(skin > 0.0) || !std::isfinite(skin))

@@ -1,9 +1,6 @@
 #include "jamix/dem/world.hpp"
 
 #include <fmt/format.h>
-#ifdef _OPENMP
-#include <omp.h>
-#endif
 
 #include <algorithm>
 #include <chrono>
@@ -11,6 +8,7 @@
 #include <numeric>
 
 #include "jamix/dem/errors.hpp"
+#include "this_thread.hpp"
 #include "jamix/dem/time_step.hpp"
 
 namespace jamix::dem {
@@ -384,11 +382,7 @@ void World::stage_forces_and_kick(bool update_history, StepEnd step_end) {
   const GrainUpdate update(*this);
 #pragma omp parallel num_threads(nt)
   {
-#ifdef _OPENMP
-    const int id = omp_get_thread_num();
-#else
-    const int id = 0;
-#endif
+    const int id = this_thread();
     const std::size_t begin = bounds[id], end = bounds[id + 1];
     if (!cleared) {
       std::fill(f + begin, f + end, Vec3::Zero());
@@ -563,12 +557,22 @@ void World::contact_rows(std::size_t row_begin, std::size_t row_end, std::size_t
     for (int b = 0; b < lanes; ++b) batch.meff[b] = 1.0 / batch.meff[b];
     batch.size = lanes;
     hooke_history_batch(law_, batch, dt, update_history);
+    // The torques R a as their own rounded products, in a loop apart from the
+    // sums, so the compiler cannot fuse one into a multiply-add in one path
+    // and not in another: a deferred or spilled term must round exactly as
+    // a direct one.
+    alignas(64) double tix[ContactBatch::kCapacity], tiy[ContactBatch::kCapacity], tiz[ContactBatch::kCapacity];
+    alignas(64) double tjx[ContactBatch::kCapacity], tjy[ContactBatch::kCapacity], tjz[ContactBatch::kCapacity];
+#pragma omp simd
+    for (int b = 0; b < lanes; ++b) {
+      tix[b] = batch.ri[b] * batch.ax[b], tiy[b] = batch.ri[b] * batch.ay[b], tiz[b] = batch.ri[b] * batch.az[b];
+      tjx[b] = batch.rj[b] * batch.ax[b], tjy[b] = batch.rj[b] * batch.ay[b], tjz[b] = batch.rj[b] * batch.az[b];
+    }
     for (int b = 0; b < lanes; ++b) {
       const std::uint32_t i = lane_i[b], j = lane_j[b];
       shear[lane_k[b]] = Vec3(batch.sx[b], batch.sy[b], batch.sz[b]);
       const Vec3 force(batch.fx[b], batch.fy[b], batch.fz[b]);
-      const Vec3 arm(batch.ax[b], batch.ay[b], batch.az[b]);
-      const Vec3 torque_i = batch.ri[b] * arm, torque_j = batch.rj[b] * arm;
+      const Vec3 torque_i(tix[b], tiy[b], tiz[b]), torque_j(tjx[b], tjy[b], tjz[b]);
       if (sinks.shared != nullptr && sinks.shared[i]) {
         sinks.deferred->push_back({i, -force, torque_i});  // f -= -F is f += F exactly
       } else {

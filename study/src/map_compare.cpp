@@ -272,12 +272,6 @@ MapComparison compare_map_with_dem(const MapComparisonDef& def) {
   if (grains > 0) r.dem_cycles = static_cast<double>(passes.passes.size()) / grains;
 
   const auto t_learn = std::chrono::steady_clock::now();
-  // One sample per complete pass that began at the free surface (a first
-  // pass began inside the fill and is not a cycle of the map); with
-  // learn_passes = K only each grain's passes 2..K+1 (the first cycles).
-  // A sample maps the previous exit to this exit: the grain settles on the
-  // surface within silo.settle_search of where it left, and that shift is
-  // part of the cycle the map must reproduce.
   const std::vector<std::vector<std::size_t>> by_grain = mapping::passes_by_grain(passes.passes);
   const std::vector<mapping::MapSample> samples = samples_of(passes, by_grain, def.learn_passes, L);
   if (samples.size() < 100)
@@ -298,6 +292,8 @@ MapComparison compare_map_with_dem(const MapComparisonDef& def) {
     r.M_kernel = predict_from_dem(mapping::KernelStepper(r.kernel), passes, grains_list, setup, r.start_cycle,
                                   def.cycles, def.tracers, def.seed);
     r.map_iterate_s = seconds_since(t_iter);
+    if (def.bootstrap > 0)
+      r.M_kernel_dem_err = bootstrap_difference_error(def, passes, by_grain, setup, L, r.start_cycle);
     return r;
   }
   r.spectrum = mapping::transfer_spectrum(r.kernel);

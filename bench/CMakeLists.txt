@@ -11,6 +11,6 @@ endforeach()
 if(JAMIX_BUILD_TESTS)
   add_test(NAME BenchSilo.StateCacheRepeatsTheWarmedUpRun
            COMMAND sh ${CMAKE_CURRENT_SOURCE_DIR}/smoke_state_cache.sh $<TARGET_FILE:bench_silo>
-                   ${PROJECT_SOURCE_DIR}/scenes/tiny_multipass.toml ${CMAKE_BINARY_DIR}/bench-smoke)
-  set_tests_properties(BenchSilo.StateCacheRepeatsTheWarmedUpRun PROPERTIES LABELS bench TIMEOUT 120)
+                   ${PROJECT_SOURCE_DIR}/scenes/tiny_multipass.toml ${CMAKE_BINARY_DIR}/tests/scratch/bench-smoke)
+  set_tests_properties(BenchSilo.StateCacheRepeatsTheWarmedUpRun PROPERTIES LABELS bench TIMEOUT 120 FIXTURES_REQUIRED scratch)
 endif()

@@ -260,7 +260,13 @@ void Silo::close_orifice(int k) {
     throw InputError(fmt::format("valve: orifice {} does not exist (the silo has {})", k, build_.geometry.orifices));
   if (closed_[k - 1]) return;
   const double xc = build_.geometry.orifice_center(k);
-  const double half = 0.5 * (run_.valve.width > 0.0 ? run_.valve.width : build_.geometry.orifice_width);
+  // By default the region spans the clear gap plus one largest grain: a grain
+  // centred up to a largest radius beyond the gap's edge overhangs the throat,
+  // and left unfrozen it slides in beside the frozen block (with the region
+  // only as wide as the gap, one did, 2.9 tau after closing: tests/study/
+  // test_extremes.cpp). The paper's 3 d region over its 3 d orifice.
+  const double half = 0.5 * (run_.valve.width > 0.0 ? run_.valve.width
+                                                    : build_.geometry.orifice_width + build_.largest_diameter());
   const ParticleState& s = world_.state();
   std::vector<std::int64_t>& ids = valve_grains_[k - 1];
   ids.clear();
@@ -272,8 +278,12 @@ void Silo::close_orifice(int k) {
       ids.push_back(world_.info().id[i]);
     }
   }
+  std::vector<std::int64_t> below;
+  for (std::uint32_t i = 0; i < s.size(); ++i)
+    if (!world_.info().wall[i] && !s.is_frozen(i) && s.position[i][2] <= 0.0 && orifice_at(s.position[i][0]) == k)
+      below.push_back(world_.info().id[i]);
   closed_[k - 1] = 1;
-  const ValveEvent e{world_.time(), k, false, static_cast<int>(ids.size())};
+  const ValveEvent e{world_.time(), k, false, static_cast<int>(ids.size()), std::move(below)};
   for (SiloObserver* o : observers_) o->on_valve(e);
 }
 
@@ -291,7 +301,7 @@ void Silo::open_orifice(int k) {
     }
   valve_grains_[k - 1].clear();
   closed_[k - 1] = 0;
-  const ValveEvent e{world_.time(), k, true, released};
+  const ValveEvent e{world_.time(), k, true, released, {}};
   for (SiloObserver* o : observers_) o->on_valve(e);
 }
 

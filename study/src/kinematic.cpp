@@ -336,7 +336,7 @@ void KinematicRun::set_valve(int k, bool open) {
   // A closed orifice has no jam: it reopens flowing, as jamstats counts a reopened orifice (valve_open starts
   // an avalanche), and a jam it had does not carry over the closure.
   if (!open) chain_flowing_[k - 1] = true;
-  recorder_->on_valve({t_, k, open, 0});
+  recorder_->on_valve({t_, k, open, 0, {}});
   update_fluxes();
 }
 

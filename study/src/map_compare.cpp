@@ -330,14 +330,18 @@ MapComparison compare_map_with_dem(const MapComparisonDef& def) {
 MapError map_error(const std::vector<double>& M_map, const std::vector<double>& M_dem,
                    const std::vector<double>& M_dem_err, int first) {
   MapError e;
+  double z2 = 0.0;
   const std::size_t n = std::min({M_map.size(), M_dem.size(), M_dem_err.size()});
   for (std::size_t k = static_cast<std::size_t>(std::max(first, 0)); k < n; ++k) {
     if (!std::isfinite(M_map[k])) continue;
     const double d = std::abs(M_map[k] - M_dem[k]);
+    const double z = M_dem_err[k] > 0 ? d / M_dem_err[k] : std::numeric_limits<double>::infinity();
     e.max_abs = std::max(e.max_abs, d);
-    e.max_z = std::max(e.max_z, M_dem_err[k] > 0 ? d / M_dem_err[k] : std::numeric_limits<double>::infinity());
+    e.max_z = std::max(e.max_z, z);
+    z2 += z * z;
     ++e.cycles;
   }
+  if (e.cycles > 0) e.rms_z = std::sqrt(z2 / e.cycles);
   return e;
 }
 

@@ -31,12 +31,15 @@ class Recorder : public dem::SiloObserver {
   Recorder(int orifices, bool multipass, const arches::JamDetectorDef& jam)
       : exit_times(orifices), open_since(orifices, -1.0), monitor(orifices, jam, 0.0), multipass_(multipass) {}
 
-  /// Writes what the monitor has found since the last call; `grains` is added
-  /// to valve events (how many grains the valve froze or released).
-  void write_events(int valve_grains = -1) {
+  /// Writes what the monitor has found since the last call; a valve event
+  /// gets `grains` (how many the valve froze or released) and, on closing,
+  /// `below` (the ids still under the frozen region, free to leave).
+  void write_events(const dem::ValveEvent* valve = nullptr) {
     for (arches::Event& ev : monitor.take_events()) {
-      if (valve_grains >= 0 && (ev.kind == arches::EventKind::ValveOpen || ev.kind == arches::EventKind::ValveClose))
-        ev.extra["grains"] = valve_grains;
+      if (valve && (ev.kind == arches::EventKind::ValveOpen || ev.kind == arches::EventKind::ValveClose)) {
+        ev.extra["grains"] = valve->grains;
+        if (!valve->open) ev.extra["below"] = valve->below;
+      }
       if (ev.kind == arches::EventKind::Jam) ++jams;
       std::ostringstream line;
       arches::write_event_line(line, ev);
@@ -61,7 +64,7 @@ class Recorder : public dem::SiloObserver {
   }
   void on_valve(const dem::ValveEvent& e) override {
     monitor.on_valve(e.t, e.orifice, e.open);
-    write_events(e.grains);
+    write_events(&e);
     if (!e.open) {
       open_since[e.orifice - 1] = e.t;
     } else if (open_since[e.orifice - 1] >= 0.0) {

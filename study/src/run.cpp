@@ -18,6 +18,7 @@
 #include "jamix/arches/events.hpp"
 #include "jamix/arches/jam_monitor.hpp"
 #include "jamix/dem/checkpoint.hpp"
+#include "jamix/dem/engine_build.hpp"
 #include "jamix/dem/errors.hpp"
 #include "jamix/dem/silo.hpp"
 #include "jamix/study/flow.hpp"
@@ -51,6 +52,7 @@ class Runner {
  private:
   dem::WorldDef world_def() const;
   void build_fresh();
+  std::string fill_cache_file() const;
   bool load_fill_from_cache();
   void fill_phase();
   void begin_discharge();
@@ -122,11 +124,25 @@ void Runner::build_fresh() {
                       layout_.mobile_grains, layout_.wall_grains, scene_.contact.kn, scene_.time_step());
 }
 
+std::string Runner::fill_cache_file() const {
+  // Keyed by the scene's fill and by the engine build: another build may
+  // settle another packing (another realization), so it never reuses this one.
+  return (fs::path(config_.fill_cache) / fmt::format("fill-{}-{}.jck", scene_.fill_hash(), dem::engine_build()))
+      .string();
+}
+
 bool Runner::load_fill_from_cache() {
   if (config_.fill_cache.empty()) return false;
-  const std::string file = (fs::path(config_.fill_cache) / ("fill-" + scene_.fill_hash() + ".jck")).string();
+  const std::string file = fill_cache_file();
   if (!fs::exists(file)) return false;
   const dem::Checkpoint c = dem::Checkpoint::read(file);
+  {
+    const auto meta = nlohmann::json::parse(std::string(c.at("meta").begin(), c.at("meta").end()));
+    if (meta.value("hash", "") != scene_.fill_hash() || meta.value("engine_build", "") != dem::engine_build()) {
+      log_ << fmt::format("jamix: ignoring the saved fill {}: made by another scene or engine build\n", file);
+      return false;
+    }
+  }
   dem::restore_world(silo_->mutable_world(), c.at("world"));
   dem::ByteReader layout(c.at("layout"), "layout");
   layout_.plug_ids = layout.get_vector<std::int64_t>();
@@ -174,11 +190,12 @@ void Runner::fill_phase() {
   c.sections["layout"] = layout.bytes();
   const nlohmann::json meta = {{"settled", fill_result_.settled}, {"time", fill_result_.time},
                                {"steps", fill_result_.steps}, {"ke_per_grain", fill_result_.ke_per_grain},
-                               {"surface_height", fill_result_.surface_height}, {"hash", scene_.fill_hash()}};
+                               {"surface_height", fill_result_.surface_height}, {"hash", scene_.fill_hash()},
+                               {"engine_build", dem::engine_build()}};
   set_checkpoint_meta(c, meta);
   if (!config_.fill_cache.empty()) {
     fs::create_directories(config_.fill_cache);
-    c.write_atomic((fs::path(config_.fill_cache) / ("fill-" + scene_.fill_hash() + ".jck")).string());
+    c.write_atomic(fill_cache_file());
   }
 }
 
@@ -379,6 +396,7 @@ void Runner::finish() {
   const nlohmann::json flow = flow_summary(recorder_->exit_times, t_end);
   nlohmann::json summary = {
       {"jamix_version", "0.1.0"},
+      {"engine_build", dem::engine_build()},
       {"scene", scene_.to_json()},
       {"grains", world.mobile_count()},
       {"wall_grains", world.size() - world.mobile_count()},

@@ -12,6 +12,7 @@
 #include "jamix/arches/jamstats.hpp"
 #include "jamix/arches/statistics.hpp"
 #include "jamix/dem/errors.hpp"
+#include "scratch.hpp"
 
 namespace jamix::arches {
 namespace {
@@ -276,10 +277,7 @@ TEST(JamStats, MarkovRatesRecoveredFromSimulatedAlternation) {
 
 struct TempDir {
   fs::path path;
-  explicit TempDir(const std::string& name) : path(fs::temp_directory_path() / ("jamix_arches_test_" + name)) {
-    fs::remove_all(path);
-    fs::create_directories(path);
-  }
+  explicit TempDir(const std::string& name) : path(jamix::test::scratch_dir("arches_" + name)) {}
   ~TempDir() { fs::remove_all(path); }
 };
 

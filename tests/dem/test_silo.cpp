@@ -8,6 +8,7 @@
 
 #include "jamix/dem/errors.hpp"
 #include "jamix/dem/silo.hpp"
+#include "scratch.hpp"
 
 namespace {
 
@@ -27,7 +28,9 @@ SiloBuildDef small_build() {
   return b;
 }
 
-Silo settled_silo(FeedMode feed, std::uint64_t seed = 5, double settle_search = SiloRunDef{}.settle_search) {
+// A chaotic run: every test on it must pass for any seed (JAMIX_TEST_SEED).
+Silo settled_silo(FeedMode feed, std::uint64_t seed = jamix::test::chaotic_seed(5),
+                  double settle_search = SiloRunDef{}.settle_search) {
   const SiloBuildDef b = small_build();
   WorldDef wd = silo_world_def(b, initial_column_height(b));
   wd.contact.kn = 2e4;
@@ -186,8 +189,10 @@ TEST(Silo, ValveFreezesItsRegionAndStopsTheFlow) {
   std::vector<std::int64_t> frozen;
   for (std::size_t i = 0; i < s.size(); ++i) {
     if (silo.world().info().wall[i]) continue;
-    const bool in_region = std::fabs(s.position[i][0] - g.orifice_center(2)) < 0.5 * g.orifice_width &&
-                           s.position[i][2] > 0.0 && s.position[i][2] < 5.0;
+    // The default region: the clear gap plus one largest grain (ValveDef::width).
+    const double half = 0.5 * (g.orifice_width + small_build().largest_diameter());
+    const bool in_region = std::fabs(s.position[i][0] - g.orifice_center(2)) < half && s.position[i][2] > 0.0 &&
+                           s.position[i][2] < 5.0;
     EXPECT_EQ(s.is_frozen(i), in_region) << "grain " << silo.world().info().id[i];
     if (in_region) frozen.push_back(silo.world().info().id[i]);
   }
@@ -197,11 +202,11 @@ TEST(Silo, ValveFreezesItsRegionAndStopsTheFlow) {
   for (auto id : frozen) held[id] = s.position[silo.world().slot_of(id)];
   const double t_close = silo.world().time();
   silo.run(10000);
-  for (const auto& e : log.efflux) {
-    if (e.orifice == 2) {
-      EXPECT_LT(e.t, t_close + 1.0) << "orifice 2 let a grain through long after closing";
-    }
-  }
+  // Only the grains already in the throat when it closed (the event lists them) may leave.
+  const std::set<std::int64_t> below(log.valves[0].below.begin(), log.valves[0].below.end());
+  for (const auto& e : log.efflux)
+    if (e.orifice == 2 && e.t > t_close)
+      EXPECT_TRUE(below.count(e.id)) << "grain " << e.id << " left through the closed orifice 2 at t = " << e.t;
   for (auto& [id, x] : held) EXPECT_EQ(silo.world().state().position[silo.world().slot_of(id)], x);
   silo.open_orifice(2);
   EXPECT_EQ(log.valves.back().grains, static_cast<int>(frozen.size()));

@@ -9,12 +9,15 @@
 
 #include "jamix/dem/errors.hpp"
 #include "jamix/mapping/command.hpp"
+#include "scratch.hpp"
 
 using namespace jamix::mapping;
 
 namespace {
 std::string temp_file(const std::string& name, const std::string& text) {
-  const auto path = std::filesystem::temp_directory_path() / ("jamix_mapping_" + name);
+  const auto dir = jamix::test::scratch_root() / "mapping";
+  std::filesystem::create_directories(dir);
+  const auto path = dir / name;
   std::ofstream(path) << text;
   return path.string();
 }

@@ -4,7 +4,14 @@
 // switching period T near 0 switches once per sample and ends after
 // switches x T of drop; a T far above the paper's 38.4 d never switches
 // within the run, and the closed orifice lets nothing out.
+//
+// These runs are chaotic: another build, CPU or seed (JAMIX_TEST_SEED) steps
+// another realization. So they assert what must hold in any realization
+// (every orifice jammed and the run ended for it; only grains already under
+// a closed valve leave through it), never what one realization did.
 #include <gtest/gtest.h>
+
+#include <set>
 
 #include <filesystem>
 #include <fstream>
@@ -14,6 +21,7 @@
 #include "jamix/arches/events.hpp"
 #include "jamix/study/run.hpp"
 #include "jamix/study/scene.hpp"
+#include "scratch.hpp"
 
 namespace {
 
@@ -42,18 +50,23 @@ mixing = false
 struct Result {
   nlohmann::json summary;
   std::vector<jamix::arches::Event> events;
-  std::vector<std::pair<double, int>> exits;  // t, orifice
+  struct Exit {
+    double t;
+    long id;
+    int orifice;
+  };
+  std::vector<Exit> exits;
 };
 
-Result run(const std::string& name, const std::vector<std::string>& set) {
-  const fs::path dir = fs::temp_directory_path() / ("jamix_extreme_" + name);
-  fs::remove_all(dir);
+Result run(const std::string& name, std::vector<std::string> set) {
+  const fs::path dir = jamix::test::scratch_dir("extreme_" + name);
   RunConfig c;
   c.out = dir.string();
   c.quiet = true;
-  c.fill_cache = (fs::temp_directory_path() / "jamix_extreme_fills").string();
+  c.fill_cache = jamix::test::fill_cache_dir();  // this test run's own: the fills are shared by its tests only
+  set.insert(set.begin(), "seed=" + std::to_string(jamix::test::chaotic_seed(2)));
   std::ostringstream log;
-  EXPECT_EQ(run_scene(parse_scene(kSilo, "extreme.toml", set), c, log), 0);
+  EXPECT_EQ(run_scene(parse_scene(kSilo, "extreme.toml", set), c, log), 0) << log.str();
   Result r;
   std::ifstream in(dir / "summary.json");
   in >> r.summary;
@@ -65,9 +78,15 @@ Result run(const std::string& name, const std::vector<std::string>& set) {
     double t;
     long id;
     int k;
-    if (std::sscanf(line.c_str(), "%lf,%ld,%d", &t, &id, &k) == 3) r.exits.emplace_back(t, k);
+    if (std::sscanf(line.c_str(), "%lf,%ld,%d", &t, &id, &k) == 3) r.exits.push_back({t, id, k});
   }
   return r;
+}
+
+int count(const Result& r, jamix::arches::EventKind kind, int orifice = 0) {
+  int n = 0;
+  for (const auto& e : r.events) n += e.kind == kind && (orifice == 0 || e.orifice == orifice);
+  return n;
 }
 
 TEST(Extremes, SmallestOrificeJamsAndTheRunEndsWithAReport) {
@@ -75,11 +94,19 @@ TEST(Extremes, SmallestOrificeJamsAndTheRunEndsWithAReport) {
   const Result r = run("small", {"silo.orifice_width=1.2", "integration.duration=200", "silo.edge=3.0"});
   const std::string why = r.summary["ended_because"];
   EXPECT_NE(why.find("every orifice jammed"), std::string::npos) << why;
-  EXPECT_LT(r.summary["t_end"].get<double>(), 60.0);  // long before the planned 200 tau
-  int jams = 0;
-  for (const auto& e : r.events) jams += e.kind == jamix::arches::EventKind::Jam;
-  EXPECT_EQ(jams, 3);
-  EXPECT_LT(r.exits.size(), 60u);  // a handful of grains, not a flow
+  EXPECT_LT(r.summary["t_end"].get<double>(), 200.0);  // it ended for that reason, not at the planned end
+  // Every orifice jammed, and each is jammed at the end: one jam more than unjams. How many
+  // times each jammed first is the realization's; the count is not asserted.
+  for (int k = 1; k <= 3; ++k) {
+    EXPECT_GE(count(r, jamix::arches::EventKind::Jam, k), 1) << "orifice " << k;
+    EXPECT_EQ(count(r, jamix::arches::EventKind::Jam, k), count(r, jamix::arches::EventKind::Unjam, k) + 1)
+        << "orifice " << k;
+  }
+  // A 1.2 d slot passes grains only one at a time between arches: a handful per orifice and
+  // jam, not a flow. The bound is generous (the widest realizations seen let ~10 through
+  // each jam); a flow through a 1.2 d slot would pass hundreds.
+  const auto jams = static_cast<std::size_t>(count(r, jamix::arches::EventKind::Jam));
+  EXPECT_LT(r.exits.size(), 40 * jams);
 }
 
 TEST(Extremes, LargestOrificeFlowsAndKeepsEveryGrain) {
@@ -98,12 +125,6 @@ TEST(Extremes, LargestOrificeFlowsAndKeepsEveryGrain) {
   EXPECT_GT(wide.exits.size(), 200u);
 }
 
-int count(const Result& r, jamix::arches::EventKind kind, int orifice = 0) {
-  int n = 0;
-  for (const auto& e : r.events) n += e.kind == kind && (orifice == 0 || e.orifice == orifice);
-  return n;
-}
-
 TEST(Extremes, ControlledRunWhoseOpenOrificesJamEnds) {
   // The controlled protocol switches on drop: with orifice 1 closed (period 0) and 2, 3 jammed nothing
   // flows, the drop stops, and the valve would never move. The run must end with that reason
@@ -114,10 +135,12 @@ TEST(Extremes, ControlledRunWhoseOpenOrificesJamEnds) {
   // (The 200 tau cap keeps a regression from hanging the test: it would end at the cap instead.)
   const std::string why = r.summary["ended_because"];
   EXPECT_NE(why.find("every open orifice jammed"), std::string::npos) << why;
-  EXPECT_LT(r.summary["t_end"].get<double>(), 60.0);
+  EXPECT_LT(r.summary["t_end"].get<double>(), 200.0);
   EXPECT_LT(r.summary["drop"].get<double>(), 5.0);  // not one period of drop
   EXPECT_EQ(count(r, jamix::arches::EventKind::Jam, 1), 0);  // the closed one is closed, not jammed
-  EXPECT_EQ(count(r, jamix::arches::EventKind::Jam), 2);
+  for (int k : {2, 3})  // each open one jammed and is jammed at the end (how often: the realization's)
+    EXPECT_EQ(count(r, jamix::arches::EventKind::Jam, k), count(r, jamix::arches::EventKind::Unjam, k) + 1)
+        << "orifice " << k;
 }
 
 TEST(Extremes, TNearZeroSwitchesOncePerSampleAndEndsAfterSwitchesTimesT) {
@@ -146,14 +169,24 @@ TEST(Extremes, TFarAboveThePapersNeverSwitchesAndTheClosedOrificeIsShut) {
   EXPECT_EQ(count(r, jamix::arches::EventKind::ValveClose, 1), 1);
   EXPECT_EQ(count(r, jamix::arches::EventKind::ValveOpen), 0);
   EXPECT_GE(r.summary["drop"].get<double>(), 1.5);
-  // Nothing leaves through the closed orifice once the grains already below the valve are out (1 tau).
-  int late = 0, other = 0;
-  for (const auto& [t, k] : r.exits) {
-    if (k == 1 && t > 1.0) ++late;
-    if (k != 1) ++other;
+  // Through the closed orifice leave only the grains that were already below the floor top in
+  // its throat when the valve closed (the event lists them): nothing passes the frozen region.
+  std::set<long> below;
+  for (const auto& e : r.events)
+    if (e.kind == jamix::arches::EventKind::ValveClose && e.orifice == 1)
+      for (const auto& id : e.extra.at("below")) below.insert(id.get<long>());
+  int through_closed = 0, other = 0;
+  for (const auto& x : r.exits) {
+    if (x.orifice == 1) {
+      ++through_closed;
+      EXPECT_TRUE(below.count(x.id)) << "grain " << x.id << " left through the closed orifice at t = " << x.t
+                                     << " tau; it was not below the valve when it closed";
+    } else {
+      ++other;
+    }
   }
-  EXPECT_EQ(late, 0);
-  EXPECT_GT(other, 50);
+  EXPECT_LE(through_closed, static_cast<int>(below.size()));
+  EXPECT_GT(other, 50);  // the open orifices flow (3 d slots: hundreds of grains in 1.5 d of drop)
 }
 
 }  // namespace

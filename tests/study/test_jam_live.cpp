@@ -18,6 +18,7 @@
 #include "jamix/dem/snapshot.hpp"
 #include "jamix/study/run.hpp"
 #include "jamix/study/scene.hpp"
+#include "scratch.hpp"
 
 namespace {
 
@@ -46,9 +47,10 @@ mixing = false
 )";
 
 TEST(JamLive, NarrowOrificesJamWithRealArchesAndTheRunStops) {
-  const fs::path out = fs::temp_directory_path() / ("jamix_jam_live_" + std::to_string(::getpid()));
-  fs::remove_all(out);
-  const auto scene = jamix::study::parse_scene(kScene, "jam_live.toml");
+  const fs::path out = jamix::test::scratch_dir("jam_live");
+  // A chaotic run: any seed must pass (JAMIX_TEST_SEED); two 1.8 d orifices jam within 200 tau.
+  const auto scene = jamix::study::parse_scene(kScene, "jam_live.toml",
+                                               {"seed=" + std::to_string(jamix::test::chaotic_seed(2))});
   jamix::study::RunConfig config;
   config.out = out.string();
   config.quiet = true;

@@ -17,6 +17,7 @@
 #include "jamix/dem/errors.hpp"
 #include "jamix/study/kinematic.hpp"
 #include "jamix/study/scene.hpp"
+#include "scratch.hpp"
 
 namespace {
 
@@ -135,7 +136,7 @@ TEST(KinematicRun, StrongDiffusionKeepsTheFlowRate) {
   // (kinematic.hpp) crowds the points between the orifices and lets out a third
   // less than it is told (12.3 of 18 grains/tau, measured with the drift removed); with the
   // drift the orifices let out what they were told.
-  const fs::path dir = fs::temp_directory_path() / "jamix_kin_diffusive";
+  const fs::path dir = jamix::test::scratch_dir("kin_diffusive");
   fs::remove_all(dir);
   const auto j = run_kin(kScene, dir.string(),
                          {"kinematic.flow_rate=[6.0, 6.0, 6.0]", "kinematic.grain_diffusion=1.0",
@@ -150,7 +151,7 @@ TEST(KinematicRun, StrongDiffusionKeepsTheFlowRate) {
 }
 
 TEST(KinematicRun, LetsOutTheFlowRateItWasGiven) {
-  const fs::path dir = fs::temp_directory_path() / "jamix_kin_flow";
+  const fs::path dir = jamix::test::scratch_dir("kin_flow");
   fs::remove_all(dir);
   const auto j = run_kin(kScene, dir.string(), {"kinematic.flow_rate=[5.0, 10.0, 7.0]"});
   const double given[] = {5.0, 10.0, 7.0};
@@ -177,8 +178,8 @@ TEST(KinematicRun, LetsOutTheFlowRateItWasGiven) {
 }
 
 TEST(KinematicRun, RepeatsBySeed) {
-  const fs::path a = fs::temp_directory_path() / "jamix_kin_a", b = fs::temp_directory_path() / "jamix_kin_b",
-                 c = fs::temp_directory_path() / "jamix_kin_c";
+  const fs::path a = jamix::test::scratch_dir("kin_a"), b = jamix::test::scratch_dir("kin_b"),
+                 c = jamix::test::scratch_dir("kin_c");
   for (const auto& d : {a, b, c}) fs::remove_all(d);
   run_kin(kScene, a.string(), {"integration.duration=20"});
   run_kin(kScene, b.string(), {"integration.duration=20"});
@@ -189,7 +190,7 @@ TEST(KinematicRun, RepeatsBySeed) {
 }
 
 TEST(KinematicRun, JamsAtTheMarkovRateSeenThroughTheJamMonitor) {
-  const fs::path dir = fs::temp_directory_path() / "jamix_kin_markov";
+  const fs::path dir = jamix::test::scratch_dir("kin_markov");
   fs::remove_all(dir);
   fs::create_directories(dir);
   // Jam rate 0.02 / tau and unjam rate 0.1 / tau whatever the neighbours do.
@@ -211,11 +212,18 @@ TEST(KinematicRun, JamsAtTheMarkovRateSeenThroughTheJamMonitor) {
   const double T = 4000.0;
   const double expected = 3 * T * ru / (rj + ru) * rj;
   const double jams = j["jams"].get<double>();
-  // Poisson: 4 standard deviations (the chain's correlations make it a little wider).
-  EXPECT_NEAR(jams, expected, 4.0 * std::sqrt(expected)) << "expected " << expected;
-  // Must fail: not twice the rate, and not the plain chain's count (jams shorter than 5 tau unseen: x exp(-5 ru)).
-  EXPECT_GT(std::fabs(jams - 2 * expected), 4.0 * std::sqrt(expected));
-  EXPECT_GT(std::fabs(jams - expected * std::exp(-5.0 * ru)), 4.0 * std::sqrt(expected));
+  // The count of an alternating renewal process (flowing ~ Exp(rj), jammed of mean mu_j and at
+  // most variance mu_j^2) over T: variance T (sigma_f^2 + sigma_j^2) / mu^3 per orifice, mu the
+  // mean cycle. 4 of those standard deviations, or Poisson's where that is wider.
+  const double mu_f = 1 / rj, mu_j = 1 / ru, mu = mu_f + mu_j;
+  const double sd = std::sqrt(3 * T * (mu_f * mu_f + mu_j * mu_j) / (mu * mu * mu));
+  const double band = 4.0 * std::max(sd, std::sqrt(expected));
+  EXPECT_NEAR(jams, expected, band) << "expected " << expected;
+  // Must fail: the count is nearer the expected than twice the rate or the plain chain's count
+  // (jams shorter than 5 tau unseen: x exp(-5 ru)); a monitor that missed short jams fails here.
+  const double plain = expected * std::exp(-5.0 * ru);
+  EXPECT_LT(std::fabs(jams - expected), std::fabs(jams - 2 * expected));
+  EXPECT_LT(std::fabs(jams - expected), std::fabs(jams - plain)) << "plain chain's count " << plain;
   // The jams last 10 tau on average, as 1 / ru says: the time spent jammed is T x 3 x rj / (rj + ru).
   // (Jams still on at the end are left out: at most 3 of ~200.)
   double jammed = 0.0;
@@ -225,11 +233,14 @@ TEST(KinematicRun, JamsAtTheMarkovRateSeenThroughTheJamMonitor) {
     if (e["event"] == "unjam") jammed += e["duration"].get<double>();
   }
   const double jammed_expected = T * 3 * rj / (rj + ru);
-  EXPECT_NEAR(jammed, jammed_expected, 0.15 * jammed_expected);  // ~200 jams: 7 % standard error on their mean length
+  // The jammed time of the same renewal process: variance T (mu_f^2 sigma_j^2 + mu_j^2 sigma_f^2) / mu^3
+  // per orifice (sigma_j^2 <= mu_j^2, sigma_f = mu_f); 4 standard deviations.
+  const double sd_jammed = std::sqrt(3 * T * (mu_f * mu_f * mu_j * mu_j + mu_j * mu_j * mu_f * mu_f) / (mu * mu * mu));
+  EXPECT_NEAR(jammed, jammed_expected, 4.0 * sd_jammed);
 }
 
 TEST(KinematicRun, MultipassPassesChain) {
-  const fs::path dir = fs::temp_directory_path() / "jamix_kin_multipass";
+  const fs::path dir = jamix::test::scratch_dir("kin_multipass");
   fs::remove_all(dir);
   run_kin(kScene, dir.string(), {"silo.feed=\"multipass\"", "integration.duration=150"});
   std::ifstream in(dir / "passes.csv");
@@ -257,11 +268,12 @@ TEST(KinematicRun, StoppedAndResumedRepeatsTheUninterruptedRun) {
   // Multipass, controlled valves and mixing: every piece of state a checkpoint carries
   // (points, random streams, valves, controller, open passes, files) is exercised.
   // Jam chains too (rates high enough that several jam and unjam within the run).
-  const fs::path rates_file = fs::temp_directory_path() / "jamix_kin_resume_rates.json";
+  const fs::path rates_file = jamix::test::scratch_root() / "kin_resume_rates.json";
   nlohmann::json rates = {{"model", "jamix.markov_jamming"},
                           {"pooled", {{"jam", nlohmann::json::array()}, {"unjam", nlohmann::json::array()}}}};
   for (int m = 0; m < 3; ++m) {
-    rates["pooled"]["jam"].push_back({{"neighbours_flowing", m}, {"rate", 0.05}, {"events", 1}, {"exposure", 20}});
+    // 0.3 per tau: ~20 jams expected in the 40 tau (at 0.05 none at all was a few per cent likely).
+    rates["pooled"]["jam"].push_back({{"neighbours_flowing", m}, {"rate", 0.3}, {"events", 1}, {"exposure", 20}});
     rates["pooled"]["unjam"].push_back({{"neighbours_flowing", m}, {"rate", 0.1}, {"events", 1}, {"exposure", 10}});
   }
   std::ofstream(rates_file) << rates.dump();
@@ -269,7 +281,7 @@ TEST(KinematicRun, StoppedAndResumedRepeatsTheUninterruptedRun) {
                                               "protocol.kind=\"controlled\"", "protocol.T=2.0",
                                               "protocol.switch_orifices=[1, 3]",
                                               "kinematic.markov_rates=\"" + rates_file.string() + "\""};
-  const fs::path a = fs::temp_directory_path() / "jamix_kin_whole", b = fs::temp_directory_path() / "jamix_kin_stopped";
+  const fs::path a = jamix::test::scratch_dir("kin_whole"), b = jamix::test::scratch_dir("kin_stopped");
   fs::remove_all(a);
   fs::remove_all(b);
   const auto whole = run_kin(kScene, a.string(), scene_set);
@@ -300,7 +312,7 @@ TEST(KinematicRun, StoppedAndResumedRepeatsTheUninterruptedRun) {
   ASSERT_EQ(run_kinematic(s, c, log), 0);
   EXPECT_EQ(slurp(b / "summary.json"), before);
   RunConfig none = c;
-  none.out = (fs::temp_directory_path() / "jamix_kin_nothing").string();
+  none.out = (jamix::test::scratch_dir("kin_nothing")).string();
   fs::remove_all(none.out);
   EXPECT_THROW(run_kinematic(s, none, log), jamix::InputError);
 }

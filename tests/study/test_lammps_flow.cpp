@@ -18,6 +18,7 @@
 #include "jamix/study/commands.hpp"
 #include "jamix/study/run.hpp"
 #include "jamix/study/scene.hpp"
+#include "scratch.hpp"
 
 namespace {
 
@@ -26,8 +27,7 @@ namespace fs = std::filesystem;
 TEST(LammpsFlow, SmallSiloAgreesWithLammps) {
   const std::string data = std::string(JAMIX_TEST_DATA_DIR) + "/lammps_flow_small/";
   const auto scene = jamix::study::read_scene_file(data + "scene.toml");
-  const fs::path out = fs::temp_directory_path() / ("jamix_lammps_small_" + std::to_string(::getpid()));
-  fs::remove_all(out);
+  const fs::path out = jamix::test::scratch_dir("lammps_small");
   jamix::study::RunConfig config;
   config.out = out.string();
   config.quiet = true;
@@ -56,8 +56,7 @@ TEST(LammpsFlow, ComparisonRejectsADifferentFlow) {
   nlohmann::json scaled = ref;
   for (auto& r : scaled["flow_rate"]) r = r.get<double>() * 1.3;
   scaled["flow_rate_total"] = ref["flow_rate_total"].get<double>() * 1.3;
-  const fs::path dir = fs::temp_directory_path() / ("jamix_cmp_" + std::to_string(::getpid()));
-  fs::create_directories(dir);
+  const fs::path dir = jamix::test::scratch_dir("compare_flow");
   std::ofstream(dir / "a.json") << ref.dump();
   std::ofstream(dir / "b.json") << scaled.dump();
   std::ostringstream same, differ;

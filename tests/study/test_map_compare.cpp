@@ -4,6 +4,8 @@
 // error, a map that does not mix fails the same check, and the cost of both
 // is measured.
 #include <gtest/gtest.h>
+
+#include <cstdlib>
 #include <unistd.h>
 
 #include <cmath>
@@ -15,6 +17,7 @@
 #include "jamix/study/map_compare.hpp"
 #include "jamix/study/run.hpp"
 #include "jamix/study/scene.hpp"
+#include "scratch.hpp"
 
 namespace {
 
@@ -27,10 +30,11 @@ using namespace jamix::study;
 class MapAgainstDem : public ::testing::Test {
  protected:
   static void SetUpTestSuite() {
-    dir_ = new fs::path(fs::temp_directory_path() / ("jamix_test_map_" + std::to_string(::getpid())));
-    fs::remove_all(*dir_);
-    fs::create_directories(*dir_);
-    const Scene scene = read_scene_file(std::string(JAMIX_SOURCE_DIR) + "/scenes/tiny_multipass.toml");
+    dir_ = new fs::path(jamix::test::scratch_dir("map_compare"));
+    // A chaotic run: any seed must pass (JAMIX_TEST_SEED); by default the scene's own.
+    std::vector<std::string> set;
+    if (std::getenv("JAMIX_TEST_SEED")) set.push_back("seed=" + std::to_string(jamix::test::chaotic_seed(0)));
+    const Scene scene = read_scene_file(std::string(JAMIX_SOURCE_DIR) + "/scenes/tiny_multipass.toml", set);
     RunConfig c;
     c.out = dir_->string();
     c.quiet = true;
@@ -44,6 +48,23 @@ class MapAgainstDem : public ::testing::Test {
   static fs::path* dir_;
 };
 fs::path* MapAgainstDem::dir_ = nullptr;
+
+// Within its error, over all compared cycles. The z-scores of consecutive
+// cycles are strongly correlated (they share grains), and their errors are
+// bootstrap estimates from 40 resamples (themselves uncertain by about
+// 1/sqrt(2 * 39) = 11 %). The bounds below allow for both, so that they hold
+// for any realization of a map that is right:
+// - rms z < 2: for independent cycles 9 rms^2 would follow chi^2(9),
+//   P(> 36) = 4e-5; as correlated as 3 independent ones, P(chi^2(3) > 12) = 0.007;
+// - max z < 4: per cycle P(|z| > 4 / 1.11) = 3e-4, 9 cycles under 3e-3.
+// A per-cycle 3-sigma bound on the max, used before, failed for 1 realization
+// in 14 (docs/performance.md): it tested the realization, not the map.
+void expect_within_error(const MapError& e) {
+  EXPECT_LT(e.rms_z, 2.0) << "max |dM| = " << e.max_abs << ", max z = " << e.max_z;
+  EXPECT_LT(e.max_z, 4.0) << "max |dM| = " << e.max_abs << ", rms z = " << e.rms_z;
+}
+// The control that must fail the same bounds (a broken comparison would pass it).
+void expect_outside_error(const MapError& e) { EXPECT_GT(e.rms_z, 2.0) << "max z = " << e.max_z; }
 
 // What a map that moves nothing predicts from pass K on: M stays at M_dem(K).
 std::vector<double> frozen_prediction(const MapComparison& r) {
@@ -78,18 +99,19 @@ TEST_F(MapAgainstDem, MapLearnedFromAllPassesPredictsTheDemWithinItsError) {
   std::printf("map (all passes) vs DEM, cycles 2..10: max |dM| %.3f, max z %.2f (DEM error alone: %.2f); frozen "
               "map: %.3f, z %.2f\n",
               e.max_abs, e.max_z, map_error(r.M_kernel, r.M_dem, r.M_dem_err, 2).max_z, frozen.max_abs, frozen.max_z);
-  std::printf("M_dem(10) = %.3f +- %.3f, M_kernel(10) = %.3f; DEM %.3f s/cycle, map %.5f s/cycle\n", r.M_dem[10],
-              r.M_dem_err[10], r.M_kernel[10], r.dem_wall_s / r.dem_cycles, r.map_iterate_s / def.cycles);
-  EXPECT_LT(e.max_z, 3.0) << "max |dM| = " << e.max_abs;
+  std::printf("rms z %.2f (frozen %.2f); M_dem(10) = %.3f +- %.3f, M_kernel(10) = %.3f\n", e.rms_z, frozen.rms_z,
+              r.M_dem[10], r.M_dem_err[10], r.M_kernel[10]);
+  expect_within_error(e);
   // Must fail: a map that moves nothing misses the DEM's mixing by far more.
-  EXPECT_GT(frozen.max_z, 3.0);
+  expect_outside_error(frozen);
   EXPECT_GT(frozen.max_abs, 2.0 * e.max_abs);
   // The transfer operator of a mixing map: lambda_2 inside the unit circle.
   EXPECT_TRUE(r.spectrum.leading_is_one);
   EXPECT_LT(r.spectrum.lambda2_modulus, 1.0);
-  // Costs are measured, and iterating the map is far cheaper than the DEM.
+  // Costs are measured (how they compare is a benchmark's figure, never a test's:
+  // `jamix fidelity` reports it, docs/fidelity.md).
   EXPECT_GT(r.dem_wall_s, 0.0);
-  EXPECT_LT(r.map_iterate_s / def.cycles, 0.1 * r.dem_wall_s / r.dem_cycles);
+  EXPECT_GT(r.map_iterate_s, 0.0);
 }
 
 // Learning from the first two surface passes only (passes 2 and 3, 2 of the
@@ -112,8 +134,8 @@ TEST_F(MapAgainstDem, MapLearnedFromTheFirstCyclesIsReportedWithItsError) {
   std::printf("map (passes 2-3) vs DEM, cycles 3..10: max |dM| %.3f, max z %.2f (DEM error alone: %.2f); frozen "
               "map: %.3f\n",
               e.max_abs, e.max_z, map_error(r.M_kernel, r.M_dem, r.M_dem_err, 3).max_z, frozen.max_abs);
-  EXPECT_LT(e.max_z, 3.0) << "max |dM| = " << e.max_abs;
-  EXPECT_GT(frozen.max_z, 3.0);
+  expect_within_error(e);
+  expect_outside_error(frozen);
   // Fewer samples than from all passes: two per grain at most.
   EXPECT_LE(r.samples, 2 * r.dem_grains.front());
 }

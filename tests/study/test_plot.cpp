@@ -8,6 +8,7 @@
 #include <filesystem>
 
 #include "jamix/dem/errors.hpp"
+#include "scratch.hpp"
 
 namespace js = jamix::study;
 using jamix::Vec3;
@@ -16,7 +17,7 @@ using js::Rgb;
 namespace {
 
 std::string temp_png(const std::string& name) {
-  const auto dir = std::filesystem::temp_directory_path() / "jamix_test_plot";
+  const auto dir = jamix::test::scratch_root() / "plot";
   std::filesystem::create_directories(dir);
   const auto p = dir / name;
   std::filesystem::remove(p);

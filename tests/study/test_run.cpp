@@ -11,11 +11,13 @@
 #include <filesystem>
 #include <fstream>
 #include <nlohmann/json.hpp>
+#include <set>
 #include <sstream>
 #include <thread>
 
 #include "jamix/study/run.hpp"
 #include "jamix/study/scene.hpp"
+#include "scratch.hpp"
 
 namespace {
 
@@ -24,7 +26,8 @@ namespace fs = std::filesystem;
 // A tiny 2D silo: three orifices of 5 d (disks clog below ~5 d), ~200 grains,
 // soft grains, single-pass feed, a valve schedule and mixing boxes.
 std::string tiny_scene(double duration, double checkpoint_every_s, const std::string& feed = "single-pass") {
-  return "name = \"tiny\"\nseed = 3\n"
+  // A chaotic run: any seed must pass (JAMIX_TEST_SEED).
+  return "name = \"tiny\"\nseed = " + std::to_string(jamix::test::chaotic_seed(3)) + "\n"
          "[silo]\norifices = 3\norifice_width = 5.0\nspacing = 8.0\nedge = 5.0\nthickness = 0.0\n"
          "fill_height = 8.0\nfeed = \"" + feed + "\"\n"
          "[contact]\nkn = 2e4\n"
@@ -40,10 +43,7 @@ std::string tiny_scene(double duration, double checkpoint_every_s, const std::st
 constexpr double kDuration = 30.0;
 
 fs::path scratch(const std::string& name) {
-  const fs::path p = fs::temp_directory_path() / ("jamix_test_" + std::to_string(::getpid()) + "_" + name);
-  fs::remove_all(p);
-  fs::create_directories(p);
-  return p;
+  return jamix::test::scratch_dir("run_" + name);
 }
 
 std::string slurp(const fs::path& p) {
@@ -105,6 +105,7 @@ TEST_F(RunOutputs, WritesWhatUsersLookAt) {
   std::getline(efflux, line);
   EXPECT_EQ(line, "t,id,orifice,color,x_exit");
   std::vector<int> count(3, 0);
+  std::vector<std::pair<double, long long>> through_2;  // t, id
   double t_prev = 0.0;
   while (std::getline(efflux, line)) {
     double t, x;
@@ -114,6 +115,7 @@ TEST_F(RunOutputs, WritesWhatUsersLookAt) {
     EXPECT_GE(t, t_prev);
     t_prev = t;
     ++count.at(k - 1);
+    if (k == 2) through_2.emplace_back(t, id);
   }
   EXPECT_EQ(summary["exits"], nlohmann::json(count));
   EXPECT_GT(count[0], 20);
@@ -121,9 +123,23 @@ TEST_F(RunOutputs, WritesWhatUsersLookAt) {
   const std::string events = slurp(d / "events.jsonl");
   EXPECT_NE(events.find("\"event\":\"valve_close\",\"grains\""), std::string::npos) << events;
   EXPECT_NE(events.find("\"event\":\"valve_open\""), std::string::npos) << events;
-  // Flow through orifice 2 is slower than through 1 and 3 (closed 3 of 30 tau).
-  const auto rates = summary["flow_rate"];
-  EXPECT_LT(rates[1].get<double>(), rates[0].get<double>());
+  // While orifice 2 was closed (3 to 6 tau) only the grains already in its throat left by it
+  // (the close event lists them); the flow's other details are the realization's.
+  double t_close = -1.0, t_open = -1.0;
+  std::set<long long> below;
+  std::istringstream event_lines(events);
+  while (std::getline(event_lines, line)) {
+    const auto e = nlohmann::json::parse(line);
+    if (e["event"] == "valve_close" && e["orifice"] == 2) {
+      t_close = e["t"];
+      for (const auto& id : e["below"]) below.insert(id.get<long long>());
+    }
+    if (e["event"] == "valve_open" && e["orifice"] == 2) t_open = e["t"];
+  }
+  ASSERT_GE(t_close, 0.0);
+  ASSERT_GT(t_open, t_close);
+  for (const auto& [t, id] : through_2)
+    if (t > t_close && t < t_open) EXPECT_TRUE(below.count(id)) << "grain " << id << " left the closed orifice at " << t;
   // mixing.csv starts unmixed.
   std::ifstream mixing(d / "mixing.csv");
   std::getline(mixing, line);

@@ -13,6 +13,7 @@
 #include <sstream>
 
 #include "jamix/dem/errors.hpp"
+#include "scratch.hpp"
 
 namespace js = jamix::study;
 
@@ -38,7 +39,7 @@ std::vector<double> saturating_curve(const std::vector<double>& drops, double pl
 }
 
 std::filesystem::path temp_file(const std::string& name) {
-  const auto dir = std::filesystem::temp_directory_path() / "jamix_test_steady";
+  const auto dir = jamix::test::scratch_root() / "steady";
   std::filesystem::create_directories(dir);
   return dir / name;
 }

@@ -10,6 +10,7 @@
 #include <sstream>
 
 #include "jamix/study/sweep.hpp"
+#include "scratch.hpp"
 
 namespace {
 
@@ -43,9 +44,7 @@ picture_width = 300
 )";
 
 TEST(SinglePassStudy, RunsReportsAndSkipsFinishedVariants) {
-  const fs::path dir = fs::temp_directory_path() / ("jamix_study_" + std::to_string(::getpid()));
-  fs::remove_all(dir);
-  fs::create_directories(dir);
+  const fs::path dir = jamix::test::scratch_dir("single_pass_study");
   std::ofstream(dir / "base.toml") << kBase;
   jamix::study::SinglePassStudyDef def;
   def.base_scene = (dir / "base.toml").string();

@@ -34,7 +34,7 @@ enum class Reinsert { Surface, Fall };
 const char* feed_mode_name(FeedMode f);
 
 struct ValveDef {
-  double width = 0.0;   ///< [d] width of the frozen region centred over the orifice; 0 = the orifice width (paper: 3 d)
+  double width = 0.0;   ///< [d] width of the frozen region centred over the orifice; 0 = the orifice's clear gap plus the largest grain diameter, so no grain overhangs the throat unfrozen (paper: 3 d over a 3 d orifice)
   double height = 5.0;  ///< [d] height of the frozen region above the floor top (paper: 5 d)
 };
 
@@ -89,6 +89,10 @@ struct ValveEvent {
   int orifice;   ///< counted from 1
   bool open;     ///< true: opened; false: closed
   int grains;    ///< grains frozen (closing) or released (opening)
+  /// Closing only: ids of the free grains already below the floor top in
+  /// this orifice's throat. They are under the frozen region and may still
+  /// leave; no other grain can while the valve stays closed.
+  std::vector<std::int64_t> below;
 };
 
 /// Observers read events; they must not change the silo.

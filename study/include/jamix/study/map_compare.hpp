@@ -91,6 +91,7 @@ MapComparison compare_map_with_dem(const MapComparisonDef& def);
 struct MapError {
   double max_abs = 0.0;  ///< [-]
   double max_z = 0.0;    ///< [-] in DEM standard errors
+  double rms_z = 0.0;    ///< [-] root mean square of the z-scores over the cycles compared
   int cycles = 0;        ///< [-] cycles compared
 };
 MapError map_error(const std::vector<double>& M_map, const std::vector<double>& M_dem,

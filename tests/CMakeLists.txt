@@ -22,7 +22,8 @@ foreach(module dem arches mapping study)
       JAMIX_TEST_DATA_DIR="${JAMIX_TEST_DATA_DIR}"
       JAMIX_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
     gtest_discover_tests(test_${module} DISCOVERY_TIMEOUT 60 PROPERTIES LABELS ${module}
-      FIXTURES_REQUIRED scratch ENVIRONMENT JAMIX_TEST_SCRATCH=${JAMIX_TEST_SCRATCH})
+      FIXTURES_REQUIRED scratch ENVIRONMENT JAMIX_TEST_SCRATCH=${JAMIX_TEST_SCRATCH}
+      TIMEOUT 600)  # a hang fails in minutes, not at CI's end
     if(module STREQUAL "study")
       # End-to-end tests run the real command (exit codes, kill -9 and resume).
       target_compile_definitions(test_study PRIVATE JAMIX_BINARY="$<TARGET_FILE:jamix>")

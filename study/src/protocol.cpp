@@ -29,7 +29,7 @@ void Controller::update(Valves& silo, double t, double drop) {
       if (def_.T <= 0.0) return;
       // Period p lasts from drop p T to (p + 1) T; at most one switch per sample.
       const int p = static_cast<int>(drop / def_.T);
-      if (p > period_ && p < def_.switches) set_period(silo, period_ + 1);
+      if (p > period_ && period_ + 1 < def_.switches) set_period(silo, period_ + 1);
       return;
     }
     case ProtocolKind::Schedule:
@@ -47,7 +47,11 @@ void Controller::update(Valves& silo, double t, double drop) {
 }
 
 bool Controller::finished(double drop) const {
-  return def_.kind == ProtocolKind::Controlled && def_.T > 0.0 && drop >= def_.switches * def_.T;
+  // Ends once the last period has begun and the drop has reached switches x T. With T below a
+  // sample's drop the periods lag the drop (one switch per sample), and ending on the drop
+  // alone cut the last of them (13 of 14 periods for some realizations).
+  return def_.kind == ProtocolKind::Controlled && def_.T > 0.0 && drop >= def_.switches * def_.T &&
+         period_ + 1 >= def_.switches;
 }
 
 bool Controller::may_act_without_flow(double drop) const {

@@ -62,9 +62,10 @@ inline std::string fill_cache_dir() { return (scratch_root() / "fills").string()
 /// The seed of a test of a chaotic run: the test's own, or JAMIX_TEST_SEED
 /// when set, so the suite can be rerun on other realizations
 /// (`JAMIX_TEST_SEED=7 ctest ...`). Such a test must pass for any seed.
-inline int chaotic_seed(int fallback) {
-  if (const char* env = std::getenv("JAMIX_TEST_SEED"); env && *env) return std::atoi(env);
-  return fallback;
+inline bool seed_overridden() {
+  const char* env = std::getenv("JAMIX_TEST_SEED");
+  return env && *env;
 }
+inline int chaotic_seed(int fallback) { return seed_overridden() ? std::atoi(std::getenv("JAMIX_TEST_SEED")) : fallback; }
 
 }  // namespace jamix::test

@@ -33,7 +33,7 @@ class MapAgainstDem : public ::testing::Test {
     dir_ = new fs::path(jamix::test::scratch_dir("map_compare"));
     // A chaotic run: any seed must pass (JAMIX_TEST_SEED); by default the scene's own.
     std::vector<std::string> set;
-    if (std::getenv("JAMIX_TEST_SEED")) set.push_back("seed=" + std::to_string(jamix::test::chaotic_seed(0)));
+    if (jamix::test::seed_overridden()) set.push_back("seed=" + std::to_string(jamix::test::chaotic_seed(0)));
     const Scene scene = read_scene_file(std::string(JAMIX_SOURCE_DIR) + "/scenes/tiny_multipass.toml", set);
     RunConfig c;
     c.out = dir_->string();

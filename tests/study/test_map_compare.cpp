@@ -52,19 +52,18 @@ fs::path* MapAgainstDem::dir_ = nullptr;
 // Within its error, over all compared cycles. The z-scores of consecutive
 // cycles are strongly correlated (they share grains), and their errors are
 // bootstrap estimates from 40 resamples (themselves uncertain by about
-// 1/sqrt(2 * 39) = 11 %). The bounds below allow for both, so that they hold
-// for any realization of a map that is right:
-// - rms z < 2: for independent cycles 9 rms^2 would follow chi^2(9),
-//   P(> 36) = 4e-5; as correlated as 3 independent ones, P(chi^2(3) > 12) = 0.007;
-// - max z < 4: per cycle P(|z| > 4 / 1.11) = 3e-4, 9 cycles under 3e-3.
-// A per-cycle 3-sigma bound on the max, used before, failed for 1 realization
-// in 14 (docs/performance.md): it tested the realization, not the map.
+// 1/sqrt(2 * 39) = 11 %). The bounds allow for both, so that they hold for
+// any realization of a map that is right: the rms over the cycles is at
+// worst one draw of |z| (cycles fully correlated), so rms z < 3 fails a
+// right map with P(|z| > 3 / 1.11) = 0.7 % at most; the largest z < 4, per
+// cycle P(|z| > 4 / 1.11) = 3e-4, under 3e-3 for 9 cycles. Measured on 12
+// seeds of this scene (JAMIX_TEST_SEED=1..12, this machine's default build):
+// rms z 0.55 - 2.16, max z 0.92 - 2.99. A per-cycle 3-sigma bound on the
+// max, used before, failed 1 realization in 14 (docs/performance.md).
+bool within_error(const MapError& e) { return e.rms_z < 3.0 && e.max_z < 4.0; }
 void expect_within_error(const MapError& e) {
-  EXPECT_LT(e.rms_z, 2.0) << "max |dM| = " << e.max_abs << ", max z = " << e.max_z;
-  EXPECT_LT(e.max_z, 4.0) << "max |dM| = " << e.max_abs << ", rms z = " << e.rms_z;
+  EXPECT_TRUE(within_error(e)) << "rms z = " << e.rms_z << ", max z = " << e.max_z << ", max |dM| = " << e.max_abs;
 }
-// The control that must fail the same bounds (a broken comparison would pass it).
-void expect_outside_error(const MapError& e) { EXPECT_GT(e.rms_z, 2.0) << "max z = " << e.max_z; }
 
 // What a map that moves nothing predicts from pass K on: M stays at M_dem(K).
 std::vector<double> frozen_prediction(const MapComparison& r) {
@@ -102,9 +101,10 @@ TEST_F(MapAgainstDem, MapLearnedFromAllPassesPredictsTheDemWithinItsError) {
   std::printf("rms z %.2f (frozen %.2f); M_dem(10) = %.3f +- %.3f, M_kernel(10) = %.3f\n", e.rms_z, frozen.rms_z,
               r.M_dem[10], r.M_dem_err[10], r.M_kernel[10]);
   expect_within_error(e);
-  // Must fail: a map that moves nothing misses the DEM's mixing by far more.
-  expect_outside_error(frozen);
-  EXPECT_GT(frozen.max_abs, 2.0 * e.max_abs);
+  // Must fail: a map that moves nothing misses the DEM's mixing by far more (12 seeds: its rms z
+  // 3.70 - 6.35, max z 4.95 - 8.28), and always by more than the learned map.
+  EXPECT_FALSE(within_error(frozen)) << "rms z = " << frozen.rms_z << ", max z = " << frozen.max_z;
+  EXPECT_GT(frozen.rms_z, e.rms_z);
   // The transfer operator of a mixing map: lambda_2 inside the unit circle.
   EXPECT_TRUE(r.spectrum.leading_is_one);
   EXPECT_LT(r.spectrum.lambda2_modulus, 1.0);
@@ -134,8 +134,12 @@ TEST_F(MapAgainstDem, MapLearnedFromTheFirstCyclesIsReportedWithItsError) {
   std::printf("map (passes 2-3) vs DEM, cycles 3..10: max |dM| %.3f, max z %.2f (DEM error alone: %.2f); frozen "
               "map: %.3f\n",
               e.max_abs, e.max_z, map_error(r.M_kernel, r.M_dem, r.M_dem_err, 3).max_z, frozen.max_abs);
+  std::printf("rms z %.2f (frozen %.2f)\n", e.rms_z, frozen.rms_z);
   expect_within_error(e);
-  expect_outside_error(frozen);
+  // Must fail: the frozen map predicts worse than the learned one (12 seeds: rms z 2.10 - 4.19
+  // against 0.55 - 2.16, larger in each). From two passes the errors are wide enough that a
+  // frozen map sometimes stays within them, so it is compared with the map, not the bound.
+  EXPECT_GT(frozen.rms_z, e.rms_z);
   // Fewer samples than from all passes: two per grain at most.
   EXPECT_LE(r.samples, 2 * r.dem_grains.front());
 }

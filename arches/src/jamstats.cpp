@@ -191,6 +191,12 @@ RunRecord read_run_dir(const std::string& dir) {
     };
     run.t_start = number("t_start");
     run.t_end = number("t_end");
+    if (j.contains("scene") && j["scene"].contains("jamming") && j["scene"]["jamming"].contains("warmup")) {
+      const auto& w = j["scene"]["jamming"]["warmup"];
+      if (!w.is_number() || !(w.get<double>() >= 0.0))
+        throw InputError(fmt::format("{}: scene.jamming.warmup = {}: must be a number >= 0", summary.string(), w.dump()));
+      run.warmup = w.get<double>();
+    }
     if (j.contains("orifices") && j["orifices"].is_number_integer())
       run.orifices = j["orifices"].get<int>();
     else if (j.contains("flow_rate") && j["flow_rate"].is_array())
@@ -205,6 +211,8 @@ void JamStatsDef::validate() const {
   if (avalanche_bin_width < 0)
     throw InputError(fmt::format("JamStatsDef.avalanche_bin_width = {}: must be >= 0 (0 for auto)", avalanche_bin_width));
   if (!(level > 0 && level < 1)) throw InputError(fmt::format("JamStatsDef.level = {}: allowed (0, 1)", level));
+  if (!std::isfinite(warmup))
+    throw InputError(fmt::format("--warmup {}: must be a finite number of tau (< 0: each run's own)", warmup));
 }
 
 JamStatistics analyze_runs(const std::vector<RunRecord>& runs, const JamStatsDef& def) {
@@ -247,12 +255,18 @@ JamStatistics analyze_runs(const std::vector<RunRecord>& runs, const JamStatsDef
     if (first < t_start || last > t_end)
       throw InputError(fmt::format("run '{}': records span [{}, {}], outside the run's [t_start, t_end] = [{}, {}]",
                                    run.name, first, last, t_start, t_end));
+    const double warmup = def.warmup >= 0.0 ? def.warmup : run.warmup;
+    if (!(warmup >= 0.0 && t_start + warmup <= t_end))
+      throw InputError(fmt::format("run '{}': warm-up {} tau does not fit in the run's [t_start, t_end] = [{}, {}]",
+                                   run.name, warmup, t_start, t_end));
+    const double t_from = t_start + warmup;  // statistics begin here
     if (totals.size() < static_cast<std::size_t>(n)) totals.resize(static_cast<std::size_t>(n));
     if (time_with_flowing.size() < static_cast<std::size_t>(n + 1)) time_with_flowing.resize(n + 1, 0.0);
-    total_time += t_end - t_start;
+    total_time += t_end - t_from;
 
     std::vector<std::vector<double>> exits(n);
-    for (const EffluxRecord& r : run.efflux) exits[r.orifice - 1].push_back(r.t);
+    for (const EffluxRecord& r : run.efflux)
+      if (r.t >= t_from) exits[r.orifice - 1].push_back(r.t);
     for (auto& v : exits) std::sort(v.begin(), v.end());
     // Rows of orifice k with from <= t <= to. efflux.csv holds times to 10
     // significant digits and events.jsonl to 17, so an avalanche of one grain
@@ -274,6 +288,7 @@ JamStatistics analyze_runs(const std::vector<RunRecord>& runs, const JamStatsDef
       }
     std::vector<double> period_begin(n, t_start), jam_start(n, t_start);
     std::vector<std::string> begin_cause(n, "start");
+    std::vector<char> jam_before_window(n, 0);  // jammed since before t_from: no duration recorded
     std::vector<long> in_avalanches(n, 0);
     auto flowing_count = [&] { return static_cast<int>(std::count(state.begin(), state.end(), OrificeState::Flowing)); };
     auto adjacent_flowing = [&](int k) {
@@ -325,8 +340,34 @@ JamStatistics analyze_runs(const std::vector<RunRecord>& runs, const JamStatsDef
     };
 
     int jams = 0, unjams = 0;
-    stats.flowing_count.push_back({run.name, t_start, flowing_count()});
-    for (std::size_t i = 0; i < events.size(); ++i) {
+    // Before t_from the events only set the state; at t_from the window opens.
+    std::size_t i = 0;
+    for (; i < events.size() && events[i].t < t_from; ++i) {
+      const Event& e = events[i];
+      const int k = e.orifice - 1;
+      const bool fits = e.kind == EventKind::Jam     ? state[k] == OrificeState::Flowing
+                        : e.kind == EventKind::Unjam ? state[k] == OrificeState::Jammed
+                        : e.kind == EventKind::ValveOpen ? state[k] == OrificeState::ValveClosed
+                                                         : state[k] != OrificeState::ValveClosed;
+      if (!fits) fail(e, i);
+      state[k] = e.kind == EventKind::Jam          ? OrificeState::Jammed
+                 : e.kind == EventKind::ValveClose ? OrificeState::ValveClosed
+                                                   : OrificeState::Flowing;
+      if (e.kind == EventKind::Jam) jam_start[k] = e.t;
+    }
+    now = t_from;
+    if (t_from > t_start)
+      for (int k = 0; k < n; ++k) {
+        period_begin[k] = t_from;
+        begin_cause[k] = "warmup";
+        jam_before_window[k] = state[k] == OrificeState::Jammed;
+      }
+    stats.flowing_count.push_back({run.name, t_from, flowing_count()});
+    auto record_jam = [&](int k, double t, const char* cause) {
+      if (jam_before_window[k]) jam_before_window[k] = 0;
+      else stats.jams.push_back({run.name, k + 1, jam_start[k], t - jam_start[k], cause});
+    };
+    for (; i < events.size(); ++i) {
       const Event& e = events[i];
       accumulate(e.t);
       const int k = e.orifice - 1;
@@ -348,7 +389,7 @@ JamStatistics analyze_runs(const std::vector<RunRecord>& runs, const JamStatsDef
           ++adjacent[k].unjams[m_adj];
           ++others[k].unjams[m_oth];
           ++unjams;
-          stats.jams.push_back({run.name, k + 1, jam_start[k], e.t - jam_start[k], "unjam"});
+          record_jam(k, e.t, "unjam");
           state[k] = OrificeState::Flowing;
           period_begin[k] = e.t;
           begin_cause[k] = "unjam";
@@ -356,8 +397,7 @@ JamStatistics analyze_runs(const std::vector<RunRecord>& runs, const JamStatsDef
         case EventKind::ValveClose:
           if (state[k] == OrificeState::ValveClosed) fail(e, i);
           if (state[k] == OrificeState::Flowing) end_avalanche(k, e.t, "valve_close");
-          if (state[k] == OrificeState::Jammed)
-            stats.jams.push_back({run.name, k + 1, jam_start[k], e.t - jam_start[k], "valve_close"});
+          if (state[k] == OrificeState::Jammed) record_jam(k, e.t, "valve_close");
           state[k] = OrificeState::ValveClosed;
           break;
         case EventKind::ValveOpen:
@@ -372,8 +412,7 @@ JamStatistics analyze_runs(const std::vector<RunRecord>& runs, const JamStatsDef
     accumulate(t_end);
     for (int k = 0; k < n; ++k) {
       if (state[k] == OrificeState::Flowing) end_avalanche(k, t_end, "run_end");
-      if (state[k] == OrificeState::Jammed)
-        stats.jams.push_back({run.name, k + 1, jam_start[k], t_end - jam_start[k], "run_end"});
+      if (state[k] == OrificeState::Jammed) record_jam(k, t_end, "run_end");
     }
     nlohmann::json exits_json = nlohmann::json::array(), outside_json = nlohmann::json::array();
     for (int k = 0; k < n; ++k) {
@@ -387,6 +426,7 @@ JamStatistics analyze_runs(const std::vector<RunRecord>& runs, const JamStatsDef
     }
     run_summaries.push_back({{"name", run.name},
                              {"t_start", t_start},
+                             {"t_from", t_from},
                              {"t_end", t_end},
                              {"orifices", n},
                              {"jams", jams},

@@ -255,18 +255,20 @@ void Silo::insert_at_surface(std::uint32_t slot, double x, double y, double lo, 
   for (SiloObserver* o : observers_) o->on_insert(e);
 }
 
-void Silo::close_orifice(int k) {
-  if (k < 1 || k > build_.geometry.orifices)
-    throw InputError(fmt::format("valve: orifice {} does not exist (the silo has {})", k, build_.geometry.orifices));
-  if (closed_[k - 1]) return;
-  const double xc = build_.geometry.orifice_center(k);
+double valve_width(const SiloBuildDef& build, const SiloRunDef& run, int k) {
   // By default the region spans the clear gap plus one largest grain: a grain
   // centred up to a largest radius beyond the gap's edge overhangs the throat,
   // and left unfrozen it slides in beside the frozen block (with the region
   // only as wide as the gap, one did, 2.9 tau after closing: tests/study/
-  // test_extremes.cpp). The paper's 3 d region over its 3 d orifice.
-  const double half = 0.5 * (run_.valve.width > 0.0 ? run_.valve.width
-                                                    : build_.geometry.orifice_width + build_.largest_diameter());
+  // test_extremes.cpp). The paper: a 3 d region over its 3 d orifice.
+  return run.valve.width > 0.0 ? run.valve.width : build.orifice_gap(k).clear_width() + build.largest_diameter();
+}
+
+void Silo::close_orifice(int k) {
+  if (k < 1 || k > build_.geometry.orifices)
+    throw InputError(fmt::format("valve: orifice {} does not exist (the silo has {})", k, build_.geometry.orifices));
+  if (closed_[k - 1]) return;
+  const double xc = build_.orifice_gap(k).center(), half = 0.5 * valve_width(build_, run_, k);
   const ParticleState& s = world_.state();
   std::vector<std::int64_t>& ids = valve_grains_[k - 1];
   ids.clear();

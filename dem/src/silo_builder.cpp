@@ -10,6 +10,37 @@
 
 namespace jamix::dem {
 
+const char* floor_kind_name(FloorKind f) { return f == FloorKind::Lattice ? "lattice" : "clear-gap"; }
+
+namespace {
+// A lattice floor leaves out the grains centred inside orifice k's span D (one test, used by both
+// orifice_gap() and the builder, so the two cannot disagree on a grain at the span's edge).
+bool inside_span(const SiloGeometry& g, int k, double x) {
+  return std::fabs(x - g.orifice_center(k)) < 0.5 * g.orifice_width;
+}
+}  // namespace
+
+std::vector<double> SiloBuildDef::floor_lattice() const {
+  // From the left wall's bottom grain (x = -r_w) to the right wall's (x = L + r_w).
+  const double rw = 0.5 * largest_diameter(), s = lattice_spacing(), end = geometry.width() + rw;
+  std::vector<double> xs;
+  for (int i = 1; -rw + i * s < end - 1e-9; ++i) xs.push_back(-rw + i * s);
+  return xs;
+}
+
+OrificeGap SiloBuildDef::orifice_gap(int k) const {
+  const double xc = geometry.orifice_center(k), half = 0.5 * geometry.orifice_width, rw = 0.5 * largest_diameter();
+  if (floor == FloorKind::ClearGap) return {xc - half, xc + half};
+  // Lattice: the flanking grains are the nearest ones whose centres are not inside the span.
+  double left = -rw, right = geometry.width() + rw;  // the wall grains, if no lattice grain is left there
+  for (double x : floor_lattice()) {
+    if (inside_span(geometry, k, x)) continue;
+    if (x < xc) left = std::max(left, x);
+    else right = std::min(right, x);
+  }
+  return {left + rw, right - rw};
+}
+
 void SiloBuildDef::validate() const {
   if (!(polydispersity >= 0.0 && polydispersity < 0.5))
     throw InputError(fmt::format("particles.polydispersity = {}: must lie in [0, 0.5) (diameters uniform in "
@@ -26,6 +57,24 @@ void SiloBuildDef::validate() const {
     throw InputError(fmt::format("fill lattice gap = {} d: must be >= 0, or the initial grains overlap", lattice_gap));
   if (!(packing_fraction >= 0.0 && packing_fraction < 1.0))
     throw InputError(fmt::format("fill packing fraction = {}: must lie in [0, 1)", packing_fraction));
+  if (floor == FloorKind::Lattice) {
+    if (!(floor_spacing >= 0.0 && floor_spacing <= largest_diameter()))
+      throw InputError(fmt::format("silo.floor_spacing = {} d: must lie in (0, {}] (the largest diameter: no gaps "
+                                   "between floor grains), or 0 for the largest diameter",
+                                   floor_spacing, largest_diameter()));
+    for (int k = 1; k <= geometry.orifices; ++k) {
+      const OrificeGap gap = orifice_gap(k);
+      if (!(gap.clear_width() > smallest_diameter()))
+        throw InputError(fmt::format(
+            "silo.floor = \"lattice\": orifice {} of span D = {} d builds a clear gap of {:.3f} d on this lattice "
+            "(spacing {} d), not wider than the smallest grain ({} d): nothing could leave; widen silo.orifice_width",
+            k, geometry.orifice_width, gap.clear_width(), lattice_spacing(), smallest_diameter()));
+      if (k > 1 && !(gap.lo > orifice_gap(k - 1).hi + largest_diameter()))
+        throw InputError(fmt::format("silo.floor = \"lattice\": orifices {} and {} leave no floor grain between them; "
+                                     "increase silo.spacing",
+                                     k - 1, k));
+    }
+  }
 }
 
 namespace {
@@ -140,26 +189,37 @@ SiloLayout build_silo(World& world, const SiloBuildDef& def, std::mt19937_64& rn
     add_wall(-rw, z);
     add_wall(L + rw, z);
   }
-  // Floor segments between the orifices; the grains next to orifice k sit at
-  // x_k -/+ (D/2 + r_w) so the open gap between their surfaces is D.
-  double seg_start = -rw + def.wall_spacing;
-  for (int k = 1; k <= g.orifices + 1; ++k) {
-    const double seg_end = k <= g.orifices ? g.orifice_center(k) - 0.5 * g.orifice_width - rw : L + rw - def.wall_spacing;
-    for (double x : spaced(seg_start, seg_end, def.wall_spacing)) add_wall(x, -rw);
-    if (k <= g.orifices) seg_start = g.orifice_center(k) + 0.5 * g.orifice_width + rw;
-  }
-  // Plugs: frozen grains filling each gap, removed when the orifice opens.
-  for (int k = 1; k <= g.orifices; ++k) {
-    const double lo = g.orifice_center(k) - 0.5 * g.orifice_width - rw, hi = g.orifice_center(k) + 0.5 * g.orifice_width + rw;
-    const auto xs = spaced(lo, hi, def.wall_spacing);
-    for (std::size_t q = 1; q + 1 < xs.size(); ++q)
-      for (double y : ys) {
-        GrainDef p;
-        p.wall = true;
-        p.diameter = dw;
-        p.position = Vec3(xs[q], y, -rw);
-        layout.plug_ids.push_back(world.info().id[world.add_grain(p)]);
-      }
+  auto add_plug = [&](double x) {
+    for (double y : ys) {
+      GrainDef p;
+      p.wall = true;
+      p.diameter = dw;
+      p.position = Vec3(x, y, -rw);
+      layout.plug_ids.push_back(world.info().id[world.add_grain(p)]);
+    }
+  };
+  if (def.floor == FloorKind::ClearGap) {
+    // Floor segments between the orifices; the grains next to orifice k sit at
+    // x_k -/+ (D/2 + r_w) so the open gap between their surfaces is D.
+    double seg_start = -rw + def.wall_spacing;
+    for (int k = 1; k <= g.orifices + 1; ++k) {
+      const double seg_end = k <= g.orifices ? def.orifice_gap(k).lo - rw : L + rw - def.wall_spacing;
+      for (double x : spaced(seg_start, seg_end, def.wall_spacing)) add_wall(x, -rw);
+      if (k <= g.orifices) seg_start = def.orifice_gap(k).hi + rw;
+    }
+    // Plugs: frozen grains filling each gap, removed when the orifice opens.
+    for (int k = 1; k <= g.orifices; ++k) {
+      const auto xs = spaced(def.orifice_gap(k).lo - rw, def.orifice_gap(k).hi + rw, def.wall_spacing);
+      for (std::size_t q = 1; q + 1 < xs.size(); ++q) add_plug(xs[q]);
+    }
+  } else {
+    // Lattice: the grains whose centres fall inside an orifice's span are its plugs.
+    for (double x : def.floor_lattice()) {
+      bool inside = false;
+      for (int k = 1; k <= g.orifices; ++k) inside |= inside_span(g, k, x);
+      if (inside) add_plug(x);
+      else add_wall(x, -rw);
+    }
   }
 
   // The dilute fill: a lattice of cells of side a = largest diameter + gap, one

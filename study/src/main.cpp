@@ -12,6 +12,7 @@
 #include "jamix/study/commands.hpp"
 #include "jamix/study/fidelity.hpp"
 #include "jamix/study/steady_state.hpp"
+#include "jamix/study/single_pass_study.hpp"
 #include "jamix/study/sweep.hpp"
 
 int main(int argc, char** argv) {
@@ -66,6 +67,9 @@ int main(int argc, char** argv) {
   CLI::App* jamstats_cmd = app.add_subcommand("jamstats", "Jamming statistics over one or more run folders");
   jamstats_cmd->add_option("dirs", run_dirs, "Run folders (events.jsonl, efflux.csv)")->required();
   jamstats_cmd->add_option("--out", out, "Output folder (default: the first run folder)");
+  jamix::arches::JamStatsDef jamstats_def;
+  jamstats_cmd->add_option("--warmup", jamstats_def.warmup,
+                           "Statistics begin this many tau after each run's start (default: its jamming.warmup)");
 
   jamix::study::SinglePassStudyDef study;
   std::string shard = "0/1";
@@ -82,6 +86,22 @@ int main(int argc, char** argv) {
   single_cmd->add_option("--threads", study.run.threads, "Engine threads per run")->check(CLI::Range(1, 256));
   single_cmd->add_option("--fill-cache", study.run.fill_cache, "Folder of saved fills (variants share one fill)");
   single_cmd->add_flag("--quiet", study.run.quiet, "No progress lines");
+
+  jamix::study::SweepDef sweep;
+  std::vector<std::string> sweep_grids;
+  std::string sweep_seeds = "1", sweep_shard = "0/1";
+  CLI::App* sweep_cmd = app.add_subcommand("sweep", "Any scene keys over a grid, several seeds each, one table");
+  sweep_cmd->add_option("scene", sweep.scene, "Base scene file (TOML)")->required();
+  sweep_cmd->add_option("--grid", sweep_grids,
+                        "KEY=V1,V2,... or KEY=FROM:TO:STEP (repeatable: the product is swept)")->required();
+  sweep_cmd->add_option("--seeds", sweep_seeds, "Seeds per grid point: 1,2,5 or 1:4 (default 1)");
+  sweep_cmd->add_option("--out", sweep.out, "Sweep folder (one run folder per variant)")->required();
+  sweep_cmd->add_option("--set", sweep.set, "Override a scene key in every variant (repeatable)");
+  sweep_cmd->add_option("--shard", sweep_shard, "i/n: run the variants with index % n == i (default 0/1)");
+  sweep_cmd->add_flag("--report-only", sweep.report_only, "Only write the report from finished variants");
+  sweep_cmd->add_option("--threads", sweep.run.threads, "Engine threads per run")->check(CLI::Range(1, 256));
+  sweep_cmd->add_option("--fill-cache", sweep.run.fill_cache, "Folder of saved fills (default: DIR/fills)");
+  sweep_cmd->add_flag("--quiet", sweep.run.quiet, "No progress lines from the runs");
 
   CLI::App* map_cmd = app.add_subcommand("map", "Learned per-cycle mixing maps");
   map_cmd->require_subcommand(1);
@@ -149,9 +169,16 @@ int main(int argc, char** argv) {
         throw jamix::InputError(fmt::format("--shard {}: expected i/n, e.g. 0/4", shard));
       return jamix::study::single_pass_study(study, std::cerr);
     }
+    if (*sweep_cmd) {
+      if (std::sscanf(sweep_shard.c_str(), "%d/%d", &sweep.shard_index, &sweep.shard_count) != 2)
+        throw jamix::InputError(fmt::format("--shard {}: expected i/n, e.g. 0/2", sweep_shard));
+      for (const std::string& g : sweep_grids) sweep.grids.push_back(jamix::study::parse_sweep_grid(g));
+      sweep.seeds = jamix::study::parse_sweep_seeds(sweep_seeds);
+      return jamix::study::sweep(sweep, std::cerr);
+    }
     if (*jamstats_cmd) {
       const std::string dir = out.empty() ? run_dirs.front() : out;
-      const int status = jamix::arches::jamstats_command(run_dirs, dir, std::cout);
+      const int status = jamix::arches::jamstats_command(run_dirs, dir, std::cout, jamstats_def);
       jamix::study::jamstats_plots(dir, run_dirs.front(), std::cerr);
       return status;
     }

@@ -122,6 +122,13 @@ void Runner::build_fresh() {
                       scene_.name, scene_.silo.geometry.orifices, scene_.silo.geometry.orifice_width,
                       scene_.silo.geometry.spacing, scene_.silo.geometry.width(), scene_.silo.geometry.thickness,
                       layout_.mobile_grains, layout_.wall_grains, scene_.contact.kn, scene_.time_step());
+  if (scene_.silo.floor == dem::FloorKind::Lattice) {
+    std::string gaps;
+    for (int k = 1; k <= scene_.silo.geometry.orifices; ++k)
+      gaps += fmt::format(" {}: {:.3f}", k, scene_.silo.orifice_gap(k).clear_width());
+    log_ << fmt::format("jamix: lattice floor (spacing {} d, span D = {} d): clear gaps [d]{}\n",
+                        scene_.silo.lattice_spacing(), scene_.silo.geometry.orifice_width, gaps);
+  }
 }
 
 std::string Runner::fill_cache_file() const {
@@ -384,6 +391,25 @@ bool Runner::discharge_phase() {
   return true;
 }
 
+// What each orifice is as built, so a reader never has to guess what D meant:
+// the floor's construction, the clear gap between the flanking grains'
+// surfaces (at their centre height) and the valve region's width.
+nlohmann::json orifices_as_built(const Scene& scene) {
+  nlohmann::json built = nlohmann::json::array();
+  for (int k = 1; k <= scene.silo.geometry.orifices; ++k) {
+    const dem::OrificeGap gap = scene.silo.orifice_gap(k);
+    built.push_back({{"orifice", k},
+                     {"floor", dem::floor_kind_name(scene.silo.floor)},
+                     {"span", scene.silo.geometry.orifice_width},
+                     {"center", scene.silo.geometry.orifice_center(k)},
+                     {"gap_lo", gap.lo},
+                     {"gap_hi", gap.hi},
+                     {"clear_gap", gap.clear_width()},
+                     {"valve_width", dem::valve_width(scene.silo, scene.run, k)}});
+  }
+  return built;
+}
+
 void Runner::finish() {
   phase_ = "done";
   const dem::World& world = silo_->world();
@@ -426,6 +452,7 @@ void Runner::finish() {
         {"flow_rate", "grains per tau per orifice over flow_window (first 10 % left out); error from 10 block means"}}},
   };
   summary.update(flow);
+  summary["orifices_as_built"] = orifices_as_built(scene_);
   recorder_->efflux.flush();
   recorder_->events.flush();
   if (recorder_->passes.is_open()) recorder_->passes.flush();

@@ -27,7 +27,7 @@ const std::vector<std::pair<std::string, std::vector<std::string>>>& schema() {
   static const std::vector<std::pair<std::string, std::vector<std::string>>> s = {
       {"", {"seed", "name", "fidelity", "fidelity_table"}},
       {"silo", {"orifices", "orifice_width", "spacing", "edge", "thickness", "fill_height", "feed", "exit_depth",
-                "reinsert", "settle_search"}},
+                "reinsert", "settle_search", "floor", "floor_spacing"}},
       {"particles", {"polydispersity"}},
       {"contact", {"kn", "gamma_n", "gamma_t", "mu", "kt_over_kn", "dampflag"}},
       {"integration", {"dt", "duration", "drop", "skin"}},
@@ -36,7 +36,7 @@ const std::vector<std::pair<std::string, std::vector<std::string>>>& schema() {
       {"valve", {"width", "height"}},
       {"output", {"snapshot_every", "picture_every", "checkpoint_every", "sample_every", "picture_width"}},
       {"mixing", {"heights", "box_height", "box_width", "every"}},
-      {"jamming", {"jam_time", "settled_kinetic_energy", "check_every", "stop_when_all_jammed"}},
+      {"jamming", {"jam_time", "settled_kinetic_energy", "check_every", "stop_when_all_jammed", "warmup"}},
       {"observe", {"flow", "events", "mixing", "passes", "snapshots", "tolerance"}},
       {"kinematic", {"diffusion_length", "grain_diffusion", "flow_rate", "grains_per_area", "markov_rates", "dt", "cell"}},
   };
@@ -296,6 +296,10 @@ Scene parse_scene(const std::string& text, const std::string& source, const std:
     g.edge = t.number("edge", g.edge, "wall to nearest orifice centre in d (paper: 22.5 or 7.5)");
     g.thickness = t.number("thickness", g.thickness, "periodic depth in d, 0 for 2D disks (paper: 3)");
     s.silo.fill_height = t.number("fill_height", s.silo.fill_height, "settled fill height H in d (paper: 160)");
+    const std::string floor = t.choice("floor", "clear-gap", {"clear-gap", "lattice"});
+    s.silo.floor = floor == "lattice" ? dem::FloorKind::Lattice : dem::FloorKind::ClearGap;
+    s.silo.floor_spacing = t.number("floor_spacing", s.silo.floor_spacing,
+                                    "lattice floor: centre spacing of its grains in d, 0 = the largest diameter");
     const std::string feed = t.choice("feed", "single-pass", {"single-pass", "multipass", "none"});
     s.run.feed = feed == "multipass" ? dem::FeedMode::Multipass
                  : feed == "none"    ? dem::FeedMode::None
@@ -420,6 +424,7 @@ Scene parse_scene(const std::string& text, const std::string& source, const std:
         t.number("settled_kinetic_energy", j.settled_kinetic_energy, "mean kinetic energy per grain in m g d");
     j.check_every = t.number("check_every", j.check_every, "tau between arch checks of quiet orifices");
     j.stop_when_all_jammed = t.boolean("stop_when_all_jammed", j.stop_when_all_jammed);
+    j.warmup = t.number("warmup", j.warmup, "tau after the discharge starts before jam statistics begin");
     t.finish(keys_of("jamming"));
   }
   {
@@ -506,6 +511,8 @@ void Scene::validate() const {
     throw InputError(fmt::format("jamming.settled_kinetic_energy = {}: must be >= 0", jamming.settled_kinetic_energy));
   if (!(jamming.check_every > 0.0))
     throw InputError(fmt::format("jamming.check_every = {}: must be positive (tau)", jamming.check_every));
+  if (!(jamming.warmup >= 0.0))
+    throw InputError(fmt::format("jamming.warmup = {}: must be >= 0 (tau)", jamming.warmup));
   if (!(output.sample_every > 0.0))
     throw InputError(fmt::format("output.sample_every = {}: must be positive", output.sample_every));
   if (output.picture_width < 100 || output.picture_width > 8000)
@@ -543,6 +550,7 @@ nlohmann::json Scene::to_json() const {
       {"silo",
        {{"orifices", g.orifices}, {"orifice_width", g.orifice_width}, {"spacing", g.spacing}, {"edge", g.edge},
         {"thickness", g.thickness}, {"width", g.width()}, {"fill_height", silo.fill_height},
+        {"floor", dem::floor_kind_name(silo.floor)}, {"floor_spacing", silo.floor_spacing},
         {"feed", dem::feed_mode_name(run.feed)}, {"exit_depth", run.exit_depth},
         {"reinsert", run.reinsert == dem::Reinsert::Fall ? "fall" : "surface"}, {"settle_search", run.settle_search}}},
       {"particles", {{"polydispersity", silo.polydispersity}}},
@@ -554,7 +562,8 @@ nlohmann::json Scene::to_json() const {
        {{"kind", protocol_name(protocol.kind)}, {"T", protocol.T}, {"switch_orifices", protocol.switch_orifices},
         {"switches", protocol.switches}, {"schedule", schedule}}},
       {"fill", {{"ke_threshold", fill.ke_threshold}, {"max_time", fill.max_time}}},
-      {"valve", {{"width", run.valve.width > 0 ? run.valve.width : g.orifice_width}, {"height", run.valve.height}}},
+      // width 0: each orifice's clear gap plus the largest grain (dem::valve_width; per orifice in summary.json)
+      {"valve", {{"width", run.valve.width}, {"height", run.valve.height}}},
       {"output",
        {{"snapshot_every", output.snapshot_every}, {"picture_every", output.picture_every},
         {"checkpoint_every", output.checkpoint_every}, {"sample_every", output.sample_every},
@@ -565,7 +574,7 @@ nlohmann::json Scene::to_json() const {
       {"jamming",
        {{"jam_time", jamming.jam_time},
         {"settled_kinetic_energy", jamming.settled_kinetic_energy}, {"check_every", jamming.check_every},
-        {"stop_when_all_jammed", jamming.stop_when_all_jammed}}},
+        {"stop_when_all_jammed", jamming.stop_when_all_jammed}, {"warmup", jamming.warmup}}},
   };
   {
     nlohmann::json tol = nlohmann::json::object();

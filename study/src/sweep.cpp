@@ -6,267 +6,452 @@
 #include <cmath>
 #include <filesystem>
 #include <fstream>
+#include <functional>
 #include <map>
+#include <optional>
 #include <nlohmann/json.hpp>
 #include <ostream>
 #include <sstream>
 
+#include "jamix/arches/jamstats.hpp"
+#include "jamix/arches/statistics.hpp"
 #include "jamix/dem/errors.hpp"
 #include "jamix/study/fidelity.hpp"
 #include "jamix/study/plot.hpp"
-#include "jamix/study/steady_state.hpp"
+#include "jamix/study/scene.hpp"
 
 namespace jamix::study {
 
 namespace fs = std::filesystem;
 
-void SinglePassStudyDef::validate() const {
-  if (base_scene.empty()) throw InputError("study: --scene is required (the controlled-geometry scene)");
-  if (out.empty()) throw InputError("study: --out DIR is required");
-  if (T.empty()) throw InputError("study: --T needs at least one value");
-  for (double t : T)
-    if (!(t >= 0.0)) throw InputError(fmt::format("study: --T contains {}: periods must be >= 0 d", t));
+namespace {
+
+// Splits at commas that are not inside [...], {...} or quotes.
+std::vector<std::string> split_top_level(const std::string& s) {
+  std::vector<std::string> parts;
+  std::string cur;
+  int depth = 0;
+  bool quoted = false;
+  for (char c : s) {
+    if (c == '"') quoted = !quoted;
+    if (!quoted && (c == '[' || c == '{')) ++depth;
+    if (!quoted && (c == ']' || c == '}')) --depth;
+    if (c == ',' && depth == 0 && !quoted) {
+      parts.push_back(cur);
+      cur.clear();
+    } else {
+      cur += c;
+    }
+  }
+  parts.push_back(cur);
+  return parts;
+}
+
+std::string trim(const std::string& s) {
+  const auto a = s.find_first_not_of(" \t"), b = s.find_last_not_of(" \t");
+  return a == std::string::npos ? "" : s.substr(a, b - a + 1);
+}
+
+std::optional<double> to_number(const std::string& s) {
+  try {
+    std::size_t used = 0;
+    const double v = std::stod(s, &used);
+    if (used == s.size() && std::isfinite(v)) return v;
+  } catch (const std::exception&) {
+  }
+  return std::nullopt;
+}
+
+int decimals(const std::string& s) {
+  const auto dot = s.find('.');
+  return dot == std::string::npos ? 0 : static_cast<int>(s.size() - dot - 1);
+}
+
+}  // namespace
+
+SweepGrid parse_sweep_grid(const std::string& arg) {
+  const auto eq = arg.find('=');
+  if (eq == std::string::npos || eq == 0 || eq + 1 == arg.size())
+    throw InputError(fmt::format("--grid {}: expected KEY=V1,V2,... or KEY=FROM:TO:STEP, e.g. "
+                                 "--grid silo.orifice_width=2.0:3.0:0.2",
+                                 arg));
+  SweepGrid g{trim(arg.substr(0, eq)), {}};
+  const std::string rhs = trim(arg.substr(eq + 1));
+  const bool range = rhs.find(':') != std::string::npos && rhs.find_first_of("\"[{,") == std::string::npos;
+  if (range) {
+    std::vector<std::string> p;
+    std::stringstream ss(rhs);
+    for (std::string x; std::getline(ss, x, ':');) p.push_back(trim(x));
+    const auto from = p.size() == 3 ? to_number(p[0]) : std::nullopt, to = p.size() == 3 ? to_number(p[1]) : std::nullopt,
+               step = p.size() == 3 ? to_number(p[2]) : std::nullopt;
+    if (!from || !to || !step || !(*step > 0.0) || !(*to >= *from))
+      throw InputError(fmt::format("--grid {}: a range is FROM:TO:STEP with numbers FROM <= TO and STEP > 0", arg));
+    const int places = std::max({decimals(p[0]), decimals(p[1]), decimals(p[2])});
+    const long n = std::lround(std::floor((*to - *from) / *step + 1e-9));
+    if (n > 10000) throw InputError(fmt::format("--grid {}: {} values; at most 10001", arg, n + 1));
+    for (long i = 0; i <= n; ++i) g.values.push_back(fmt::format("{:.{}f}", *from + i * *step, places));
+  } else {
+    for (const std::string& v : split_top_level(rhs)) {
+      if (trim(v).empty()) throw InputError(fmt::format("--grid {}: an empty value", arg));
+      g.values.push_back(trim(v));
+    }
+  }
+  return g;
+}
+
+std::vector<int> parse_sweep_seeds(const std::string& arg) {
+  std::vector<int> seeds;
+  auto seed = [&](const std::string& s) {
+    const auto v = to_number(trim(s));
+    if (!v || *v < 0 || *v != std::floor(*v) || *v > 2e9)
+      throw InputError(fmt::format("--seeds {}: '{}' is not a whole number >= 0 (give 1,2,5 or 1:4)", arg, s));
+    return static_cast<int>(*v);
+  };
+  if (const auto colon = arg.find(':'); colon != std::string::npos) {
+    const int a = seed(arg.substr(0, colon)), b = seed(arg.substr(colon + 1));
+    if (b < a || b - a > 10000) throw InputError(fmt::format("--seeds {}: need FROM <= TO, at most 10001 seeds", arg));
+    for (int s = a; s <= b; ++s) seeds.push_back(s);
+  } else {
+    for (const std::string& s : split_top_level(arg)) seeds.push_back(seed(s));
+  }
+  return seeds;
+}
+
+void SweepDef::validate() const {
+  if (scene.empty()) throw InputError("sweep: a scene file is required (jamix sweep SCENE.toml --grid ...)");
+  if (out.empty()) throw InputError("sweep: --out DIR is required");
+  if (grids.empty()) throw InputError("sweep: give at least one --grid KEY=V1,V2,...");
+  for (std::size_t i = 0; i < grids.size(); ++i)
+    for (std::size_t j = 0; j < i; ++j)
+      if (grids[i].key == grids[j].key) throw InputError(fmt::format("sweep: --grid {} is given twice", grids[i].key));
+  for (const SweepGrid& g : grids)
+    if (g.key == "seed") throw InputError("sweep: sweep seeds with --seeds, not --grid seed=...");
+  if (seeds.empty()) throw InputError("sweep: --seeds needs at least one seed");
   if (shard_count < 1 || shard_index < 0 || shard_index >= shard_count)
-    throw InputError(fmt::format("study: --shard {}/{}: need 0 <= i < n", shard_index, shard_count));
+    throw InputError(fmt::format("sweep: --shard {}/{}: need 0 <= i < n", shard_index, shard_count));
+}
+
+std::string sweep_variant_name(const std::vector<std::pair<std::string, std::string>>& point, int seed) {
+  std::string name;
+  for (const auto& [key, value] : point) {
+    std::string v;
+    for (char c : value)
+      if (c != '"' && c != '\'' && c != ' ') v += (c == '/' ? '_' : c);
+    name += key + "=" + v + "__";
+  }
+  return name + "seed=" + std::to_string(seed);
 }
 
 namespace {
 
+using Point = std::vector<std::pair<std::string, std::string>>;
+
 struct Variant {
-  std::string name;   // folder name
-  double T;           // [d]; < 0 for the random mechanism
+  std::size_t point;  // index into the grid points
+  int seed;
+  std::string name;
   Scene scene;
 };
 
-std::string t_name(double T) { return fmt::format("T{:g}", T); }
-
-std::vector<Variant> variants(const SinglePassStudyDef& def) {
-  const Scene base = read_scene_file(def.base_scene);
-  const double t_max = *std::max_element(def.T.begin(), def.T.end());
-  const double drop = def.drop > 0.0  ? def.drop
-                      : base.drop     ? *base.drop
-                      : t_max > 0.0   ? t_max * base.protocol.switches
-                                      : 0.0;
-  if (!(drop > 0.0))
-    throw InputError("study: give --drop (or integration.drop in the scene): every variant runs to the same mean drop");
-  std::vector<Variant> v;
-  for (double T : def.T) {
-    Scene s = base;
-    s.duration.reset();
-    s.drop = drop;
-    if (T > 0.0) {
-      s.protocol.kind = ProtocolKind::Controlled;
-      s.protocol.T = T;
-      // Keep alternating to the common drop (the paper runs T = 38.4 beyond its 14 periods too).
-      s.protocol.switches = std::max(s.protocol.switches, static_cast<int>(std::ceil(drop / T)) + 1);
-    } else {
-      s.protocol = ProtocolDef{};
-    }
-    s.name = base.name + "_" + t_name(T);
-    s.validate();
-    v.push_back({t_name(T), T, s});
+std::vector<Point> grid_points(const std::vector<SweepGrid>& grids) {
+  std::vector<Point> points{{}};
+  for (const SweepGrid& g : grids) {
+    std::vector<Point> next;
+    for (const Point& p : points)
+      for (const std::string& v : g.values) {
+        Point q = p;
+        q.emplace_back(g.key, v);
+        next.push_back(q);
+      }
+    points = std::move(next);
   }
-  if (!def.random_scene.empty()) {
-    Scene s = read_scene_file(def.random_scene);
-    s.duration.reset();
-    s.drop = drop;
-    s.protocol = ProtocolDef{};
-    s.protocol.kind = ProtocolKind::Random;
-    s.validate();
-    v.push_back({"random", -1.0, s});
-  }
-  return v;
+  return points;
 }
 
-struct Curve {
-  std::vector<double> t, drop;
-  std::vector<std::vector<double>> M;  // per height
-  std::vector<std::string> heights;    // column names M_z<h>
-};
+std::vector<Variant> variants(const SweepDef& def, const std::vector<Point>& points) {
+  std::vector<Variant> vs;
+  for (std::size_t i = 0; i < points.size(); ++i)
+    for (int seed : def.seeds) {
+      std::vector<std::string> set = def.set;
+      for (const auto& [key, value] : points[i]) set.push_back(key + "=" + value);
+      set.push_back("seed=" + std::to_string(seed));
+      const std::string name = sweep_variant_name(points[i], seed);
+      try {
+        vs.push_back({i, seed, name, read_scene_file(def.scene, set)});
+      } catch (const InputError& e) {
+        throw InputError(fmt::format("sweep: variant {}: {}", name, e.what()));
+      }
+    }
+  return vs;
+}
 
-Curve read_mixing(const fs::path& csv) {
+std::optional<double> last_mixing(const fs::path& csv) {
   std::ifstream in(csv);
-  if (!in) throw InputError(fmt::format("cannot open '{}'", csv.string()));
-  Curve c;
-  std::string line;
-  std::getline(in, line);
-  std::stringstream h(line);
-  std::vector<std::string> cols;
-  for (std::string name; std::getline(h, name, ',');) cols.push_back(name);
-  for (std::size_t k = 3; k < cols.size(); ++k) c.heights.push_back(cols[k]);
-  c.M.resize(c.heights.size());
-  while (std::getline(in, line)) {
-    std::stringstream row(line);
-    std::vector<double> v;
-    for (std::string x; std::getline(row, x, ',');) v.push_back(std::stod(x));
-    if (v.size() != cols.size()) continue;
-    c.t.push_back(v[0]), c.drop.push_back(v[1]);
-    for (std::size_t k = 0; k < c.heights.size(); ++k) c.M[k].push_back(v[3 + k]);
+  std::string line, last;
+  if (!std::getline(in, line)) return std::nullopt;  // header
+  while (std::getline(in, line))
+    if (!line.empty()) last = line;
+  if (last.empty()) return std::nullopt;
+  std::stringstream row(last);
+  std::string t, drop, M;
+  std::getline(row, t, ',');
+  std::getline(row, drop, ',');
+  std::getline(row, M, ',');
+  return to_number(M);
+}
+
+nlohmann::json rate_json(const arches::RateEstimate& r) {
+  return {{"events", r.events}, {"exposure", r.exposure}, {"rate", r.rate ? nlohmann::json(*r.rate) : nlohmann::json()},
+          {"stderr", r.stderr_rate ? nlohmann::json(*r.stderr_rate) : nlohmann::json()},
+          {"ci", r.ci_lo ? nlohmann::json::array({*r.ci_lo, *r.ci_hi}) : nlohmann::json()}};
+}
+
+// The pooled observables of one grid point's finished seeds (see sweep.hpp).
+nlohmann::json point_observables(const std::vector<fs::path>& dirs) {
+  std::vector<arches::RunRecord> records;
+  std::vector<double> flow, M_end, t_all_jammed;
+  nlohmann::json seeds = nlohmann::json::array();
+  for (const fs::path& d : dirs) {
+    records.push_back(arches::read_run_dir(d.string()));
+    records.back().name = d.filename().string();
+    std::ifstream in(d / "summary.json");
+    const auto s = nlohmann::json::parse(in);
+    const std::string why = s.value("ended_because", std::string());
+    const bool jammed_out = why.find("every orifice jammed") != std::string::npos;
+    if (jammed_out) t_all_jammed.push_back(s.value("t_end", 0.0));
+    if (s.contains("flow_rate_total") && s["flow_rate_total"].is_number()) flow.push_back(s["flow_rate_total"]);
+    const auto M = last_mixing(d / "mixing.csv");
+    if (M) M_end.push_back(*M);
+    seeds.push_back({{"run", d.filename().string()}, {"seed", s["scene"].value("seed", -1)},
+                     {"t_end", s.value("t_end", 0.0)}, {"ended_because", why}, {"jams", s.value("jams", 0)},
+                     {"clear_gap", s.contains("orifices_as_built") ? s["orifices_as_built"][0]["clear_gap"]
+                                                                   : nlohmann::json()}});
   }
-  return c;
+  const arches::JamStatistics st = arches::analyze_runs(records);
+  const nlohmann::json& sum = st.summary;
+  const double total = sum["total_time"];
+  double flowing = 0.0, jammed = 0.0;
+  for (const auto& f : sum["flow_fraction"]) {
+    flowing += f["flowing"].get<double>() * total;
+    jammed += f["jammed"].get<double>() * total;
+  }
+  long jams = 0, unjams = 0;
+  for (const auto& r : sum["runs"]) jams += r["jams"].get<long>(), unjams += r["unjams"].get<long>();
+  const auto& frac = sum["flowing_count"]["time_fraction"];
+  double ge2 = 0.0;
+  for (std::size_t m = 2; m < frac.size(); ++m) ge2 += frac[m].get<double>();
+  nlohmann::json o;
+  o["runs"] = dirs.size();
+  o["time"] = total;
+  o["jams"] = jams;
+  o["unjams"] = unjams;
+  o["jam_rate"] = rate_json(arches::poisson_rate(jams, flowing));
+  o["unjam_rate"] = rate_json(arches::poisson_rate(unjams, jammed));
+  o["flowing_time_fraction"] = frac;
+  o["p_flowing_ge2"] = ge2;
+  o["mean_flowing"] = sum["flowing_count"]["mean"];
+  o["avalanche"] = {{"complete", sum["avalanche"]["complete"]},
+                    {"mean", sum["avalanche"].value("mean", nlohmann::json())},
+                    {"ci", sum["avalanche"].value("mean_ci", nlohmann::json())}};
+  double t_mean = 0.0;
+  for (double t : t_all_jammed) t_mean += t / t_all_jammed.size();
+  o["all_jammed"] = {{"runs", t_all_jammed.size()},
+                     {"mean_time", t_all_jammed.empty() ? nlohmann::json() : nlohmann::json(t_mean)}};
+  auto mean_err = [](const std::vector<double>& v) -> nlohmann::json {
+    if (v.empty()) return nullptr;
+    const arches::MeanEstimate m = arches::mean_with_ci(v);
+    return {{"mean", m.mean}, {"stderr", v.size() > 1 ? nlohmann::json(m.stddev / std::sqrt(v.size())) : nlohmann::json()}};
+  };
+  o["flow_rate"] = mean_err(flow);
+  o["M_end"] = mean_err(M_end);
+  o["seeds"] = seeds;
+  return o;
+}
+
+std::string num(const nlohmann::json& j, const char* fmt_spec = "{:.4g}") {
+  return j.is_number() ? fmt::format(fmt::runtime(fmt_spec), j.get<double>()) : "";
 }
 
 const Rgb kColors[] = {{31, 119, 180}, {214, 39, 40}, {44, 160, 44}, {148, 103, 189}, {255, 127, 14},
                        {140, 86, 75},  {227, 119, 194}, {127, 127, 127}, {23, 190, 207}};
 
-void report(const SinglePassStudyDef& def, const std::vector<Variant>& vs, std::ostream& log) {
-  struct Done {
-    const Variant* v;
-    Curve curve;
-    std::vector<SteadyStateResult> steady;  // per height
-    std::string ended_early;                // why the run stopped short of the study's drop (empty: it did not)
-  };
-  std::vector<Done> done;
-  for (const Variant& v : vs) {
-    const fs::path dir = fs::path(def.out) / v.name;
-    if (!fs::exists(dir / "summary.json") || !fs::exists(dir / "mixing.csv")) continue;
-    Done d{&v, read_mixing(dir / "mixing.csv"), {}, {}};
-    {
-      std::ifstream in(dir / "summary.json");
-      const auto summary = nlohmann::json::parse(in);
-      const double drop = summary.value("drop", 0.0), target = v.scene.drop.value_or(0.0);
-      // A run that stopped well short of the common drop (every orifice
-      // jammed) has no steady state to compare, whatever its fit says.
-      if (target > 0.0 && drop < 0.9 * target)
-        d.ended_early = fmt::format("ended at drop {:.3g} d of {:g}: {}", drop, target,
-                                    summary.value("ended_because", std::string("?")));
-    }
-    for (const auto& M : d.curve.M) {
-      if (!d.ended_early.empty()) {
-        SteadyStateResult none;
-        none.reason = d.ended_early;
-        d.steady.push_back(none);
-        continue;
-      }
-      SteadyStateDef sd;
-      sd.spread = Spread::Absolute;  // M near 0 high up: a relative spread is meaningless there
-      try {
-        d.steady.push_back(steady_state(d.curve.drop, M, sd));
-      } catch (const InputError&) {
-        d.steady.push_back(SteadyStateResult{});
-      }
-    }
-    done.push_back(std::move(d));
+void report(const SweepDef& def, const std::vector<Point>& points, const std::vector<Variant>& vs, std::ostream& log) {
+  nlohmann::json rows = nlohmann::json::array();
+  std::vector<std::size_t> reported;  // point indices with a row
+  for (std::size_t p = 0; p < points.size(); ++p) {
+    std::vector<fs::path> dirs;
+    for (const Variant& v : vs)
+      if (v.point == p && fs::exists(fs::path(def.out) / v.name / "summary.json")) dirs.push_back(fs::path(def.out) / v.name);
+    if (dirs.empty()) continue;
+    nlohmann::json row;
+    for (const auto& [key, value] : points[p]) row["point"][key] = value;
+    row["observables"] = point_observables(dirs);
+    rows.push_back(row);
+    reported.push_back(p);
   }
-  if (done.empty()) {
-    log << "jamix study: no finished variant yet; nothing to report\n";
+  if (rows.empty()) {
+    log << "jamix sweep: no finished variant yet; nothing to report\n";
     return;
   }
-  // steady.csv and table.md
   {
-    std::ofstream csv(fs::path(def.out) / "steady.csv");
-    csv << "variant,T,height,M_s,M_s_error,window_from,window_to,points\n";
-    std::ofstream md(fs::path(def.out) / "table.md");
-    md << "| variant | T [d] |";
-    for (const auto& h : done.front().curve.heights) md << " M_s " << h.substr(2) << " |";
-    md << "\n|---|---|";
-    for (std::size_t k = 0; k < done.front().curve.heights.size(); ++k) md << "---|";
+    std::ofstream(fs::path(def.out) / "sweep.json")
+        << nlohmann::json({{"scene", def.scene}, {"set", def.set}, {"seeds", def.seeds}, {"points", rows}}).dump(2)
+        << "\n";
+  }
+  const std::vector<std::string> columns = {
+      "runs", "time", "jams", "unjams", "jam_rate", "jam_rate_lo", "jam_rate_hi", "unjam_rate", "unjam_rate_lo",
+      "unjam_rate_hi", "p_flowing_ge2", "mean_flowing", "avalanche_mean", "all_jammed_runs", "all_jammed_mean_time",
+      "flow_rate", "flow_rate_err", "M_end"};
+  auto values = [](const nlohmann::json& o) {
+    auto ci = [](const nlohmann::json& r, int i) { return r["ci"].is_array() ? r["ci"][i] : nlohmann::json(); };
+    return std::vector<nlohmann::json>{
+        o["runs"], o["time"], o["jams"], o["unjams"], o["jam_rate"]["rate"], ci(o["jam_rate"], 0),
+        ci(o["jam_rate"], 1), o["unjam_rate"]["rate"], ci(o["unjam_rate"], 0), ci(o["unjam_rate"], 1),
+        o["p_flowing_ge2"], o["mean_flowing"], o["avalanche"]["mean"], o["all_jammed"]["runs"],
+        o["all_jammed"]["mean_time"], o["flow_rate"].is_object() ? o["flow_rate"]["mean"] : nlohmann::json(),
+        o["flow_rate"].is_object() ? o["flow_rate"]["stderr"] : nlohmann::json(),
+        o["M_end"].is_object() ? o["M_end"]["mean"] : nlohmann::json()};
+  };
+  {
+    std::ofstream csv(fs::path(def.out) / "sweep.csv");
+    std::ofstream md(fs::path(def.out) / "sweep.md");
+    for (const SweepGrid& g : def.grids) csv << g.key << ",";
+    for (std::size_t c = 0; c < columns.size(); ++c) csv << columns[c] << (c + 1 < columns.size() ? "," : "\n");
+    md << "|";
+    for (const SweepGrid& g : def.grids) md << " " << g.key << " |";
+    md << " seeds | time [tau] | jams | unjams | jam rate [1/tau] | unjam rate [1/tau] | p(>= 2 flowing) | mean "
+          "flowing | avalanche [grains] | all jammed | flow rate [1/tau] |\n|";
+    for (std::size_t k = 0; k < def.grids.size() + 11; ++k) md << "---|";
     md << "\n";
-    for (const Done& d : done) {
-      md << "| " << d.v->name << " | " << (d.v->T >= 0 ? fmt::format("{:g}", d.v->T) : "random") << " |";
-      for (std::size_t k = 0; k < d.steady.size(); ++k) {
-        const auto& r = d.steady[k];
-        csv << fmt::format("{},{},{},{},{},{},{},{}\n", d.v->name, d.v->T >= 0 ? fmt::format("{:g}", d.v->T) : "random",
-                           d.curve.heights[k].substr(3), r.M_s ? fmt::format("{:.5f}", *r.M_s) : "",
-                           r.M_s_error ? fmt::format("{:.5f}", *r.M_s_error) : "",
-                           r.window_from ? fmt::format("{:.1f}", *r.window_from) : "",
-                           r.window_to ? fmt::format("{:.1f}", *r.window_to) : "", r.points);
-        md << (!d.ended_early.empty() ? std::string(" (ended early) |")
-               : !r.M_s         ? std::string(" (no steady state) |")
-               : r.M_s_error ? fmt::format(" {:.3f} ± {:.3f} |", *r.M_s, *r.M_s_error)
-                             : fmt::format(" {:.3f} |", *r.M_s));
+    for (const auto& row : rows) {
+      const auto& o = row["observables"];
+      for (const SweepGrid& g : def.grids) csv << row["point"][g.key].get<std::string>() << ",";
+      const auto v = values(o);
+      for (std::size_t c = 0; c < v.size(); ++c)
+        csv << (v[c].is_number() ? fmt::format("{:.6g}", v[c].get<double>()) : "") << (c + 1 < v.size() ? "," : "\n");
+      md << "|";
+      for (const SweepGrid& g : def.grids) md << " " << row["point"][g.key].get<std::string>() << " |";
+      auto rate = [&](const nlohmann::json& r) {
+        return r["rate"].is_number() && r["ci"].is_array()
+                   ? fmt::format("{:.3g} [{:.3g}, {:.3g}]", r["rate"].get<double>(), r["ci"][0].get<double>(),
+                                 r["ci"][1].get<double>())
+                   : std::string("-");
+      };
+      md << fmt::format(" {} | {:.0f} | {} | {} | {} | {} | {:.2f} | {:.2f} | {} | {} of {}{} | {} |\n",
+                        o["runs"].get<int>(), o["time"].get<double>(), o["jams"].get<long>(), o["unjams"].get<long>(),
+                        rate(o["jam_rate"]), rate(o["unjam_rate"]), o["p_flowing_ge2"].get<double>(),
+                        o["mean_flowing"].get<double>(), num(o["avalanche"]["mean"], "{:.1f}"),
+                        o["all_jammed"]["runs"].get<int>(), o["runs"].get<int>(),
+                        o["all_jammed"]["mean_time"].is_number()
+                            ? fmt::format(" (mean {:.0f} tau)", o["all_jammed"]["mean_time"].get<double>())
+                            : "",
+                        o["flow_rate"].is_object() ? num(o["flow_rate"]["mean"], "{:.3f}") : "");
+    }
+    md << "\nRates: Poisson MLE with exact (Garwood) 95 % intervals, after each run's jamming.warmup; "
+          "jam rate per tau of an orifice flowing, unjam rate per tau of an orifice jammed.\n";
+  }
+  // Plots against the first grid key (numeric values only), one series per value of the other keys.
+  std::vector<double> xs;
+  bool numeric = true;
+  for (std::size_t r = 0; r < rows.size(); ++r) {
+    const auto x = to_number(points[reported[r]].front().second);
+    numeric = numeric && x.has_value();
+    xs.push_back(x.value_or(0.0));
+  }
+  if (!numeric) {
+    log << fmt::format("jamix sweep: {} has values that are not numbers; no plots\n", def.grids.front().key);
+  } else {
+    auto others = [&](std::size_t r) {
+      std::string label;
+      for (std::size_t k = 1; k < points[reported[r]].size(); ++k)
+        label += (label.empty() ? "" : ", ") + points[reported[r]][k].first + " = " + points[reported[r]][k].second;
+      return label;
+    };
+    struct Observable {
+      const char* file;
+      const char* title;
+      const char* y_label;
+      std::function<std::optional<std::pair<double, double>>(const nlohmann::json&)> get;  // value, error bar
+    };
+    auto rate_of = [](const char* key) {
+      return [key](const nlohmann::json& o) -> std::optional<std::pair<double, double>> {
+        const auto& r = o[key];
+        if (!r["rate"].is_number()) return std::nullopt;
+        return std::pair{r["rate"].get<double>(), r["stderr"].is_number() ? r["stderr"].get<double>() : 0.0};
+      };
+    };
+    const std::vector<Observable> observables = {
+        {"sweep_jam_rate.png", "Jams per tau of an orifice flowing", "jam rate [1/tau]", rate_of("jam_rate")},
+        {"sweep_unjam_rate.png", "Unjams per tau of an orifice jammed", "unjam rate [1/tau]", rate_of("unjam_rate")},
+        {"sweep_p_flowing_ge2.png", "Fraction of the time with >= 2 orifices flowing", "p(>= 2 flowing)",
+         [](const nlohmann::json& o) { return std::optional<std::pair<double, double>>({o["p_flowing_ge2"], 0.0}); }},
+        {"sweep_mean_flowing.png", "Orifices flowing, time-averaged", "mean flowing",
+         [](const nlohmann::json& o) { return std::optional<std::pair<double, double>>({o["mean_flowing"], 0.0}); }},
+        {"sweep_avalanche.png", "Mean avalanche size", "grains per avalanche",
+         [](const nlohmann::json& o) -> std::optional<std::pair<double, double>> {
+           if (!o["avalanche"]["mean"].is_number()) return std::nullopt;
+           return std::pair{o["avalanche"]["mean"].get<double>(), 0.0};
+         }}};
+    for (const Observable& ob : observables) {
+      LinePlot plot;
+      plot.title = ob.title;
+      plot.x_axis.label = def.grids.front().key;
+      plot.y_axis.label = ob.y_label;
+      std::map<std::string, Series> by_label;
+      for (std::size_t r = 0; r < rows.size(); ++r) {
+        const auto v = ob.get(rows[r]["observables"]);
+        if (!v) continue;
+        Series& s = by_label[others(r)];
+        s.label = others(r);
+        s.x.push_back(xs[r]);
+        s.y.push_back(v->first);
+        s.y_err.push_back(v->second);
       }
-      md << "\n";
-    }
-    for (const Done& d : done)
-      if (!d.ended_early.empty()) md << "\n" << d.v->name << ": " << d.ended_early << "\n";
-  }
-  // Fig. 2c / 4: M at the lowest height against the mean drop, with the fits dashed.
-  {
-    LinePlot p;
-    p.title = "Degree of mixing at the lowest box (Figs. 2c, 4)";
-    p.x_axis.label = "mean drop <v_z> t / d";
-    p.y_axis.label = "M";
-    int c = 0;
-    for (const Done& d : done) {
-      const Rgb col = kColors[c++ % 9];
-      p.add({d.v->name, d.curve.drop, d.curve.M[0], col});
-      if (d.steady[0].points > 0 && d.curve.drop.size() > 2) {
-        std::vector<double> fy;
-        for (double x : d.curve.drop) fy.push_back(d.steady[0].fit(x));
-        Series fit{"", d.curve.drop, fy, {0, 0, 0}};
-        fit.dashed = true;
-        fit.line_width = 1.5;
-        p.add(fit);
+      int c = 0;
+      for (auto& [label, s] : by_label) {
+        s.color = kColors[c++ % 9];
+        s.marker = Marker::Circle;
+        s.marker_size = 4.0;
+        plot.add(s);
       }
+      if (!plot.series().empty()) plot.write_png((fs::path(def.out) / ob.file).string());
     }
-    p.write_png((fs::path(def.out) / "fig2c_M_vs_drop.png").string());
   }
-  // Fig. 3a: M against the number of switchings n = drop / T.
-  {
-    LinePlot p;
-    p.title = "M against the number of switchings (Fig. 3a)";
-    p.x_axis.label = "n = mean drop / T";
-    p.y_axis.label = "M";
-    int c = 0, n = 0;
-    for (const Done& d : done) {
-      if (!(d.v->T > 0.0)) continue;
-      std::vector<double> x;
-      for (double dr : d.curve.drop) x.push_back(dr / d.v->T);
-      p.add({d.v->name, x, d.curve.M[0], kColors[c++ % 9]});
-      ++n;
-    }
-    if (n > 0) p.write_png((fs::path(def.out) / "fig3a_M_vs_n.png").string());
-  }
-  // Fig. 3b: M_s against T, one series per height.
-  {
-    LinePlot p;
-    p.title = "Steady-state mixing against T (Fig. 3b)";
-    p.x_axis.label = "T";
-    p.y_axis.label = "M_s";
-    const Marker markers[] = {Marker::Circle, Marker::Diamond, Marker::TriangleUp, Marker::TriangleLeft, Marker::TriangleDown};
-    for (std::size_t k = 0; k < done.front().curve.heights.size(); ++k) {
-      Series s{"z = " + done.front().curve.heights[k].substr(3) + " d", {}, {}, kColors[k % 9]};
-      s.marker = markers[k % 5];
-      s.marker_size = 5.0;
-      for (const Done& d : done)
-        if (d.v->T >= 0.0 && k < d.steady.size() && d.steady[k].M_s) s.x.push_back(d.v->T), s.y.push_back(*d.steady[k].M_s);
-      if (!s.x.empty()) p.add(s);
-    }
-    if (!p.series().empty()) p.write_png((fs::path(def.out) / "fig3b_Ms_vs_T.png").string());
-  }
-  log << fmt::format("jamix study: report of {} finished variants in {}: steady.csv, table.md, fig2c_M_vs_drop.png, "
-                     "fig3a_M_vs_n.png, fig3b_Ms_vs_T.png\n",
-                     done.size(), def.out);
+  log << fmt::format("jamix sweep: report of {} grid points in {}: sweep.csv, sweep.json, sweep.md, sweep_*.png\n",
+                     rows.size(), def.out);
 }
 
 }  // namespace
 
-int single_pass_study(const SinglePassStudyDef& def, std::ostream& log) {
+int sweep(const SweepDef& def, std::ostream& log) {
   def.validate();
+  const std::vector<Point> points = grid_points(def.grids);
+  const std::vector<Variant> vs = variants(def, points);  // every scene checked before the first step
   fs::create_directories(def.out);
-  const std::vector<Variant> vs = variants(def);
   if (!def.report_only) {
+    std::size_t mine = 0, done = 0;
+    for (std::size_t i = 0; i < vs.size(); ++i)
+      if (static_cast<int>(i % def.shard_count) == def.shard_index) ++mine;
     for (std::size_t i = 0; i < vs.size(); ++i) {
       if (static_cast<int>(i % def.shard_count) != def.shard_index) continue;
+      ++done;
       const fs::path dir = fs::path(def.out) / vs[i].name;
       if (fs::exists(dir / "summary.json")) {
-        log << fmt::format("jamix study: variant {}/{} {} is finished; skipped\n", i + 1, vs.size(), vs[i].name);
+        log << fmt::format("jamix sweep: variant {}/{} (this shard: {} of {}) {} is finished; skipped\n", i + 1,
+                           vs.size(), done, mine, vs[i].name);
         continue;
       }
       RunConfig c = def.run;
       c.out = dir.string();
-      if (c.fill_cache.empty()) c.fill_cache = (fs::path(def.out) / "fills").string();  // variants share the fill
+      if (c.fill_cache.empty()) c.fill_cache = (fs::path(def.out) / "fills").string();
       c.resume = fs::exists(dir / "checkpoint.jck");
-      log << fmt::format("jamix study: variant {}/{} {} ({}){}\n", i + 1, vs.size(), vs[i].name,
-                         vs[i].T > 0 ? fmt::format("controlled, T = {:g} d", vs[i].T)
-                         : vs[i].T == 0 ? "all orifices open"
-                                        : "random mechanism",
-                         c.resume ? ", resuming" : "");
-      run_resolved(resolve_fidelity(vs[i].scene, log), c, log);  // a scene may name its fidelity level
+      log << fmt::format("jamix sweep: variant {}/{} (this shard: {} of {}) {}{}\n", i + 1, vs.size(), done, mine,
+                         vs[i].name, c.resume ? ", resuming" : "");
+      const int status = run_resolved(resolve_fidelity(vs[i].scene, log), c, log);
+      if (status != 0) return status;  // stopped (stop_after_samples) or failed: the report waits
     }
   }
-  report(def, vs, log);
+  report(def, points, vs, log);
   return 0;
 }
 

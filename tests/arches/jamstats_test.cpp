@@ -201,6 +201,40 @@ TEST(JamStats, HandTimelineExactNumbers) {
   EXPECT_TRUE(o2["jam"][2]["rate"].is_null());
 }
 
+// The same timeline with a warm-up of 10 tau: statistics over [10, 100].
+// At 10 orifice 1 is jammed (since 3) and orifice 2 flows. By hand: the jam
+// running at 10 is kept out of the durations (it began before the window)
+// but its unjam at 20 counts; orifice 2's avalanche running at 10 begins
+// there ("warmup") and is not complete; exits before 10 are not counted.
+TEST(JamStats, WarmupStartsTheStatisticsAtItsEnd) {
+  RunRecord run = hand_run();
+  run.warmup = 10.0;
+  const JamStatistics s = analyze_runs({run});
+  EXPECT_DOUBLE_EQ(s.summary["total_time"].get<double>(), 90.0);
+  EXPECT_EQ(s.summary["runs"][0]["t_from"], 10.0);
+  EXPECT_EQ(s.summary["runs"][0]["jams"], 1);    // the one at 22
+  EXPECT_EQ(s.summary["runs"][0]["unjams"], 1);  // the one at 20
+  ASSERT_EQ(s.jams.size(), 1u);                  // only the jam at 22 (censored by the end, 78 tau)
+  EXPECT_DOUBLE_EQ(s.jams[0].t_jam, 22.0);
+  std::vector<long> complete;
+  for (const auto& a : s.avalanches) {
+    if (a.complete()) complete.push_back(a.size);
+    if (a.orifice == 2 && a.t_begin == 10.0) EXPECT_EQ(a.begin_cause, "warmup");
+  }
+  EXPECT_EQ(complete, (std::vector<long>{3}));  // [20, 22] only
+  const auto& ff = s.summary["flow_fraction"];
+  EXPECT_DOUBLE_EQ(ff[0]["flowing"].get<double>(), 2.0 / 90.0);  // [20, 22]
+  EXPECT_EQ(ff[1]["exits"], 4);  // 10 (the window includes its start), 50, 65, 85; not the one at 5
+  // Must fail: without the warm-up the same run counts two jams.
+  EXPECT_EQ(analyze_runs({hand_run()}).summary["runs"][0]["jams"], 2);
+  // The definition's warm-up overrides the run's; one longer than the run is refused.
+  JamStatsDef def;
+  def.warmup = 0.0;
+  EXPECT_EQ(analyze_runs({run}, def).summary["runs"][0]["jams"], 2);
+  def.warmup = 200.0;
+  EXPECT_THROW(analyze_runs({run}, def), InputError);
+}
+
 // An avalanche of one grain: the exit that unjams is also the last before
 // the next jam. Events carry 17 digits, efflux.csv 10 (as jamix writes
 // them): the grain must still be counted (a run of mp_random had size 0).

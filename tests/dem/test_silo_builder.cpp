@@ -3,6 +3,7 @@
 // refused by name.
 #include <gtest/gtest.h>
 
+#include <cmath>
 #include <random>
 
 #include "jamix/dem/errors.hpp"
@@ -108,6 +109,42 @@ std::string error_of(const SiloBuildDef& s) {
   return "";
 }
 
+// The lattice floor (silo.floor = "lattice"): grains of the largest diameter
+// at spacing s from x = -r_w, those centred inside |x - x_k| < D/2 left out.
+// By hand for D = 2, s = d_w = 1.15, x_i = -0.575 + 1.15 i: orifice 1 (x = 5)
+// loses 4.025 and 5.175, its flanks are 2.875 and 6.325, clear gap
+// 6.325 - 2.875 - 1.15 = 2.3 d; orifices 2 (13) and 3 (21) the same by the
+// same count (12.075, 13.225 out; 20.125, 21.275 out).
+TEST_P(SiloBuilder, LatticeFloorLeavesOutTheSpanAndBuildsTheGapItReports) {
+  SiloBuildDef s = small_silo(GetParam());
+  s.geometry.orifice_width = 2.0;
+  s.floor = jamix::dem::FloorKind::Lattice;
+  ASSERT_EQ(error_of(s), "");
+  for (int k = 1; k <= 3; ++k) EXPECT_NEAR(s.orifice_gap(k).clear_width(), 2.3, 1e-9) << "orifice " << k;
+  const Built b = build(s);
+  const auto& st = b.world->state();
+  std::vector<bool> plug(st.size(), false);
+  for (auto id : b.layout.plug_ids) plug[b.world->slot_of(id)] = true;
+  for (int k = 1; k <= s.geometry.orifices; ++k) {
+    const double xc = s.geometry.orifice_center(k);
+    double left_face = -1e9, right_face = 1e9;
+    for (std::size_t i = 0; i < st.size(); ++i) {
+      if (!b.world->info().wall[i] || st.position[i][2] > 0.0) continue;
+      const double x = st.position[i][0], r = st.radius[i];
+      // Plugs are exactly the floor grains inside the span.
+      if (std::fabs(x - xc) < 1.0) EXPECT_TRUE(plug[i]) << "a floor grain inside orifice " << k << "'s span at " << x;
+      if (plug[i]) continue;
+      if (x < xc) left_face = std::max(left_face, x + r);
+      else right_face = std::min(right_face, x - r);
+    }
+    EXPECT_NEAR(left_face, s.orifice_gap(k).lo, 1e-9) << "orifice " << k;
+    EXPECT_NEAR(right_face, s.orifice_gap(k).hi, 1e-9) << "orifice " << k;
+  }
+  // The default floor reports D itself.
+  s.floor = jamix::dem::FloorKind::ClearGap;
+  EXPECT_NEAR(s.orifice_gap(2).clear_width(), 2.0, 1e-12);
+}
+
 TEST(SiloBuilder, BadGeometryIsRefusedByName) {
   SiloBuildDef s = small_silo(3.0);
   EXPECT_EQ(error_of(s), "");
@@ -128,6 +165,16 @@ TEST(SiloBuilder, BadGeometryIsRefusedByName) {
   s = small_silo(3.0);
   s.fill_height = 2.0;
   EXPECT_NE(error_of(s).find("silo.fill_height = 2"), std::string::npos) << error_of(s);
+  // A lattice floor whose span leaves a gap no grain passes (D = 1.2, s = 0.3: flanks 4.225 and
+  // 5.725 around x = 5, clear gap 0.35 d) names the orifice and the gap.
+  s = small_silo(3.0);
+  s.geometry.orifice_width = 1.2;
+  s.floor = jamix::dem::FloorKind::Lattice;
+  s.floor_spacing = 0.3;
+  EXPECT_NE(error_of(s).find("orifice 1 of span D = 1.2 d builds a clear gap of 0.350 d"), std::string::npos)
+      << error_of(s);
+  s.floor_spacing = 1.3;  // wider than the grains: holes in the floor
+  EXPECT_NE(error_of(s).find("silo.floor_spacing = 1.3"), std::string::npos) << error_of(s);
 }
 
 }  // namespace

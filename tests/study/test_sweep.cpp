@@ -1,94 +1,160 @@
-// The single-pass study on a tiny 2D silo: variants run to the same drop, the
-// report (steady.csv, table.md, figures) is written, finished variants are
-// skipped on a second call, and shards split the variants.
+// `jamix sweep` (study/sweep.hpp): grids and seeds parsed with clear errors;
+// a tiny two-orifice silo swept over its orifice width in two shards, every
+// variant an ordinary run folder, the table's counts equal to what the run
+// folders hold (counted here independently from events.jsonl), a second call
+// skipping finished variants, and a bad key refused before any run.
 #include <gtest/gtest.h>
-#include <unistd.h>
 
 #include <filesystem>
 #include <fstream>
+#include <map>
 #include <nlohmann/json.hpp>
 #include <sstream>
 
+#include "jamix/dem/errors.hpp"
 #include "jamix/study/sweep.hpp"
 #include "scratch.hpp"
 
 namespace {
 
 namespace fs = std::filesystem;
+using namespace jamix::study;
 
-const char* kBase = R"(name = "tiny"
-seed = 4
+std::string fmt_name(const char* width, int seed) { return sweep_variant_name({{"silo.orifice_width", width}}, seed); }
+
+TEST(SweepGrid, ListsRangesAndErrors) {
+  EXPECT_EQ(parse_sweep_grid("silo.orifice_width=2.0:3.0:0.2").values,
+            (std::vector<std::string>{"2.0", "2.2", "2.4", "2.6", "2.8", "3.0"}));
+  EXPECT_EQ(parse_sweep_grid("silo.orifice_width=2.0:2.1:0.05").values,
+            (std::vector<std::string>{"2.00", "2.05", "2.10"}));
+  const SweepGrid g = parse_sweep_grid("protocol.switch_orifices=[1, 3],[2, 4]");
+  EXPECT_EQ(g.key, "protocol.switch_orifices");
+  EXPECT_EQ(g.values, (std::vector<std::string>{"[1, 3]", "[2, 4]"}));
+  EXPECT_EQ(parse_sweep_grid("silo.floor=\"lattice\",\"clear-gap\"").values.size(), 2u);
+  for (const char* bad : {"silo.orifice_width", "=2", "silo.orifice_width=3:2:0.1", "silo.orifice_width=2:3:0",
+                          "silo.orifice_width=2:3", "silo.orifice_width=1,,2"}) {
+    try {
+      parse_sweep_grid(bad);
+      ADD_FAILURE() << bad << " accepted";
+    } catch (const jamix::InputError& e) {
+      EXPECT_NE(std::string(e.what()).find("--grid"), std::string::npos) << e.what();
+    }
+  }
+  EXPECT_EQ(parse_sweep_seeds("1:4"), (std::vector<int>{1, 2, 3, 4}));
+  EXPECT_EQ(parse_sweep_seeds("3,7"), (std::vector<int>{3, 7}));
+  EXPECT_THROW(parse_sweep_seeds("4:1"), jamix::InputError);
+  EXPECT_THROW(parse_sweep_seeds("x"), jamix::InputError);
+  EXPECT_EQ(sweep_variant_name({{"silo.orifice_width", "2.2"}, {"silo.floor", "\"lattice\""}}, 3),
+            "silo.orifice_width=2.2__silo.floor=lattice__seed=3");
+}
+
+const char* kTiny = R"(name = "tiny_jam"
+seed = 2
 [silo]
-orifices = 3
-orifice_width = 5.0
+orifices = 2
+orifice_width = 1.8
 spacing = 8.0
 edge = 5.0
-thickness = 0.0
-fill_height = 8.0
+thickness = 3.0
+fill_height = 6.0
 [contact]
 kn = 2e4
 [integration]
-drop = 3.0
+duration = 15.0
 [protocol]
-kind = "controlled"
-T = 1.0
-switch_orifices = [1, 3]
+kind = "random"
 [fill]
 ke_threshold = 1e-4
-[mixing]
-heights = [3.0]
-box_width = 8.0
-every = 0.2
-[output]
-picture_width = 300
+[observe]
+mixing = false
+snapshots = false
+[jamming]
+warmup = 3.0
 )";
 
-TEST(SinglePassStudy, RunsReportsAndSkipsFinishedVariants) {
-  const fs::path dir = jamix::test::scratch_dir("single_pass_study");
-  std::ofstream(dir / "base.toml") << kBase;
-  jamix::study::SinglePassStudyDef def;
-  def.base_scene = (dir / "base.toml").string();
-  def.T = {0.0, 1.0};
-  def.out = (dir / "study").string();
+TEST(Sweep, RunsShardsAndTablesWhatTheRunsHold) {
+  const fs::path dir = jamix::test::scratch_dir("sweep");
+  std::ofstream(dir / "tiny.toml") << kTiny;
+  SweepDef def;
+  def.scene = (dir / "tiny.toml").string();
+  def.grids = {parse_sweep_grid("silo.orifice_width=1.8,3.0")};
+  def.seeds = {1, 2};
+  def.out = (dir / "out").string();
   def.run.quiet = true;
-
-  // Shard 1 of 2 runs only the second variant (T = 1).
-  def.shard_index = 1, def.shard_count = 2;
-  std::ostringstream log1;
-  ASSERT_EQ(jamix::study::single_pass_study(def, log1), 0);
-  EXPECT_FALSE(fs::exists(dir / "study/T0/summary.json"));
-  ASSERT_TRUE(fs::exists(dir / "study/T1/summary.json"));
-  // The rest, then everything is finished.
-  def.shard_index = 0, def.shard_count = 1;
-  std::ostringstream log2;
-  ASSERT_EQ(jamix::study::single_pass_study(def, log2), 0);
-  EXPECT_NE(log2.str().find("T1 is finished; skipped"), std::string::npos) << log2.str();
-  for (const char* f : {"T0/summary.json", "steady.csv", "table.md", "fig2c_M_vs_drop.png", "fig3a_M_vs_n.png"})
-    EXPECT_TRUE(fs::exists(dir / "study" / f)) << f;
-  // Fig. 3b (M_s against T) exists exactly when some variant reached a steady state (a number in the table).
-  std::ifstream table(dir / "study/table.md");
-  std::stringstream t;
-  t << table.rdbuf();
-  EXPECT_NE(t.str().find("| T0 | 0 |"), std::string::npos) << t.str();
-  EXPECT_NE(t.str().find("| T1 | 1 |"), std::string::npos) << t.str();
-  EXPECT_EQ(fs::exists(dir / "study/fig3b_Ms_vs_T.png"), t.str().find("| 0.") != std::string::npos);
-  // Both variants ran to the same mean drop; the controlled one switched valves, the open one did not.
-  for (const char* v : {"T0", "T1"}) {
-    std::ifstream in(dir / "study" / v / "summary.json");
-    const auto s = nlohmann::json::parse(in);
-    EXPECT_GE(s["drop"].get<double>(), 3.0) << v;
-    EXPECT_LT(s["drop"].get<double>(), 3.2) << v;
+  def.run.fill_cache = jamix::test::fill_cache_dir();
+  std::ostringstream log;
+  def.shard_count = 2;
+  for (int shard : {0, 1}) {
+    def.shard_index = shard;
+    ASSERT_EQ(sweep(def, log), 0) << log.str();
   }
-  std::ifstream ev0(dir / "study/T0/events.jsonl"), ev1(dir / "study/T1/events.jsonl");
-  std::stringstream e0, e1;
-  e0 << ev0.rdbuf(), e1 << ev1.rdbuf();
-  EXPECT_EQ(e0.str().find("valve_close"), std::string::npos);
-  EXPECT_NE(e1.str().find("valve_close"), std::string::npos);
-  // A third call with nothing left to run only reports.
-  std::ostringstream log3;
-  ASSERT_EQ(jamix::study::single_pass_study(def, log3), 0);
-  EXPECT_NE(log3.str().find("T0 is finished; skipped"), std::string::npos);
-  fs::remove_all(dir);
+  for (const char* w : {"1.8", "3.0"})
+    for (int seed : {1, 2})
+      EXPECT_TRUE(fs::exists(dir / "out" / fmt_name(w, seed) / "summary.json")) << w << " " << seed;
+  for (const char* f : {"sweep.csv", "sweep.json", "sweep.md", "sweep_jam_rate.png", "sweep_p_flowing_ge2.png"})
+    EXPECT_TRUE(fs::exists(dir / "out" / f)) << f;
+  nlohmann::json table;
+  std::ifstream(dir / "out" / "sweep.json") >> table;
+  ASSERT_EQ(table["points"].size(), 2u);
+  for (const auto& p : table["points"]) {
+    const std::string w = p["point"]["silo.orifice_width"];
+    const auto& o = p["observables"];
+    EXPECT_EQ(o["runs"], 2);
+    // Jams and unjams after the 3 tau warm-up, and the run time after it, counted from the folders.
+    long jams = 0, unjams = 0;
+    double time = 0.0;
+    for (int seed : {1, 2}) {
+      const fs::path run = dir / "out" / fmt_name(w.c_str(), seed);
+      nlohmann::json s;
+      std::ifstream(run / "summary.json") >> s;
+      EXPECT_EQ(s["scene"]["seed"], seed);
+      EXPECT_DOUBLE_EQ(s["scene"]["silo"]["orifice_width"].get<double>(), std::stod(w));
+      time += s["t_end"].get<double>() - 3.0;
+      std::ifstream ev(run / "events.jsonl");
+      for (std::string line; std::getline(ev, line);) {
+        const auto e = nlohmann::json::parse(line);
+        if (e["t"].get<double>() < 3.0) continue;
+        jams += e["event"] == "jam";
+        unjams += e["event"] == "unjam";
+      }
+    }
+    EXPECT_EQ(o["jams"].get<long>(), jams) << w;
+    EXPECT_EQ(o["unjams"].get<long>(), unjams) << w;
+    EXPECT_NEAR(o["time"].get<double>(), time, 1e-6) << w;
+    EXPECT_GE(o["p_flowing_ge2"].get<double>(), 0.0);
+    EXPECT_LE(o["p_flowing_ge2"].get<double>(), 1.0);
+    EXPECT_GT(o["flow_rate"]["mean"].get<double>(), 0.0);
+  }
+  // A second call finds every variant finished and only rewrites the report.
+  const auto stamp = fs::last_write_time(dir / "out" / fmt_name("1.8", 1) / "summary.json");
+  def.shard_count = 1, def.shard_index = 0;
+  std::ostringstream again;
+  ASSERT_EQ(sweep(def, again), 0);
+  EXPECT_EQ(fs::last_write_time(dir / "out" / fmt_name("1.8", 1) / "summary.json"), stamp);
+  EXPECT_NE(again.str().find("is finished; skipped"), std::string::npos) << again.str();
+}
+
+TEST(Sweep, ABadKeyOrValueIsRefusedBeforeAnyRun) {
+  const fs::path dir = jamix::test::scratch_dir("sweep_bad");
+  std::ofstream(dir / "tiny.toml") << kTiny;
+  SweepDef def;
+  def.scene = (dir / "tiny.toml").string();
+  def.out = (dir / "out").string();
+  def.run.quiet = true;
+  std::ostringstream log;
+  def.grids = {parse_sweep_grid("silo.orifice_widht=2.0,3.0")};
+  try {
+    sweep(def, log);
+    FAIL() << "a misspelt key was swept";
+  } catch (const jamix::InputError& e) {
+    EXPECT_NE(std::string(e.what()).find("orifice_width"), std::string::npos) << e.what();  // did you mean
+  }
+  // The second value is out of range: refused before the first (valid) variant runs.
+  def.grids = {parse_sweep_grid("silo.orifice_width=3.0,0.5")};
+  EXPECT_THROW(sweep(def, log), jamix::InputError);
+  EXPECT_FALSE(fs::exists(dir / "out" / "silo.orifice_width=3.0__seed=1"));
+  def.grids = {parse_sweep_grid("silo.orifice_width=3.0"), parse_sweep_grid("silo.orifice_width=2.0")};
+  EXPECT_THROW(sweep(def, log), jamix::InputError);  // the same key twice
 }
 
 }  // namespace

@@ -27,6 +27,13 @@
 // interval). The same pooled over orifices, and conditioned on the number of
 // all other orifices flowing, go to markov_rates.json.
 //
+// Warm-up: statistics begin at t_from = t_start + warmup. Events before it
+// only set each orifice's state at t_from; from there on times, transitions
+// and exits count. An avalanche running at t_from begins there with cause
+// "warmup" and, its start unseen, is kept out of the size statistics (as a
+// censored one); a jam running at t_from is kept out of the durations (its
+// start is before the window) but its time and its unjam count in the rates.
+//
 // Outputs in out_dir: jamstats.json (summary), markov_rates.json,
 // avalanches.csv, avalanche_histogram.csv, jam_durations.csv, jam_survival.csv,
 // flowing_count.csv.
@@ -62,6 +69,7 @@ struct RunRecord {
   std::vector<EffluxRecord> efflux;   ///< any order
   int orifices = 0;                   ///< 0: the highest orifice named
   std::optional<double> t_start, t_end;  ///< [tau] default: first / last recorded time
+  double warmup = 0.0;                ///< [tau] statistics begin at t_start + warmup (summary.json's scene.jamming.warmup)
 };
 
 /// Reads dir/events.jsonl, dir/efflux.csv and (optional) dir/summary.json.
@@ -72,6 +80,7 @@ struct JamStatsDef {
   long avalanche_min = -1;       ///< [grains] start of the avalanche tail fit; < 0: the smallest complete avalanche
   long avalanche_bin_width = 0;  ///< [grains] histogram bin; 0: 1 up to 100 grains, else ceil(max / 50)
   double level = 0.95;           ///< confidence level of every interval
+  double warmup = -1.0;          ///< [tau] statistics begin this long after each run's start; < 0: each run's own (RunRecord::warmup)
 
   /// Throws InputError naming the field, its value and the allowed range.
   void validate() const;
@@ -82,9 +91,9 @@ struct Avalanche {
   int orifice = 1;
   double t_begin = 0.0, t_end = 0.0;  ///< [tau]
   long size = 0;                      ///< [grains]
-  std::string begin_cause;            ///< "start" | "unjam" | "valve_open"
+  std::string begin_cause;            ///< "start" | "unjam" | "valve_open" | "warmup"
   std::string end_cause;              ///< "jam" | "valve_close" | "run_end"
-  bool complete() const { return end_cause == "jam"; }
+  bool complete() const { return end_cause == "jam" && begin_cause != "warmup"; }
 };
 
 struct JamSpell {

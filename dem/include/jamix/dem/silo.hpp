@@ -34,7 +34,7 @@ enum class Reinsert { Surface, Fall };
 const char* feed_mode_name(FeedMode f);
 
 struct ValveDef {
-  double width = 0.0;   ///< [d] width of the frozen region centred over the orifice; 0 = the orifice's clear gap plus the largest grain diameter, so no grain overhangs the throat unfrozen (paper: 3 d over a 3 d orifice)
+  double width = 0.0;   ///< [d] width of the frozen region centred over the orifice's gap; 0 = its clear gap plus the largest grain diameter, so no grain overhangs the throat unfrozen (paper: 3 d over a 3 d orifice); see valve_width()
   double height = 5.0;  ///< [d] height of the frozen region above the floor top (paper: 5 d)
 };
 
@@ -55,6 +55,10 @@ struct SiloRunDef {
 
   void validate() const;
 };
+
+/// [d] Width of the region a closed valve freezes over orifice k (centred on
+/// its gap): valve.width, or by default the clear gap plus the largest grain.
+double valve_width(const SiloBuildDef& build, const SiloRunDef& run, int k);
 
 /// [d] The periodic height used by reinsert = fall and by the exported LAMMPS
 /// deck: from -(exit_depth + fall_zone) up to 3 d above the top wall grain.

@@ -5,9 +5,17 @@
 //
 // Walls: frozen grains centred one radius outside the inner faces (x = 0,
 // x = L, z = 0), on a lattice of spacing <= 1 d (no grain of d >= 0.85 d can
-// slip through). Orifice k is a gap in the floor: the floor grains nearest to
-// it have their surfaces exactly D apart. While filling, the gaps are plugged
-// by frozen "plug" grains that opening removes.
+// slip through). Orifice k is a gap in the floor, made one of two ways
+// (SiloBuildDef::floor):
+//   clear-gap  the floor grains nearest to it have their surfaces exactly D
+//              apart (the default: D is the clear gap as built);
+//   lattice    the floor is a lattice of grains of the largest diameter at
+//              spacing s, and the grains whose centres fall inside the span
+//              |x - x_k| < D/2 are left out, as one would make it in LAMMPS:
+//              the clear gap then depends on where the lattice falls, from
+//              about D - s - d_max to D + s - d_max (orifice_gap() says).
+// While filling, the gaps are plugged by frozen "plug" grains that opening
+// removes.
 
 #include <cstdint>
 #include <random>
@@ -18,8 +26,24 @@
 
 namespace jamix::dem {
 
+/// How the floor's orifices are cut (see the top of this file).
+enum class FloorKind { ClearGap, Lattice };
+/// Scene spelling: "clear-gap", "lattice".
+const char* floor_kind_name(FloorKind f);
+
+/// The opening of one orifice as built: the inner surfaces of its two
+/// flanking floor grains, at their centre height.
+struct OrificeGap {
+  double lo = 0.0;  ///< [d] x of the left flanking grain's right surface
+  double hi = 0.0;  ///< [d] x of the right flanking grain's left surface
+  double clear_width() const { return hi - lo; }  ///< [d] the clear gap
+  double center() const { return 0.5 * (lo + hi); }
+};
+
 struct SiloBuildDef {
   SiloGeometry geometry{};
+  FloorKind floor = FloorKind::ClearGap; ///< how orifices are cut in the floor
+  double floor_spacing = 0.0;    ///< [d] lattice floor: centre spacing of its grains; 0 = the largest diameter (touching)
   double polydispersity = 0.15;  ///< [-] diameters uniform in [1 - p, 1 + p] d (paper: 0.15)
   double fill_height = 160.0;    ///< [d] target height of the settled packing H
   double wall_spacing = 1.0;     ///< [d] centre spacing of wall and floor grains (<= 1 keeps grains in)
@@ -29,6 +53,13 @@ struct SiloBuildDef {
 
   double largest_diameter() const { return 1.0 + polydispersity; }
   double smallest_diameter() const { return 1.0 - polydispersity; }
+  /// [d] Centre spacing of a lattice floor's grains (floor_spacing resolved).
+  double lattice_spacing() const { return floor_spacing > 0.0 ? floor_spacing : largest_diameter(); }
+  /// [d] x of every grain centre of a lattice floor, left wall to right wall,
+  /// the orifices' left-out grains included (they become the plugs).
+  std::vector<double> floor_lattice() const;
+  /// Orifice k (1-based) as this floor builds it.
+  OrificeGap orifice_gap(int k) const;
   /// Throws InputError naming the key (silo.*, particles.*), the value and what is allowed.
   void validate() const;
 };

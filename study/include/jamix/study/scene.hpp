@@ -57,6 +57,10 @@ struct JammingDef {  // how jams are detected; whether they are looked for at al
   double settled_kinetic_energy = 1e-3;  ///< [m g d] mean KE per grain near the orifice for a jam
   double check_every = 0.5;              ///< [tau] how often quiet orifices are checked for an arch
   bool stop_when_all_jammed = true;      ///< end the run (with a report) once every orifice is jammed
+  /// [tau] jam statistics (`jamix jamstats`, `jamix sweep`) begin this long
+  /// after the discharge starts, so the first avalanches through the fill's
+  /// plugs and the arches the fill left are not counted as the regime's.
+  double warmup = 0.0;
 };
 
 /// What a scene observes: jamix computes only these (`[observe]`). Efflux

@@ -1,40 +1,72 @@
 #pragma once
-// The single-pass study (the paper's Figs. 2 to 4): one run per value of T
-// (T = 0 is the open silo), optionally the random mechanism, each to the same
-// mean drop; then M_s per variant and height from the tenth-degree fit, the
-// table of M_s against T and height, and the plots.
+// `jamix sweep`: any scene keys swept over a grid, several seeds per grid
+// point, every variant an ordinary resumable run folder, then one table of
+// each grid point's jamming and flow observables pooled over its seeds.
 //
-// Long sweeps: each variant is an ordinary run in DIR/<variant>/ (with its own
-// checkpoints); a variant with a summary.json is finished and is skipped, one
-// with only a checkpoint is resumed. `shard = {i, n}` runs the variants whose
-// index is i modulo n, so a cluster's job array can split the sweep; the
-// report step (`report_only`) then gathers whatever is finished.
+//   jamix sweep SCENE.toml --grid silo.orifice_width=2.0:3.0:0.2 --seeds 1:2 --out DIR
+//
+// Variants: the Cartesian product of the grids (in the order given, the last
+// key varying fastest) times the seeds. Variant i lives in
+// DIR/<key>=<value>[__<key>=<value>...]__seed=<s>/: a folder with a
+// summary.json is finished and skipped, one with a checkpoint is resumed, so
+// a stopped sweep goes on where it was. `shard = {i, n}` runs the variants
+// whose index is i modulo n (one process per core, or a cluster's job
+// array); the report gathers whatever is finished, from any shard.
+//
+// Report (DIR/sweep.csv, sweep.json, sweep.md, sweep_<observable>.png against
+// the first grid key), per grid point, from `arches::analyze_runs` over its
+// finished seeds with each run's jamming.warmup (docs/scenes.md):
+//   time          [tau] run time after the warm-up, summed over seeds
+//   jams, unjams  counts after the warm-up
+//   jam_rate      jams per tau of an orifice flowing (Poisson, Garwood 95 % interval)
+//   unjam_rate    unjams per tau of an orifice jammed
+//   p_flowing_ge2 fraction of the time with at least two orifices flowing
+//   mean_flowing  time-averaged number of orifices flowing
+//   avalanche     mean grains per complete avalanche, with its 95 % interval
+//   all_jammed    seeds that ended with every orifice jammed, and the mean time it took them
+//   flow_rate     mean over seeds of the total flow rate [grains/tau], with the standard error
+//   M_end         mean over seeds of the last M in mixing.csv, where observed
 
 #include <iosfwd>
-#include <optional>
 #include <string>
 #include <vector>
 
 #include "jamix/study/run.hpp"
-#include "jamix/study/scene.hpp"
 
 namespace jamix::study {
 
-struct SinglePassStudyDef {
-  std::string base_scene;               ///< controlled-geometry scene (its protocol is replaced per variant)
-  std::string random_scene;             ///< random-mechanism scene (D = 2 d); empty = none
-  std::vector<double> T{0.0, 38.4};     ///< [d] switching periods (0 = all open)
-  double drop = 0.0;                    ///< [d] mean drop of every run; 0 = the base scene's drop, else max(T) x switches
-  std::string out;                      ///< study folder
-  int shard_index = 0, shard_count = 1; ///< run variants with index % count == index
-  bool report_only = false;             ///< only gather finished variants into the report
-  RunConfig run{};                      ///< threads, fill cache, quiet (out and resume are set per variant)
+/// One swept key and its values, each as a scene value (the text after `=` in --set).
+struct SweepGrid {
+  std::string key;                  ///< scene key, e.g. silo.orifice_width
+  std::vector<std::string> values;  ///< e.g. {"2.0", "2.2"}
+};
+
+/// Parses `KEY=V1,V2,...` or `KEY=FROM:TO:STEP` (inclusive, FROM <= TO, STEP > 0).
+/// Commas inside [...] or quotes do not split. Throws InputError naming the
+/// argument and what is allowed.
+SweepGrid parse_sweep_grid(const std::string& arg);
+/// Parses `1,2,5` or `1:4` (inclusive) into seeds >= 0.
+std::vector<int> parse_sweep_seeds(const std::string& arg);
+
+struct SweepDef {
+  std::string scene;                  ///< base scene file
+  std::vector<std::string> set;       ///< --set overrides applied to every variant before the grid
+  std::vector<SweepGrid> grids;       ///< at least one
+  std::vector<int> seeds{1};          ///< seeds per grid point
+  std::string out;                    ///< sweep folder
+  int shard_index = 0, shard_count = 1;
+  bool report_only = false;           ///< only gather the finished variants
+  RunConfig run{};                    ///< threads, fill cache, quiet (out and resume are set per variant)
 
   void validate() const;
 };
 
-/// Runs (or resumes) the variants of this shard, then writes the report from
-/// all finished variants: DIR/steady.csv, DIR/table.md, DIR/fig*.png.
-int single_pass_study(const SinglePassStudyDef& def, std::ostream& log);
+/// Folder name of a variant: "<key>=<value>__...__seed=<s>" (quotes dropped).
+std::string sweep_variant_name(const std::vector<std::pair<std::string, std::string>>& point, int seed);
+
+/// Checks every variant's scene before running any (a bad key or value fails
+/// at once, not after hours), runs or resumes this shard's variants, then
+/// writes the report from all finished ones. Returns 0.
+int sweep(const SweepDef& def, std::ostream& log);
 
 }  // namespace jamix::study

@@ -1,0 +1,94 @@
+// The single-pass study on a tiny 2D silo: variants run to the same drop, the
+// report (steady.csv, table.md, figures) is written, finished variants are
+// skipped on a second call, and shards split the variants.
+#include <gtest/gtest.h>
+#include <unistd.h>
+
+#include <filesystem>
+#include <fstream>
+#include <nlohmann/json.hpp>
+#include <sstream>
+
+#include "jamix/study/single_pass_study.hpp"
+#include "scratch.hpp"
+
+namespace {
+
+namespace fs = std::filesystem;
+
+const char* kBase = R"(name = "tiny"
+seed = 4
+[silo]
+orifices = 3
+orifice_width = 5.0
+spacing = 8.0
+edge = 5.0
+thickness = 0.0
+fill_height = 8.0
+[contact]
+kn = 2e4
+[integration]
+drop = 3.0
+[protocol]
+kind = "controlled"
+T = 1.0
+switch_orifices = [1, 3]
+[fill]
+ke_threshold = 1e-4
+[mixing]
+heights = [3.0]
+box_width = 8.0
+every = 0.2
+[output]
+picture_width = 300
+)";
+
+TEST(SinglePassStudy, RunsReportsAndSkipsFinishedVariants) {
+  const fs::path dir = jamix::test::scratch_dir("single_pass_study");
+  std::ofstream(dir / "base.toml") << kBase;
+  jamix::study::SinglePassStudyDef def;
+  def.base_scene = (dir / "base.toml").string();
+  def.T = {0.0, 1.0};
+  def.out = (dir / "study").string();
+  def.run.quiet = true;
+
+  // Shard 1 of 2 runs only the second variant (T = 1).
+  def.shard_index = 1, def.shard_count = 2;
+  std::ostringstream log1;
+  ASSERT_EQ(jamix::study::single_pass_study(def, log1), 0);
+  EXPECT_FALSE(fs::exists(dir / "study/T0/summary.json"));
+  ASSERT_TRUE(fs::exists(dir / "study/T1/summary.json"));
+  // The rest, then everything is finished.
+  def.shard_index = 0, def.shard_count = 1;
+  std::ostringstream log2;
+  ASSERT_EQ(jamix::study::single_pass_study(def, log2), 0);
+  EXPECT_NE(log2.str().find("T1 is finished; skipped"), std::string::npos) << log2.str();
+  for (const char* f : {"T0/summary.json", "steady.csv", "table.md", "fig2c_M_vs_drop.png", "fig3a_M_vs_n.png"})
+    EXPECT_TRUE(fs::exists(dir / "study" / f)) << f;
+  // Fig. 3b (M_s against T) exists exactly when some variant reached a steady state (a number in the table).
+  std::ifstream table(dir / "study/table.md");
+  std::stringstream t;
+  t << table.rdbuf();
+  EXPECT_NE(t.str().find("| T0 | 0 |"), std::string::npos) << t.str();
+  EXPECT_NE(t.str().find("| T1 | 1 |"), std::string::npos) << t.str();
+  EXPECT_EQ(fs::exists(dir / "study/fig3b_Ms_vs_T.png"), t.str().find("| 0.") != std::string::npos);
+  // Both variants ran to the same mean drop; the controlled one switched valves, the open one did not.
+  for (const char* v : {"T0", "T1"}) {
+    std::ifstream in(dir / "study" / v / "summary.json");
+    const auto s = nlohmann::json::parse(in);
+    EXPECT_GE(s["drop"].get<double>(), 3.0) << v;
+    EXPECT_LT(s["drop"].get<double>(), 3.2) << v;
+  }
+  std::ifstream ev0(dir / "study/T0/events.jsonl"), ev1(dir / "study/T1/events.jsonl");
+  std::stringstream e0, e1;
+  e0 << ev0.rdbuf(), e1 << ev1.rdbuf();
+  EXPECT_EQ(e0.str().find("valve_close"), std::string::npos);
+  EXPECT_NE(e1.str().find("valve_close"), std::string::npos);
+  // A third call with nothing left to run only reports.
+  std::ostringstream log3;
+  ASSERT_EQ(jamix::study::single_pass_study(def, log3), 0);
+  EXPECT_NE(log3.str().find("T0 is finished; skipped"), std::string::npos);
+  fs::remove_all(dir);
+}
+
+}  // namespace

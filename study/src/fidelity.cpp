@@ -923,9 +923,15 @@ int plan_command(const Scene& scene, std::ostream& out) {
                      s.observe.mixing ? fmt::format("yes, at {} d", fmt::join(s.mixing.heights, ", ")) : "no",
                      multipass && s.observe.passes ? "yes" : multipass ? "no (observe.passes = false)" : "no (not multipass)",
                      s.observe.snapshots && s.fidelity != "kinematic" ? "yes" : "no");
-  if (s.fidelity != "kinematic")
+  if (s.fidelity != "kinematic") {
+    std::string gaps;
+    for (int k = 1; k <= s.silo.geometry.orifices; ++k)
+      gaps += fmt::format("{}{:.3f}", k > 1 ? ", " : "", s.silo.orifice_gap(k).clear_width());
+    out << fmt::format("  orifices as built: {} floor, D = {} d, clear gaps [d] {}\n", dem::floor_kind_name(s.silo.floor),
+                       s.silo.geometry.orifice_width, gaps);
     out << fmt::format("  estimated cost: {:.0f} CPU s at 3e6 grain-steps/s (the discharge; the fill comes on top)\n",
                        estimated_cpu_seconds(s));
+  }
   return 0;
 }
 

@@ -99,6 +99,8 @@ int main(int argc, char** argv) {
   sweep_cmd->add_option("--set", sweep.set, "Override a scene key in every variant (repeatable)");
   sweep_cmd->add_option("--shard", sweep_shard, "i/n: run the variants with index % n == i (default 0/1)");
   sweep_cmd->add_flag("--report-only", sweep.report_only, "Only write the report from finished variants");
+  sweep_cmd->add_option("--warmup", sweep.warmup,
+                        "Statistics begin this many tau after each run's start (default: its jamming.warmup)");
   sweep_cmd->add_option("--threads", sweep.run.threads, "Engine threads per run")->check(CLI::Range(1, 256));
   sweep_cmd->add_option("--fill-cache", sweep.run.fill_cache, "Folder of saved fills (default: DIR/fills)");
   sweep_cmd->add_flag("--quiet", sweep.run.quiet, "No progress lines from the runs");

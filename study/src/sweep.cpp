@@ -127,6 +127,7 @@ void SweepDef::validate() const {
   for (const SweepGrid& g : grids)
     if (g.key == "seed") throw InputError("sweep: sweep seeds with --seeds, not --grid seed=...");
   if (seeds.empty()) throw InputError("sweep: --seeds needs at least one seed");
+  if (!std::isfinite(warmup)) throw InputError(fmt::format("sweep: --warmup {}: must be a finite number of tau", warmup));
   if (shard_count < 1 || shard_index < 0 || shard_index >= shard_count)
     throw InputError(fmt::format("sweep: --shard {}/{}: need 0 <= i < n", shard_index, shard_count));
 }
@@ -207,7 +208,7 @@ nlohmann::json rate_json(const arches::RateEstimate& r) {
 }
 
 // The pooled observables of one grid point's finished seeds (see sweep.hpp).
-nlohmann::json point_observables(const std::vector<fs::path>& dirs) {
+nlohmann::json point_observables(const std::vector<fs::path>& dirs, double warmup) {
   std::vector<arches::RunRecord> records;
   std::vector<double> flow, M_end, t_all_jammed;
   nlohmann::json seeds = nlohmann::json::array();
@@ -227,7 +228,9 @@ nlohmann::json point_observables(const std::vector<fs::path>& dirs) {
                      {"clear_gap", s.contains("orifices_as_built") ? s["orifices_as_built"][0]["clear_gap"]
                                                                    : nlohmann::json()}});
   }
-  const arches::JamStatistics st = arches::analyze_runs(records);
+  arches::JamStatsDef jd;
+  jd.warmup = warmup;
+  const arches::JamStatistics st = arches::analyze_runs(records, jd);
   const nlohmann::json& sum = st.summary;
   const double total = sum["total_time"];
   double flowing = 0.0, jammed = 0.0;
@@ -285,7 +288,7 @@ void report(const SweepDef& def, const std::vector<Point>& points, const std::ve
     if (dirs.empty()) continue;
     nlohmann::json row;
     for (const auto& [key, value] : points[p]) row["point"][key] = value;
-    row["observables"] = point_observables(dirs);
+    row["observables"] = point_observables(dirs, def.warmup);
     rows.push_back(row);
     reported.push_back(p);
   }
@@ -347,7 +350,8 @@ void report(const SweepDef& def, const std::vector<Point>& points, const std::ve
                             : "",
                         o["flow_rate"].is_object() ? num(o["flow_rate"]["mean"], "{:.3f}") : "");
     }
-    md << "\nRates: Poisson MLE with exact (Garwood) 95 % intervals, after each run's jamming.warmup; "
+    md << "\nRates: Poisson MLE with exact (Garwood) 95 % intervals, after the warm-up (" +
+              (def.warmup >= 0 ? fmt::format("{:g} tau", def.warmup) : std::string("each run's jamming.warmup")) + "); "
           "jam rate per tau of an orifice flowing, unjam rate per tau of an orifice jammed.\n";
   }
   // Plots against the first grid key (numeric values only), one series per value of the other keys.

@@ -56,6 +56,7 @@ struct SweepDef {
   std::string out;                    ///< sweep folder
   int shard_index = 0, shard_count = 1;
   bool report_only = false;           ///< only gather the finished variants
+  double warmup = -1.0;               ///< [tau] statistics begin this long after each run's start; < 0: each run's jamming.warmup
   RunConfig run{};                    ///< threads, fill cache, quiet (out and resume are set per variant)
 
   void validate() const;

@@ -59,21 +59,28 @@ TEST_P(SiloBuilder, InitialLatticeHasNoOverlaps) {
   EXPECT_GT(b.layout.mobile_grains, 50u);
 }
 
-TEST_P(SiloBuilder, OrificeGapsAreExactlyD) {
-  SiloBuildDef s = small_silo(GetParam());
-  const Built b = build(s);
+// The surfaces of the floor grains (plugs left out) nearest to x = xc on either side, measured
+// from the built World: what a grain falling through the orifice meets.
+std::pair<double, double> flanking_faces(const Built& b, double xc) {
   const auto& st = b.world->state();
   std::vector<bool> plug(st.size(), false);
   for (auto id : b.layout.plug_ids) plug[b.world->slot_of(id)] = true;
+  double left_face = -1e9, right_face = 1e9;
+  for (std::size_t i = 0; i < st.size(); ++i) {
+    if (!b.world->info().wall[i] || plug[i] || st.position[i][2] > 0.0) continue;
+    const double x = st.position[i][0], r = st.radius[i];
+    if (x < xc) left_face = std::max(left_face, x + r);
+    else right_face = std::min(right_face, x - r);
+  }
+  return {left_face, right_face};
+}
+
+TEST_P(SiloBuilder, OrificeGapsAreExactlyD) {
+  SiloBuildDef s = small_silo(GetParam());
+  const Built b = build(s);
   for (int k = 1; k <= s.geometry.orifices; ++k) {
     const double xc = s.geometry.orifice_center(k);
-    double left_face = -1e9, right_face = 1e9;  // nearest floor-grain surfaces either side
-    for (std::size_t i = 0; i < st.size(); ++i) {
-      if (!b.world->info().wall[i] || plug[i] || st.position[i][2] > 0.0) continue;
-      const double x = st.position[i][0], r = st.radius[i];
-      if (x < xc) left_face = std::max(left_face, x + r);
-      else right_face = std::min(right_face, x - r);
-    }
+    const auto [left_face, right_face] = flanking_faces(b, xc);
     EXPECT_NEAR(right_face - left_face, s.geometry.orifice_width, 1e-9) << "orifice " << k;
     EXPECT_NEAR(0.5 * (right_face + left_face), xc, 1e-9) << "orifice " << k;
   }
@@ -127,16 +134,11 @@ TEST_P(SiloBuilder, LatticeFloorLeavesOutTheSpanAndBuildsTheGapItReports) {
   for (auto id : b.layout.plug_ids) plug[b.world->slot_of(id)] = true;
   for (int k = 1; k <= s.geometry.orifices; ++k) {
     const double xc = s.geometry.orifice_center(k);
-    double left_face = -1e9, right_face = 1e9;
-    for (std::size_t i = 0; i < st.size(); ++i) {
-      if (!b.world->info().wall[i] || st.position[i][2] > 0.0) continue;
-      const double x = st.position[i][0], r = st.radius[i];
-      // Plugs are exactly the floor grains inside the span.
-      if (std::fabs(x - xc) < 1.0) EXPECT_TRUE(plug[i]) << "a floor grain inside orifice " << k << "'s span at " << x;
-      if (plug[i]) continue;
-      if (x < xc) left_face = std::max(left_face, x + r);
-      else right_face = std::min(right_face, x - r);
-    }
+    // Plugs are exactly the floor grains inside the span.
+    for (std::size_t i = 0; i < st.size(); ++i)
+      if (b.world->info().wall[i] && st.position[i][2] < 0.0 && std::fabs(st.position[i][0] - xc) < 1.0)
+        EXPECT_TRUE(plug[i]) << "a floor grain inside orifice " << k << "'s span at " << st.position[i][0];
+    const auto [left_face, right_face] = flanking_faces(b, xc);
     EXPECT_NEAR(left_face, s.orifice_gap(k).lo, 1e-9) << "orifice " << k;
     EXPECT_NEAR(right_face, s.orifice_gap(k).hi, 1e-9) << "orifice " << k;
   }

@@ -201,6 +201,29 @@ std::optional<double> last_mixing(const fs::path& csv) {
   return to_number(M);
 }
 
+// From efflux.csv alone (no jam detector): the time in [t_from, t_end] during
+// which at least `k` orifices had an exit within the last `window` tau,
+// sampled every 0.05 tau. Returns {time with >= k, time sampled}.
+std::pair<double, double> time_with_recent_exits(const arches::RunRecord& run, double t_from, double t_end, int k,
+                                                 double window) {
+  const int n = run.orifices;
+  std::vector<std::vector<double>> exits(static_cast<std::size_t>(n));
+  for (const auto& e : run.efflux) exits[e.orifice - 1].push_back(e.t);
+  for (auto& v : exits) std::sort(v.begin(), v.end());
+  const double step = 0.05;
+  double with = 0.0, total = 0.0;
+  for (double t = t_from + 0.5 * step; t < t_end; t += step) {
+    int recent = 0;
+    for (const auto& v : exits) {
+      const auto it = std::upper_bound(v.begin(), v.end(), t);  // first exit after t
+      recent += it != v.begin() && *(it - 1) > t - window;
+    }
+    with += recent >= k ? step : 0.0;
+    total += step;
+  }
+  return {with, total};
+}
+
 nlohmann::json rate_json(const arches::RateEstimate& r) {
   return {{"events", r.events}, {"exposure", r.exposure}, {"rate", r.rate ? nlohmann::json(*r.rate) : nlohmann::json()},
           {"stderr", r.stderr_rate ? nlohmann::json(*r.stderr_rate) : nlohmann::json()},
@@ -232,6 +255,11 @@ nlohmann::json point_observables(const std::vector<fs::path>& dirs, double warmu
   jd.warmup = warmup;
   const arches::JamStatistics st = arches::analyze_runs(records, jd);
   const nlohmann::json& sum = st.summary;
+  double with_exits = 0.0, sampled = 0.0;
+  for (std::size_t r = 0; r < records.size(); ++r) {
+    const auto [w, t] = time_with_recent_exits(records[r], sum["runs"][r]["t_from"], sum["runs"][r]["t_end"], 2, 5.0);
+    with_exits += w, sampled += t;
+  }
   const double total = sum["total_time"];
   double flowing = 0.0, jammed = 0.0;
   for (const auto& f : sum["flow_fraction"]) {
@@ -252,6 +280,7 @@ nlohmann::json point_observables(const std::vector<fs::path>& dirs, double warmu
   o["unjam_rate"] = rate_json(arches::poisson_rate(unjams, jammed));
   o["flowing_time_fraction"] = frac;
   o["p_flowing_ge2"] = ge2;
+  o["p_exits_ge2"] = sampled > 0 ? nlohmann::json(with_exits / sampled) : nlohmann::json();
   o["mean_flowing"] = sum["flowing_count"]["mean"];
   o["avalanche"] = {{"complete", sum["avalanche"]["complete"]},
                     {"mean", sum["avalanche"].value("mean", nlohmann::json())},
@@ -303,14 +332,14 @@ void report(const SweepDef& def, const std::vector<Point>& points, const std::ve
   }
   const std::vector<std::string> columns = {
       "runs", "time", "jams", "unjams", "jam_rate", "jam_rate_lo", "jam_rate_hi", "unjam_rate", "unjam_rate_lo",
-      "unjam_rate_hi", "p_flowing_ge2", "mean_flowing", "avalanche_mean", "all_jammed_runs", "all_jammed_mean_time",
+      "unjam_rate_hi", "p_flowing_ge2", "p_exits_ge2", "mean_flowing", "avalanche_mean", "all_jammed_runs", "all_jammed_mean_time",
       "flow_rate", "flow_rate_err", "M_end"};
   auto values = [](const nlohmann::json& o) {
     auto ci = [](const nlohmann::json& r, int i) { return r["ci"].is_array() ? r["ci"][i] : nlohmann::json(); };
     return std::vector<nlohmann::json>{
         o["runs"], o["time"], o["jams"], o["unjams"], o["jam_rate"]["rate"], ci(o["jam_rate"], 0),
         ci(o["jam_rate"], 1), o["unjam_rate"]["rate"], ci(o["unjam_rate"], 0), ci(o["unjam_rate"], 1),
-        o["p_flowing_ge2"], o["mean_flowing"], o["avalanche"]["mean"], o["all_jammed"]["runs"],
+        o["p_flowing_ge2"], o["p_exits_ge2"], o["mean_flowing"], o["avalanche"]["mean"], o["all_jammed"]["runs"],
         o["all_jammed"]["mean_time"], o["flow_rate"].is_object() ? o["flow_rate"]["mean"] : nlohmann::json(),
         o["flow_rate"].is_object() ? o["flow_rate"]["stderr"] : nlohmann::json(),
         o["M_end"].is_object() ? o["M_end"]["mean"] : nlohmann::json()};
@@ -322,9 +351,9 @@ void report(const SweepDef& def, const std::vector<Point>& points, const std::ve
     for (std::size_t c = 0; c < columns.size(); ++c) csv << columns[c] << (c + 1 < columns.size() ? "," : "\n");
     md << "|";
     for (const SweepGrid& g : def.grids) md << " " << g.key << " |";
-    md << " seeds | time [tau] | jams | unjams | jam rate [1/tau] | unjam rate [1/tau] | p(>= 2 flowing) | mean "
-          "flowing | avalanche [grains] | all jammed | flow rate [1/tau] |\n|";
-    for (std::size_t k = 0; k < def.grids.size() + 11; ++k) md << "---|";
+    md << " seeds | time [tau] | jams | unjams | jam rate [1/tau] | unjam rate [1/tau] | p(>= 2 flowing) | p(>= 2 "
+          "exits in 5 tau) | mean flowing | avalanche [grains] | all jammed | flow rate [1/tau] |\n|";
+    for (std::size_t k = 0; k < def.grids.size() + 12; ++k) md << "---|";
     md << "\n";
     for (const auto& row : rows) {
       const auto& o = row["observables"];
@@ -340,9 +369,10 @@ void report(const SweepDef& def, const std::vector<Point>& points, const std::ve
                                  r["ci"][1].get<double>())
                    : std::string("-");
       };
-      md << fmt::format(" {} | {:.0f} | {} | {} | {} | {} | {:.2f} | {:.2f} | {} | {} of {}{} | {} |\n",
+      md << fmt::format(" {} | {:.0f} | {} | {} | {} | {} | {:.2f} | {} | {:.2f} | {} | {} of {}{} | {} |\n",
                         o["runs"].get<int>(), o["time"].get<double>(), o["jams"].get<long>(), o["unjams"].get<long>(),
                         rate(o["jam_rate"]), rate(o["unjam_rate"]), o["p_flowing_ge2"].get<double>(),
+                        num(o["p_exits_ge2"], "{:.2f}"),
                         o["mean_flowing"].get<double>(), num(o["avalanche"]["mean"], "{:.1f}"),
                         o["all_jammed"]["runs"].get<int>(), o["runs"].get<int>(),
                         o["all_jammed"]["mean_time"].is_number()

@@ -123,6 +123,8 @@ TEST(Sweep, RunsShardsAndTablesWhatTheRunsHold) {
     EXPECT_NEAR(o["time"].get<double>(), time, 1e-6) << w;
     EXPECT_GE(o["p_flowing_ge2"].get<double>(), 0.0);
     EXPECT_LE(o["p_flowing_ge2"].get<double>(), 1.0);
+    EXPECT_GE(o["p_exits_ge2"].get<double>(), 0.0);
+    EXPECT_LE(o["p_exits_ge2"].get<double>(), 1.0);
     EXPECT_GT(o["flow_rate"]["mean"].get<double>(), 0.0);
   }
   // A second call finds every variant finished and only rewrites the report.

@@ -20,7 +20,8 @@
 //   jams, unjams  counts after the warm-up
 //   jam_rate      jams per tau of an orifice flowing (Poisson, Garwood 95 % interval)
 //   unjam_rate    unjams per tau of an orifice jammed
-//   p_flowing_ge2 fraction of the time with at least two orifices flowing
+//   p_flowing_ge2 fraction of the time with at least two orifices flowing (jam detector's states)
+//   p_exits_ge2   the same from efflux.csv alone: at least two orifices with an exit in the last 5 tau
 //   mean_flowing  time-averaged number of orifices flowing
 //   avalanche     mean grains per complete avalanche, with its 95 % interval
 //   all_jammed    seeds that ended with every orifice jammed, and the mean time it took them

@@ -411,11 +411,17 @@ nlohmann::json orifices_as_built(const Scene& scene) {
 }
 
 void Runner::finish() {
+  // A resumed finished run (phase "done") has written its last row, snapshot
+  // and picture already: only the summary is rewritten, so a resume changes
+  // no output file but the summary's wall-clock fields.
+  const bool already_finished = phase_ == "done";
   phase_ = "done";
   const dem::World& world = silo_->world();
-  if (mixer_ && std::fabs(world.time() - (next_mixing_k_ - 1) * scene_.mixing.every) > 1e-9) write_mixing_row();
-  write_snapshot("final");
-  write_picture(path("pictures/silo_final.png"));
+  if (!already_finished) {
+    if (mixer_ && std::fabs(world.time() - (next_mixing_k_ - 1) * scene_.mixing.every) > 1e-9) write_mixing_row();
+    write_snapshot("final");
+    write_picture(path("pictures/silo_final.png"));
+  }
   silo_->check_health();
 
   const double t_end = world.time();

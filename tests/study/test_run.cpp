@@ -154,6 +154,15 @@ TEST_F(RunOutputs, StoppedAndResumedRunRepeatsTheUninterruptedOne) {
   EXPECT_FALSE(fs::exists(d / "summary.json"));
   EXPECT_EQ(run_in_process(tiny_scene(kDuration, 1e9), d, true), 0);
   expect_same_outputs(*dir_, d);
+  // Resuming the finished run, twice, changes no output (each resume used to append the last
+  // row of mixing.csv again).
+  const std::string mixing = slurp(d / "mixing.csv"), efflux = slurp(d / "efflux.csv"),
+                    events = slurp(d / "events.jsonl");
+  for (int again = 0; again < 2; ++again) EXPECT_EQ(run_in_process(tiny_scene(kDuration, 1e9), d, true), 0);
+  EXPECT_EQ(slurp(d / "mixing.csv"), mixing);
+  EXPECT_EQ(slurp(d / "efflux.csv"), efflux);
+  EXPECT_EQ(slurp(d / "events.jsonl"), events);
+  expect_same_outputs(*dir_, d);
   fs::remove_all(d);
 }
 

@@ -14,6 +14,7 @@ int run_command(const RunOptions& options, std::ostream& log) {
   RunConfig config;
   config.out = options.out;
   config.resume = options.resume;
+  config.overwrite = options.overwrite;
   config.threads = options.threads;
   config.fill_cache = options.fill_cache;
   config.quiet = options.quiet;

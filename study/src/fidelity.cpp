@@ -579,6 +579,7 @@ int fidelity_study(const FidelityDef& def, std::ostream& log) {
         RunConfig rc = def.run;
         rc.out = dir;
         rc.resume = fs::exists(fs::path(dir) / "checkpoint.jck");
+        rc.overwrite = !rc.resume;  // unfinished and no checkpoint: nothing there to keep
         log << fmt::format("jamix fidelity: {} seed {} (estimated {:.0f} s) -> {}{}\n", p.name, seed, p.estimate_s,
                            dir, rc.resume ? " (resuming)" : "")
             << std::flush;  // a line per run as it starts, also when the log is a file
@@ -593,6 +594,7 @@ int fidelity_study(const FidelityDef& def, std::ostream& log) {
               << std::flush;
           fs::rename(fs::path(dir) / "checkpoint.jck", fs::path(dir) / "checkpoint.jck.unusable");
           rc.resume = false;
+          rc.overwrite = true;
           run_scene(s, rc, run_log);
         }
       }
@@ -629,6 +631,7 @@ int fidelity_study(const FidelityDef& def, std::ostream& log) {
       RunConfig rc = def.run;
       rc.out = dir;
       rc.quiet = true;
+      rc.overwrite = true;  // the kinematic level is always rerun with the latest fit
       std::ofstream run_log((fs::path(def.out) / "kinematic" / fmt::format("seed{}.log", seed)).string());
       run_kinematic(s, rc, run_log);  // cheap: always rerun, so a new fit is used
     }

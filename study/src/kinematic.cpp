@@ -595,6 +595,7 @@ int KinematicRun::run() {
   recorder_ = std::make_unique<Recorder>(n_o, passes,
                                          arches::JamDetectorDef{scene_.jamming.jam_time, scene_.jamming.settled_kinetic_energy});
   controller_ = std::make_unique<Controller>(scene_.protocol);
+  refuse_to_overwrite(config_.out, config_.resume, config_.overwrite);
   if (config_.resume) {
     if (!fs::exists(path("checkpoint.jck")))
       throw InputError(fmt::format("--resume: no checkpoint in {} (start without --resume)", config_.out));

@@ -579,6 +579,7 @@ dem::Silo Runner::fill() {
 
 int Runner::run() {
   if (out_.empty()) throw InputError("--out DIR is required");
+  refuse_to_overwrite(out_, config_.resume, config_.overwrite);
   fs::create_directories(out_);
   if (config_.resume) {
     if (!fs::exists(path("checkpoint.jck")))

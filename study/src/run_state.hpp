@@ -7,6 +7,7 @@
 #include <fmt/format.h>
 
 #include <cstdint>
+#include <filesystem>
 #include <memory>
 #include <string>
 #include <vector>
@@ -52,6 +53,17 @@ struct MixingReference {
 };
 
 /// "t,drop,M,M_z<h>..." for the scene's mixing heights.
+/// A fresh run (neither resume nor overwrite) refuses a folder that already
+/// holds one: days of results are never overwritten without a word.
+inline void refuse_to_overwrite(const std::string& out, bool resume, bool overwrite) {
+  if (resume || overwrite) return;
+  for (const char* f : {"summary.json", "checkpoint.jck", "efflux.csv"})
+    if (std::filesystem::exists(std::filesystem::path(out) / f))
+      throw InputError(fmt::format("--out {} already holds a run ({} is there): continue it with --resume, replace it "
+                                   "with --overwrite, or choose another folder",
+                                   out, f));
+}
+
 inline std::string mixing_csv_header(const Scene& scene) {
   std::string header = "t,drop,M";
   for (double h : scene.mixing.heights) header += fmt::format(",M_z{:g}", h);

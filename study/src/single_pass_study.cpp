@@ -258,6 +258,7 @@ int single_pass_study(const SinglePassStudyDef& def, std::ostream& log) {
       c.out = dir.string();
       if (c.fill_cache.empty()) c.fill_cache = (fs::path(def.out) / "fills").string();  // variants share the fill
       c.resume = fs::exists(dir / "checkpoint.jck");
+      c.overwrite = !c.resume;  // unfinished and no checkpoint: nothing there to keep
       log << fmt::format("jamix study: variant {}/{} {} ({}){}\n", i + 1, vs.size(), vs[i].name,
                          vs[i].T > 0 ? fmt::format("controlled, T = {:g} d", vs[i].T)
                          : vs[i].T == 0 ? "all orifices open"

@@ -479,6 +479,7 @@ int sweep(const SweepDef& def, std::ostream& log) {
       c.out = dir.string();
       if (c.fill_cache.empty()) c.fill_cache = (fs::path(def.out) / "fills").string();
       c.resume = fs::exists(dir / "checkpoint.jck");
+      c.overwrite = !c.resume;  // unfinished and no checkpoint: nothing there to keep
       log << fmt::format("jamix sweep: variant {}/{} (this shard: {} of {}) {}{}\n", i + 1, vs.size(), done, mine,
                          vs[i].name, c.resume ? ", resuming" : "");
       const int status = run_resolved(resolve_fidelity(vs[i].scene, log), c, log);

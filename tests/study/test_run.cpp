@@ -15,6 +15,7 @@
 #include <sstream>
 #include <thread>
 
+#include "jamix/dem/errors.hpp"
 #include "jamix/study/run.hpp"
 #include "jamix/study/scene.hpp"
 #include "scratch.hpp"
@@ -251,6 +252,33 @@ TEST(Cli, BadSceneGivesAMessageAndStatus2) {
   fs::remove_all(d);
 }
 #endif
+
+// A fresh run into a folder that holds a run is refused before it touches a
+// file; --resume continues it, and overwrite replaces it.
+TEST_F(RunOutputs, AFolderHoldingARunIsNeverOverwrittenSilently) {
+  const fs::path d = scratch("occupied");
+  for (const char* f : {"summary.json", "efflux.csv", "events.jsonl", "mixing.csv", "checkpoint.jck"})
+    fs::copy_file(*dir_ / f, d / f);
+  const std::string efflux = slurp(d / "efflux.csv");
+  try {
+    run_in_process(tiny_scene(kDuration, 1e9), d);
+    FAIL() << "a fresh run overwrote a finished one";
+  } catch (const jamix::InputError& e) {
+    EXPECT_NE(std::string(e.what()).find("already holds a run"), std::string::npos) << e.what();
+    EXPECT_NE(std::string(e.what()).find("--overwrite"), std::string::npos) << e.what();
+  }
+  EXPECT_EQ(slurp(d / "efflux.csv"), efflux);  // untouched
+  // overwrite: the same scene run again writes the same outputs.
+  const auto scene = jamix::study::parse_scene(tiny_scene(kDuration, 1e9), (d / "scene.toml").string());
+  jamix::study::RunConfig c;
+  c.out = d.string();
+  c.overwrite = true;
+  c.quiet = true;
+  std::ostringstream log;
+  ASSERT_EQ(jamix::study::run_scene(scene, c, log), 0);
+  expect_same_outputs(*dir_, d);
+  fs::remove_all(d);
+}
 
 TEST(Run, MultipassWritesOnePassPerExit) {
   const fs::path d = scratch("multipass");

@@ -24,6 +24,7 @@ namespace jamix::study {
 struct RunConfig {
   std::string out;         ///< output directory
   bool resume = false;     ///< continue from out/checkpoint.jck
+  bool overwrite = false;  ///< start afresh in an out folder that already holds a run (else refused)
   int threads = 1;         ///< engine threads
   std::string fill_cache;  ///< folder of saved fills keyed by Scene::fill_hash(); empty = none
   bool quiet = false;      ///< no progress lines

@@ -496,6 +496,15 @@ void Scene::validate() const {
                                  "\"{}\" has no natural end",
                                  protocol_name(protocol.kind)));
   if (observe.mixing) {
+    // Everything the mixing meter checks, checked here too: before the fill, not hours after it.
+    if (silo.geometry.orifices < 2)
+      throw InputError(fmt::format("silo.orifices = {} with mixing observed: M compares colour bands, one per "
+                                   "orifice, so it needs at least 2 orifices (or set observe.mixing = false)",
+                                   silo.geometry.orifices));
+    if (!std::isfinite(mixing.box_height) || !(mixing.box_height > 0.0))
+      throw InputError(fmt::format("mixing.box_height = {}: must be a finite size > 0 d (paper: 4)", mixing.box_height));
+    if (!std::isfinite(mixing.box_width) || !(mixing.box_width > 0.0))
+      throw InputError(fmt::format("mixing.box_width = {}: must be a finite size > 0 d (paper: 18)", mixing.box_width));
     if (mixing.heights.empty())
       throw InputError("mixing.heights is empty: give at least one height or observe.mixing = false");
     for (double h : mixing.heights)

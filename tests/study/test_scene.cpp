@@ -87,6 +87,14 @@ TEST(Scene, GeometryAndProtocolAreCheckedBeforeAnythingRuns) {
   EXPECT_NE(e.find("names orifice 4: the silo has orifices 1 to 3"), std::string::npos) << e;
   e = error_of(kMinimal + "[mixing]\nheights = [4, 200]\n");
   EXPECT_NE(e.find("mixing.heights contains 200 d"), std::string::npos) << e;
+  // What the mixing meter refused only after the fill (hours into a paper-size run).
+  e = error_of(kMinimal + "[mixing]\nbox_width = -5\n");
+  EXPECT_NE(e.find("mixing.box_width = -5"), std::string::npos) << e;
+  e = error_of(kMinimal + "[mixing]\nbox_height = 0\n");
+  EXPECT_NE(e.find("mixing.box_height = 0"), std::string::npos) << e;
+  e = error_of("[silo]\norifices = 1\n[integration]\nduration = 1\n");
+  EXPECT_NE(e.find("silo.orifices = 1 with mixing observed"), std::string::npos) << e;
+  EXPECT_EQ(error_of("[silo]\norifices = 1\n[integration]\nduration = 1\n[observe]\nmixing = false\n"), "");
   e = error_of(kMinimal + "[protocol]\nkind = \"schedule\"\nschedule = [{time = 1, orifice = 2, action = \"shut\"}]\n");
   EXPECT_NE(e.find("protocol.schedule.action = \"shut\""), std::string::npos) << e;
 }

@@ -19,5 +19,7 @@ if [ -n "$missing" ]; then
     $SUDO apt-get update -q && $SUDO env DEBIAN_FRONTEND=noninteractive apt-get install -y -q $missing; }
 fi
 
-cmake -S . -B build -DCMAKE_BUILD_TYPE=Release
+# JAMIX_MARCH (environment) picks another -march, e.g. JAMIX_MARCH=x86-64-v3 or none, to check that the
+# suite holds for builds that round differently (docs/ARCHITECTURE.md, "Determinism").
+cmake -S . -B build -DCMAKE_BUILD_TYPE=Release ${JAMIX_MARCH:+-DJAMIX_MARCH=$JAMIX_MARCH}
 cmake --build build -j "$(nproc)"

@@ -13,8 +13,21 @@
 namespace jamix::dem {
 
 namespace {
-constexpr char kMagic[8] = {'J', 'A', 'M', 'I', 'X', 'C', 'K', '1'};
+// Version 2 stores a checksum after each section; version 1 files (no
+// checksums, written before 2026-12-17) are still read, so runs checkpointed
+// by an older binary can be resumed.
+constexpr char kMagicV1[8] = {'J', 'A', 'M', 'I', 'X', 'C', 'K', '1'};
+constexpr char kMagic[8] = {'J', 'A', 'M', 'I', 'X', 'C', 'K', '2'};
+
+// FNV-1a, 64 bit: catches flipped bits and zeroed blocks (not an attack).
+std::uint64_t section_checksum(const std::string& name, const std::vector<std::uint8_t>& bytes) {
+  std::uint64_t h = 14695981039346656037ull;
+  auto mix = [&h](std::uint8_t b) { h = (h ^ b) * 1099511628211ull; };
+  for (char c : name) mix(static_cast<std::uint8_t>(c));
+  for (std::uint8_t b : bytes) mix(b);
+  return h;
 }
+}  // namespace
 
 void ByteReader::need(std::size_t n) const {
   if (pos_ + n > bytes_.size())
@@ -39,6 +52,8 @@ void Checkpoint::write_atomic(const std::string& path) const {
       const std::uint64_t nlen = name.size(), blen = bytes.size();
       ok = ok && std::fwrite(&nlen, sizeof nlen, 1, f) == 1 && std::fwrite(name.data(), 1, nlen, f) == nlen;
       ok = ok && std::fwrite(&blen, sizeof blen, 1, f) == 1 && std::fwrite(bytes.data(), 1, blen, f) == blen;
+      const std::uint64_t sum = section_checksum(name, bytes);
+      ok = ok && std::fwrite(&sum, sizeof sum, 1, f) == 1;
     }
     ok = ok && std::fflush(f) == 0 && ::fsync(fileno(f)) == 0;
     ok = (std::fclose(f) == 0) && ok;
@@ -57,8 +72,9 @@ Checkpoint Checkpoint::read(const std::string& path) {
   std::ifstream in(path, std::ios::binary);
   if (!in) throw InputError(fmt::format("cannot open checkpoint '{}'", path));
   char magic[8];
-  if (!in.read(magic, 8) || std::memcmp(magic, kMagic, 8) != 0)
+  if (!in.read(magic, 8) || (std::memcmp(magic, kMagic, 8) != 0 && std::memcmp(magic, kMagicV1, 8) != 0))
     throw InputError(fmt::format("'{}' is not a jamix checkpoint", path));
+  const bool checksums = std::memcmp(magic, kMagic, 8) == 0;
   Checkpoint c;
   std::uint64_t count = 0;
   if (!in.read(reinterpret_cast<char*>(&count), sizeof count)) throw InputError(fmt::format("'{}' is truncated", path));
@@ -69,9 +85,19 @@ Checkpoint Checkpoint::read(const std::string& path) {
     name.resize(nlen);
     if (!in.read(name.data(), static_cast<std::streamsize>(nlen)) || !in.read(reinterpret_cast<char*>(&blen), sizeof blen))
       throw InputError(fmt::format("'{}' is truncated", path));
+    if (blen > (std::uint64_t{1} << 40)) throw InputError(fmt::format("checkpoint '{}' damaged: section '{}' claims {} bytes", path, name, blen));
     std::vector<std::uint8_t> bytes(blen);
     if (!in.read(reinterpret_cast<char*>(bytes.data()), static_cast<std::streamsize>(blen)))
       throw InputError(fmt::format("'{}' is truncated in section '{}'", path, name));
+    if (checksums) {
+      std::uint64_t sum = 0;
+      if (!in.read(reinterpret_cast<char*>(&sum), sizeof sum))
+        throw InputError(fmt::format("'{}' is truncated after section '{}'", path, name));
+      if (sum != section_checksum(name, bytes))
+        throw InputError(fmt::format("checkpoint '{}' damaged: section '{}' fails its checksum (flipped or lost "
+                                     "bytes); it cannot be resumed",
+                                     path, name));
+    }
     c.sections.emplace(std::move(name), std::move(bytes));
   }
   return c;

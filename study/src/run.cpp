@@ -142,7 +142,13 @@ bool Runner::load_fill_from_cache() {
   if (config_.fill_cache.empty()) return false;
   const std::string file = fill_cache_file();
   if (!fs::exists(file)) return false;
-  const dem::Checkpoint c = dem::Checkpoint::read(file);
+  dem::Checkpoint c;
+  try {
+    c = dem::Checkpoint::read(file);
+  } catch (const InputError& e) {  // a damaged entry is named and never trusted: the silo is filled anew
+    log_ << fmt::format("jamix: ignoring the saved fill {}: {}; filling anew\n", file, e.what());
+    return false;
+  }
   {
     const auto meta = nlohmann::json::parse(std::string(c.at("meta").begin(), c.at("meta").end()));
     if (meta.value("hash", "") != scene_.fill_hash() || meta.value("engine_build", "") != dem::engine_build()) {

@@ -253,6 +253,57 @@ TEST(Cli, BadSceneGivesAMessageAndStatus2) {
 }
 #endif
 
+// A damaged checkpoint is named and refused (exit 2 on the command line), never
+// resumed: each section carries a checksum. One flipped byte anywhere past the
+// header is enough (issue 17: flipped bits used to crash or resume wrong).
+TEST_F(RunOutputs, ADamagedCheckpointIsRefusedByName) {
+  const fs::path d = scratch("damaged");
+  for (const char* f : {"summary.json", "efflux.csv", "events.jsonl", "mixing.csv", "checkpoint.jck"})
+    fs::copy_file(*dir_ / f, d / f);
+  std::string bytes = slurp(d / "checkpoint.jck");
+  ASSERT_GT(bytes.size(), 1000u);
+  for (std::size_t at : {bytes.size() / 3, bytes.size() / 2, bytes.size() - 20}) {
+    std::string damaged = bytes;
+    damaged[at] = static_cast<char>(damaged[at] ^ 0x10);
+    std::ofstream(d / "checkpoint.jck", std::ios::binary) << damaged;
+    try {
+      run_in_process(tiny_scene(kDuration, 1e9), d, true);
+      ADD_FAILURE() << "resumed from a checkpoint with byte " << at << " flipped";
+    } catch (const jamix::InputError& e) {
+      EXPECT_NE(std::string(e.what()).find("damaged: section"), std::string::npos) << e.what();
+    }
+  }
+  // Must pass: the undamaged bytes resume (to the finished run's outputs).
+  std::ofstream(d / "checkpoint.jck", std::ios::binary) << bytes;
+  EXPECT_EQ(run_in_process(tiny_scene(kDuration, 1e9), d, true), 0);
+  fs::remove_all(d);
+}
+
+// A damaged saved fill is named and ignored: the silo is filled anew and the
+// run gives the same outputs as one that never had a cache.
+TEST_F(RunOutputs, ADamagedSavedFillIsIgnoredAndRefilled) {
+  const fs::path d = scratch("damaged_fill");
+  const auto scene = jamix::study::parse_scene(tiny_scene(kDuration, 1e9), (d / "scene.toml").string());
+  jamix::study::RunConfig c;
+  c.quiet = true;
+  c.fill_cache = (d / "fills").string();
+  c.out = (d / "first").string();
+  std::ostringstream log;
+  ASSERT_EQ(jamix::study::run_scene(scene, c, log), 0);
+  ASSERT_EQ(std::distance(fs::directory_iterator(d / "fills"), fs::directory_iterator{}), 1);
+  const fs::path fill = fs::directory_iterator(d / "fills")->path();
+  std::string bytes = slurp(fill);
+  bytes[bytes.size() / 2] = static_cast<char>(bytes[bytes.size() / 2] ^ 0x04);
+  std::ofstream(fill, std::ios::binary) << bytes;
+  c.out = (d / "second").string();
+  std::ostringstream second;
+  ASSERT_EQ(jamix::study::run_scene(scene, c, second), 0);
+  EXPECT_NE(second.str().find("ignoring the saved fill"), std::string::npos) << second.str();
+  EXPECT_NE(second.str().find("damaged"), std::string::npos) << second.str();
+  expect_same_outputs(*dir_, d / "second");
+  fs::remove_all(d);
+}
+
 // A fresh run into a folder that holds a run is refused before it touches a
 // file; --resume continues it, and overwrite replaces it.
 TEST_F(RunOutputs, AFolderHoldingARunIsNeverOverwrittenSilently) {

@@ -1,0 +1,78 @@
+// The checkpoint file (dem/checkpoint.hpp): sections round-trip; version 2
+// checks each section's checksum, so a flipped bit is named, not resumed;
+// version 1 files (no checksums, from binaries before 2026-12-17) still read,
+// so runs checkpointed by an older binary can be resumed.
+#include <gtest/gtest.h>
+
+#include <cstdint>
+#include <cstring>
+#include <fstream>
+#include <sstream>
+
+#include "jamix/dem/checkpoint.hpp"
+#include "jamix/dem/errors.hpp"
+#include "scratch.hpp"
+
+namespace {
+
+using jamix::dem::Checkpoint;
+
+std::string slurp(const std::filesystem::path& p) {
+  std::ifstream in(p, std::ios::binary);
+  std::stringstream s;
+  s << in.rdbuf();
+  return s.str();
+}
+
+Checkpoint sample() {
+  Checkpoint c;
+  c.sections["alpha"] = {1, 2, 3, 4, 5, 6, 7, 8};
+  c.sections["world"] = std::vector<std::uint8_t>(1000, 0xAB);
+  return c;
+}
+
+TEST(Checkpoint, SectionsRoundTripAndAFlippedBitIsNamed) {
+  const auto dir = jamix::test::scratch_dir("checkpoint");
+  const std::string file = (dir / "c.jck").string();
+  sample().write_atomic(file);
+  EXPECT_EQ(Checkpoint::read(file).sections, sample().sections);
+  const std::string bytes = slurp(file);
+  // Flip one bit inside the world section's data: the read names the section.
+  std::string damaged = bytes;
+  const std::size_t at = bytes.find(std::string(10, '\xAB')) + 500;
+  damaged[at] = static_cast<char>(damaged[at] ^ 0x01);
+  std::ofstream(file, std::ios::binary) << damaged;
+  try {
+    Checkpoint::read(file);
+    FAIL() << "a flipped bit was read back";
+  } catch (const jamix::InputError& e) {
+    EXPECT_NE(std::string(e.what()).find("damaged: section 'world'"), std::string::npos) << e.what();
+  }
+  // A zeroed block (as a lost disk sector) is caught too.
+  damaged = bytes;
+  std::memset(damaged.data() + bytes.size() / 2, 0, 64);
+  std::ofstream(file, std::ios::binary) << damaged;
+  EXPECT_THROW(Checkpoint::read(file), jamix::InputError);
+}
+
+TEST(Checkpoint, VersionOneFilesStillRead) {
+  // Written by hand in version 1's layout: magic, count, then per section its name length,
+  // name, byte length and bytes, with no checksum.
+  const auto dir = jamix::test::scratch_dir("checkpoint_v1");
+  std::string v1 = "JAMIXCK1";
+  auto put64 = [&v1](std::uint64_t x) { v1.append(reinterpret_cast<const char*>(&x), 8); };
+  put64(1);
+  put64(5);
+  v1 += "alpha";
+  put64(3);
+  v1 += std::string("\x01\x02\x03", 3);
+  std::ofstream(dir / "v1.jck", std::ios::binary) << v1;
+  const Checkpoint c = Checkpoint::read((dir / "v1.jck").string());
+  EXPECT_EQ(c.at("alpha"), (std::vector<std::uint8_t>{1, 2, 3}));
+  // Must fail: the same bytes under another magic are not a checkpoint.
+  v1[7] = '9';
+  std::ofstream(dir / "v9.jck", std::ios::binary) << v1;
+  EXPECT_THROW(Checkpoint::read((dir / "v9.jck").string()), jamix::InputError);
+}
+
+}  // namespace

@@ -1,7 +1,9 @@
 #pragma once
 // Checkpoints: a file of named binary sections, written atomically (temporary
 // file, fsync, rename), so a kill at any moment leaves either the previous
-// checkpoint or the new one, never half of one. The World section holds every
+// checkpoint or the new one, never half of one. Each section carries a
+// checksum (format 2), so a damaged file is refused by name instead of
+// resumed; format 1 files, without checksums, are still read. The World section holds every
 // array the next step reads, the neighbour list and its history included, so
 // a resumed run repeats the uninterrupted one bit for bit.
 

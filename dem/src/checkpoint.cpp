@@ -4,6 +4,8 @@
 #include <fmt/format.h>
 #include <unistd.h>
 
+#include <algorithm>
+#include <cmath>
 #include <cstdio>
 #include <filesystem>
 #include <fstream>
@@ -148,6 +150,28 @@ void restore_world(World& w, const std::vector<std::uint8_t>& bytes) {
   for (const auto* v : {&s.velocity, &s.angular_velocity, &s.force, &s.torque})
     if (v->size() != n) throw InputError("checkpoint world section is inconsistent (array sizes differ)");
   if (w.info().id.size() != n) throw InputError("checkpoint world section is inconsistent (ids)");
+  for (const auto* v : {&s.radius, &s.mass, &s.inv_mass, &s.inv_inertia})
+    if (v->size() != n) throw InputError("checkpoint damaged: section 'world': per-grain arrays differ in length");
+  if (w.info().color.size() != n || w.info().wall.size() != n)
+    throw InputError("checkpoint damaged: section 'world': colours or wall flags differ in length from the grains");
+  for (std::size_t i = 0; i < n; ++i) {
+    const Vec3& x = s.position[i];
+    if (!(std::isfinite(x[0]) && std::isfinite(x[1]) && std::isfinite(x[2])) || !(s.radius[i] > 0.0) ||
+        !std::isfinite(s.radius[i]) || !std::isfinite(s.velocity[i].squaredNorm()))
+      throw InputError(fmt::format("checkpoint damaged: section 'world': grain id {} has position ({}, {}, {}), "
+                                   "radius {}: not a state the engine writes",
+                                   w.info().id[i], x[0], x[1], x[2], s.radius[i]));
+  }
+  // The neighbour list: row offsets rising from 0 to the partner count, partners naming grains.
+  const bool rows_ok = offsets.size() == n + 1 && offsets.front() == 0 && offsets.back() == partners.size() &&
+                       std::is_sorted(offsets.begin(), offsets.end()) && shear.size() == partners.size() &&
+                       at_build.size() == n;
+  if (!rows_ok)
+    throw InputError("checkpoint damaged: section 'world': the neighbour list's rows do not fit its partners");
+  for (std::uint32_t j : partners)  // the index, without the periodic-image bits
+    if (NeighborList::index_of(j) >= n)
+      throw InputError(fmt::format("checkpoint damaged: section 'world': a neighbour entry names grain {} of {}",
+                                   NeighborList::index_of(j), n));
   w.mutable_neighbors().restore(std::move(offsets), std::move(partners), std::move(shear), std::move(at_build), builds);
   if (!list_valid) w.mutable_neighbors().invalidate();
   w.restore_clock(step, time);

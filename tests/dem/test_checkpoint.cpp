@@ -4,6 +4,7 @@
 // so runs checkpointed by an older binary can be resumed.
 #include <gtest/gtest.h>
 
+#include <cmath>
 #include <cstdint>
 #include <cstring>
 #include <fstream>
@@ -73,6 +74,39 @@ TEST(Checkpoint, VersionOneFilesStillRead) {
   v1[7] = '9';
   std::ofstream(dir / "v9.jck", std::ios::binary) << v1;
   EXPECT_THROW(Checkpoint::read((dir / "v9.jck").string()), jamix::InputError);
+}
+
+// Inside a section whose checksum holds, the world's content is checked too
+// (a writer's bug, or a file edited on purpose): a NaN position or a partner
+// past the last grain is named instead of crashing the next step.
+TEST(Checkpoint, AWorldSectionOutsideWhatTheEngineWritesIsNamed) {
+  jamix::dem::WorldDef def;
+  def.domain_lo = jamix::Vec3(0, 0, 0);
+  def.domain_hi = jamix::Vec3(6, 6, 6);
+  auto make = [&] {
+    jamix::dem::World w(def);
+    for (int i = 0; i < 3; ++i) {
+      jamix::dem::GrainDef g;
+      g.position = jamix::Vec3(2.0 + 0.9 * i, 3.0, 3.0);  // touching neighbours: a list with partners
+      w.add_grain(g);
+    }
+    return w;
+  };
+  jamix::dem::World w = make();
+  w.step();
+  const std::vector<std::uint8_t> good = jamix::dem::save_world(w);
+  jamix::dem::World back = make();
+  EXPECT_NO_THROW(jamix::dem::restore_world(back, good));  // must pass
+  // The first position's x: after step (8 bytes), time (8), next id (8) and the vector's length (8).
+  std::vector<std::uint8_t> bad = good;
+  const double nan = std::nan("");
+  std::memcpy(bad.data() + 32, &nan, sizeof nan);
+  try {
+    jamix::dem::restore_world(back, bad);
+    FAIL() << "a NaN position was restored";
+  } catch (const jamix::InputError& e) {
+    EXPECT_NE(std::string(e.what()).find("checkpoint damaged: section 'world'"), std::string::npos) << e.what();
+  }
 }
 
 }  // namespace

@@ -11,6 +11,7 @@
 #include <toml++/toml.h>
 
 #include "jamix/dem/errors.hpp"
+#include "jamix/study/mixing.hpp"
 #include "jamix/dem/particles.hpp"
 #include "jamix/dem/time_step.hpp"
 #include "jamix/study/fidelity.hpp"
@@ -496,17 +497,10 @@ void Scene::validate() const {
                                  "\"{}\" has no natural end",
                                  protocol_name(protocol.kind)));
   if (observe.mixing) {
-    // Everything the mixing meter checks, checked here too: before the fill, not hours after it.
-    if (silo.geometry.orifices < 2)
-      throw InputError(fmt::format("silo.orifices = {} with mixing observed: M compares colour bands, one per "
-                                   "orifice, so it needs at least 2 orifices (or set observe.mixing = false)",
-                                   silo.geometry.orifices));
-    if (!std::isfinite(mixing.box_height) || !(mixing.box_height > 0.0))
-      throw InputError(fmt::format("mixing.box_height = {}: must be a finite size > 0 d (paper: 4)", mixing.box_height));
-    if (!std::isfinite(mixing.box_width) || !(mixing.box_width > 0.0))
-      throw InputError(fmt::format("mixing.box_width = {}: must be a finite size > 0 d (paper: 18)", mixing.box_width));
     if (mixing.heights.empty())
       throw InputError("mixing.heights is empty: give at least one height or observe.mixing = false");
+    // The mixing meter's own checks (box sizes, at least 2 orifices), run here: before the fill, not hours after it.
+    mixing_boxes(MixingMeterDef{mixing.heights, mixing.box_height, mixing.box_width}, silo.geometry);
     for (double h : mixing.heights)
       if (!(h > 0.5 * mixing.box_height) || h + 0.5 * mixing.box_height > silo.fill_height)
         throw InputError(fmt::format("mixing.heights contains {} d: a box of height {} d must lie between the floor "

@@ -106,9 +106,6 @@ Curve read_mixing(const fs::path& csv) {
   return c;
 }
 
-const Rgb kColors[] = {{31, 119, 180}, {214, 39, 40}, {44, 160, 44}, {148, 103, 189}, {255, 127, 14},
-                       {140, 86, 75},  {227, 119, 194}, {127, 127, 127}, {23, 190, 207}};
-
 void report(const SinglePassStudyDef& def, const std::vector<Variant>& vs, std::ostream& log) {
   struct Done {
     const Variant* v;
@@ -189,7 +186,7 @@ void report(const SinglePassStudyDef& def, const std::vector<Variant>& vs, std::
     p.y_axis.label = "M";
     int c = 0;
     for (const Done& d : done) {
-      const Rgb col = kColors[c++ % 9];
+      const Rgb col = kSeriesPalette[c++ % kSeriesPalette.size()];
       p.add({d.v->name, d.curve.drop, d.curve.M[0], col});
       if (d.steady[0].points > 0 && d.curve.drop.size() > 2) {
         std::vector<double> fy;
@@ -213,7 +210,7 @@ void report(const SinglePassStudyDef& def, const std::vector<Variant>& vs, std::
       if (!(d.v->T > 0.0)) continue;
       std::vector<double> x;
       for (double dr : d.curve.drop) x.push_back(dr / d.v->T);
-      p.add({d.v->name, x, d.curve.M[0], kColors[c++ % 9]});
+      p.add({d.v->name, x, d.curve.M[0], kSeriesPalette[c++ % kSeriesPalette.size()]});
       ++n;
     }
     if (n > 0) p.write_png((fs::path(def.out) / "fig3a_M_vs_n.png").string());
@@ -226,7 +223,7 @@ void report(const SinglePassStudyDef& def, const std::vector<Variant>& vs, std::
     p.y_axis.label = "M_s";
     const Marker markers[] = {Marker::Circle, Marker::Diamond, Marker::TriangleUp, Marker::TriangleLeft, Marker::TriangleDown};
     for (std::size_t k = 0; k < done.front().curve.heights.size(); ++k) {
-      Series s{"z = " + done.front().curve.heights[k].substr(3) + " d", {}, {}, kColors[k % 9]};
+      Series s{"z = " + done.front().curve.heights[k].substr(3) + " d", {}, {}, kSeriesPalette[k % kSeriesPalette.size()]};
       s.marker = markers[k % 5];
       s.marker_size = 5.0;
       for (const Done& d : done)

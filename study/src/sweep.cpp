@@ -304,9 +304,6 @@ std::string num(const nlohmann::json& j, const char* fmt_spec = "{:.4g}") {
   return j.is_number() ? fmt::format(fmt::runtime(fmt_spec), j.get<double>()) : "";
 }
 
-const Rgb kColors[] = {{31, 119, 180}, {214, 39, 40}, {44, 160, 44}, {148, 103, 189}, {255, 127, 14},
-                       {140, 86, 75},  {227, 119, 194}, {127, 127, 127}, {23, 190, 207}};
-
 void report(const SweepDef& def, const std::vector<Point>& points, const std::vector<Variant>& vs, std::ostream& log) {
   nlohmann::json rows = nlohmann::json::array();
   std::vector<std::size_t> reported;  // point indices with a row
@@ -443,7 +440,7 @@ void report(const SweepDef& def, const std::vector<Point>& points, const std::ve
       }
       int c = 0;
       for (auto& [label, s] : by_label) {
-        s.color = kColors[c++ % 9];
+        s.color = kSeriesPalette[c++ % kSeriesPalette.size()];
         s.marker = Marker::Circle;
         s.marker_size = 4.0;
         plot.add(s);

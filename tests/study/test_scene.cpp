@@ -93,7 +93,8 @@ TEST(Scene, GeometryAndProtocolAreCheckedBeforeAnythingRuns) {
   e = error_of(kMinimal + "[mixing]\nbox_height = 0\n");
   EXPECT_NE(e.find("mixing.box_height = 0"), std::string::npos) << e;
   e = error_of("[silo]\norifices = 1\n[integration]\nduration = 1\n");
-  EXPECT_NE(e.find("silo.orifices = 1 with mixing observed"), std::string::npos) << e;
+  EXPECT_NE(e.find("silo.orifices = 1"), std::string::npos) << e;
+  EXPECT_NE(e.find("needs at least 2 orifices"), std::string::npos) << e;
   EXPECT_EQ(error_of("[silo]\norifices = 1\n[integration]\nduration = 1\n[observe]\nmixing = false\n"), "");
   e = error_of(kMinimal + "[protocol]\nkind = \"schedule\"\nschedule = [{time = 1, orifice = 2, action = \"shut\"}]\n");
   EXPECT_NE(e.find("protocol.schedule.action = \"shut\""), std::string::npos) << e;

@@ -36,6 +36,11 @@ struct Rgb {
 inline constexpr std::array<Rgb, 5> kBandPalette = {
     Rgb{150, 20, 30}, Rgb{240, 140, 150}, Rgb{255, 255, 255}, Rgb{140, 180, 235}, Rgb{20, 45, 150}};
 
+/// Colours of the series of a line plot, one per series in turn (wrap with % size()).
+inline constexpr std::array<Rgb, 9> kSeriesPalette = {
+    Rgb{31, 119, 180}, Rgb{214, 39, 40},  Rgb{44, 160, 44},   Rgb{148, 103, 189}, Rgb{255, 127, 14},
+    Rgb{140, 86, 75},  Rgb{227, 119, 194}, Rgb{127, 127, 127}, Rgb{23, 190, 207}};
+
 /// Marker shapes; Fig. 3 of the paper uses circle, diamond, triangles up, left and down.
 enum class Marker { None, Circle, Square, Diamond, TriangleUp, TriangleLeft, TriangleDown };
 

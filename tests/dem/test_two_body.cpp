@@ -9,6 +9,7 @@
 #include <ostream>
 
 #include "jamix/dem/time_step.hpp"
+#include "jamix/dem/two_body.hpp"
 #include "jamix/dem/world.hpp"
 
 namespace {
@@ -20,58 +21,19 @@ using jamix::dem::GrainDef;
 using jamix::dem::World;
 using jamix::dem::WorldDef;
 
-struct Collision {
-  double restitution;   // -(normal relative velocity after) / (before)
-  double contact_time;  // [tau] from first overlap to separation
-  double energy_ratio;  // kinetic energy after / before
-};
-
-// Two grains approach head-on along x (no gravity) at relative speed 1 d/tau.
-// With `frozen_partner` the second grain is a frozen wall grain (d = 1.15) and
-// the first moves at 1 d/tau. The step is t_c / steps_per_collision.
-// Overlap start and end are located by linear interpolation of the gap between
-// steps: before the first overlap and after separation no force acts, so the
-// discrete trajectory is a straight line there and the interpolation is exact.
-Collision collide(const ContactParams& contact, bool frozen_partner, double steps_per_collision) {
-  const double m = 1.0;  // a d = 1 grain
-  const double meff = frozen_partner ? m : 0.5 * m;
-  WorldDef def;
+// Two grains approach head-on along x (no gravity) at relative speed 1 d/tau
+// (dem/two_body.hpp). With `frozen_partner` the second grain is a frozen wall
+// grain (d = 1.15) and the first moves at 1 d/tau. The step is
+// t_c / steps_per_collision.
+jamix::dem::CollisionResult collide(const ContactParams& contact, bool frozen_partner, double steps_per_collision,
+                                    double impact_angle_deg = 0.0) {
+  const double meff = frozen_partner ? 1.0 : 0.5;
+  jamix::dem::CollisionDef def;
   def.contact = contact;
-  def.gravity = Vec3::Zero();
+  def.frozen_partner = frozen_partner;
   def.dt = jamix::dem::collision_time(contact, meff) / steps_per_collision;
-  def.domain_lo = Vec3(-5, -5, -5);
-  def.domain_hi = Vec3(5, 5, 5);
-  World w(def);
-  const double d2 = frozen_partner ? 1.15 : 1.0;
-  const double radsum = 0.5 + 0.5 * d2;
-  const double gap0 = 0.01;
-  GrainDef a;
-  a.position = Vec3(-0.5 * (radsum + gap0), 0, 0);
-  a.velocity = Vec3(frozen_partner ? 1.0 : 0.5, 0, 0);
-  GrainDef b;
-  b.diameter = d2;
-  b.position = Vec3(0.5 * (radsum + gap0), 0, 0);
-  b.velocity = Vec3(frozen_partner ? 0.0 : -0.5, 0, 0);
-  b.wall = frozen_partner;
-  w.add_grain(a);
-  w.add_grain(b);
-  const double ke0 = w.kinetic_energy();
-  const double vrel0 = a.velocity[0] - b.velocity[0];
-
-  auto gap = [&] { return (w.state().position[1] - w.state().position[0]).norm() - radsum; };
-  double t_start = -1, t_end = -1;
-  double g_prev = gap();
-  for (int s = 0; s < 100000 && t_end < 0; ++s) {
-    w.step();
-    const double g = gap();
-    const double t = w.time();
-    if (t_start < 0 && g < 0) t_start = t - def.dt * g / (g - g_prev);           // gap crossed 0 downward
-    if (t_start >= 0 && g >= 0 && g_prev < 0) t_end = t - def.dt * g / (g - g_prev);  // and upward
-    g_prev = g;
-  }
-  w.run(10);  // free flight: velocities are final
-  const double vrel1 = w.state().velocity[0][0] - w.state().velocity[1][0];
-  return {-vrel1 / vrel0, t_end - t_start, w.kinetic_energy() / ke0};
+  def.impact_angle_deg = impact_angle_deg;
+  return jamix::dem::collide_two_grains(def);
 }
 
 struct HeadOnCase {
@@ -95,7 +57,7 @@ TEST_P(HeadOn, RestitutionAndContactTimeMatchTheDampedOscillator) {
   // dt = t_c/2000: velocity Verlet's phase error ~ (pi/2000)^2/24 ~ 1e-7 and the
   // half-step lag of the dashpot velocity ~ gamma_n dt / 2 <= 2e-4 relative
   // (k_n = 2e4), both well inside the issue's 1e-3.
-  const Collision got = collide(c, GetParam().frozen_partner, 2000.0);
+  const auto got = collide(c, GetParam().frozen_partner, 2000.0);
   constexpr double kRelTol = 1e-3;  // issue 2
   std::printf("k_n %.0e %s: t_c %.6g (rel err %.1e), e %.6f (rel err %.1e)\n", c.kn,
               GetParam().frozen_partner ? "frozen partner" : "mobile pair", tc, got.contact_time / tc - 1.0, e,
@@ -121,7 +83,7 @@ TEST(HeadOn, AtTheDefaultStepTheErrorIsStillSmall) {
   c.kn = 2e6;
   const double tc = jamix::dem::collision_time(c, 0.5);
   const double e = std::exp(-0.5 * c.gamma_n * tc);
-  const Collision got = collide(c, false, jamix::dem::kDefaultStepsPerCollision);
+  const auto got = collide(c, false, jamix::dem::kDefaultStepsPerCollision);
   std::printf("dt = t_c/50: restitution rel err %.1e, contact time rel err %.1e\n", got.restitution / e - 1.0,
               got.contact_time / tc - 1.0);
   EXPECT_NEAR(got.restitution / e, 1.0, 5e-3);
@@ -149,7 +111,7 @@ TEST(HeadOn, StiffnessFrom2e3To2e8AtTheAutomaticStep) {
     const double tc = jamix::dem::collision_time(c, 0.5);
     const double e = std::exp(-0.5 * c.gamma_n * tc);
     EXPECT_NEAR(e, e_paper, 1e-12) << "the scaling keeps the restitution";
-    const Collision got = collide(c, false, jamix::dem::kDefaultStepsPerCollision);
+    const auto got = collide(c, false, jamix::dem::kDefaultStepsPerCollision);
     std::printf("k_n %.0e, dt = t_c/50: t_c %.3e (rel err %.1e), e %.5f (rel err %.1e)\n", kn, tc,
                 got.contact_time / tc - 1.0, e, got.restitution / e - 1.0);
     EXPECT_NEAR(got.restitution / e, 1.0, 5e-3) << "k_n " << kn;
@@ -162,13 +124,61 @@ TEST(EnergyConservation, UndampedCollisionKeepsKineticEnergy) {
     ContactParams c;
     c.kn = kn;
     c.gamma_n = 0.0;
-    const Collision got = collide(c, false, 2000.0);
+    const auto got = collide(c, false, 2000.0);
     // Velocity Verlet is symplectic: with no damping the energy after the
     // contact equals the energy before up to O((omega dt)^2) terms of the
     // entry/exit steps (~1e-7 at t_c/2000); the issue asks for 1e-6.
     std::printf("k_n %.0e undamped: energy after/before - 1 = %.1e\n", kn, got.energy_ratio - 1.0);
     EXPECT_NEAR(got.energy_ratio, 1.0, 1e-6) << "k_n " << kn;
     EXPECT_NEAR(got.restitution, 1.0, 1e-6) << "k_n " << kn;
+  }
+}
+
+// Oblique collisions of two equal spheres without damping, where the
+// tangential answer is exact. With k_t / k_n = 2/7 the tangential mode
+// (omega_t^2 = k_t (1 + m R^2 / I) / m_eff = (7/2) k_t / m_eff) has the normal
+// mode's frequency, so the tangential spring force stays (2/7) tan(theta)
+// times the normal force for the whole contact (theta: the impact angle from
+// the line of centres).
+// - Sticking, (2/7) tan(theta) <= mu: the spring makes exactly half an
+//   oscillation while the normal one does, and the contact point's tangential
+//   velocity reverses: tangential restitution beta = +1.
+// - Sliding throughout, (2/7) tan(theta) > mu (with the spring capped at
+//   mu F_n from the first step): the tangential impulse is mu times the normal
+//   one, m_eff (1 + e) v_n, and it changes the contact point's velocity by
+//   (1 + m R^2 / I) / m_eff = 7 / m times it, so
+//   beta = -1 + (7/2) mu (1 + e) / tan(theta) (Walton's gross-sliding limit).
+// The line of centres turns during the contact by about v_t t_c / (R_1 + R_2)
+// (1.6e-3 rad at k_n = 2e6 and theta = 30 deg, 9e-3 at 80 deg); the
+// tolerance 1e-2 covers that and the step's O((omega dt)^2).
+double beta_gross_sliding(double mu, double e, double theta_deg) {
+  return -1.0 + 3.5 * mu * (1.0 + e) / std::tan(theta_deg * std::numbers::pi / 180.0);
+}
+
+TEST(ObliqueCollision, StickingReversesTheContactPointVelocity) {
+  ContactParams c;
+  c.kn = 2e6;
+  c.gamma_n = 0.0;
+  const auto got = collide(c, false, 2000.0, 30.0);
+  std::printf("30 deg, undamped: e %.6f, beta %.6f\n", got.restitution, got.tangential_restitution);
+  EXPECT_NEAR(got.restitution, 1.0, 1e-2);
+  EXPECT_NEAR(got.tangential_restitution, 1.0, 1e-2) << "sticking: the tangential spring's half oscillation";
+  // Must fail: the sliding formula is far from a sticking contact, so a
+  // comparison that cannot tell the two regimes apart is caught here.
+  EXPECT_GT(std::fabs(got.tangential_restitution - beta_gross_sliding(c.mu, 1.0, 30.0)), 1.0);
+}
+
+TEST(ObliqueCollision, GrossSlidingFollowsCoulombsImpulse) {
+  ContactParams c;
+  c.kn = 2e6;
+  c.gamma_n = 0.0;
+  for (double theta : {75.0, 80.0}) {
+    const auto got = collide(c, false, 2000.0, theta);
+    const double expected = beta_gross_sliding(c.mu, 1.0, theta);
+    std::printf("%.0f deg, undamped: e %.6f, beta %.6f (gross sliding %.6f)\n", theta, got.restitution,
+                got.tangential_restitution, expected);
+    EXPECT_NEAR(got.restitution, 1.0, 1e-2);
+    EXPECT_NEAR(got.tangential_restitution, expected, 1e-2) << "theta " << theta;
   }
 }
 

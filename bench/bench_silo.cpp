@@ -30,9 +30,9 @@
 
 #include "jamix/dem/checkpoint.hpp"
 #include "jamix/dem/silo.hpp"
-#include "jamix/study/lammps_export.hpp"
-#include "jamix/study/run.hpp"
-#include "jamix/study/scene.hpp"
+#include "jamix/study/models/lammps_export.hpp"
+#include "jamix/study/run/run.hpp"
+#include "jamix/study/run/scene.hpp"
 
 namespace {
 

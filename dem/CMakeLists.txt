@@ -16,7 +16,7 @@ target_compile_options(jamix_dem PRIVATE -fno-math-errno -fno-trapping-math)
 file(GLOB JAMIX_ENGINE_FILES CONFIGURE_DEPENDS
      ${CMAKE_CURRENT_SOURCE_DIR}/src/*.cpp ${CMAKE_CURRENT_SOURCE_DIR}/src/*.hpp
      ${CMAKE_CURRENT_SOURCE_DIR}/include/jamix/dem/*.hpp
-     ${PROJECT_SOURCE_DIR}/study/src/fill.cpp ${PROJECT_SOURCE_DIR}/study/include/jamix/study/fill.hpp)
+     ${PROJECT_SOURCE_DIR}/study/run/fill.cpp ${PROJECT_SOURCE_DIR}/study/include/jamix/study/run/fill.hpp)
 string(TOUPPER "${CMAKE_BUILD_TYPE}" _jamix_build_type)
 set(JAMIX_ENGINE_FLAGS "${CMAKE_CXX_COMPILER_ID} ${CMAKE_CXX_COMPILER_VERSION} ${CMAKE_CXX_FLAGS} \
 ${CMAKE_CXX_FLAGS_${_jamix_build_type}} march=${JAMIX_MARCH} mtune=${JAMIX_MTUNE}")

@@ -1,7 +1,7 @@
 # Writes OUT: the engine build's identity, a hash of the sources that decide
 # how grains move (FILES) and of the compiler and flags that built them
 # (FLAGS). Two builds with the same identity step the same bits; a saved fill
-# is reused only by a build of the same identity (study/src/run.cpp).
+# is reused only by a build of the same identity (study/run/run.cpp).
 # Run at build time by dem/CMakeLists.txt whenever one of FILES changes.
 set(text "${FLAGS}")
 foreach(f IN LISTS FILES)

@@ -1,6 +1,13 @@
-# jamix_study: scenes, protocols, mixing, sweeps, reports; and the jamix command.
-file(GLOB JAMIX_STUDY_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/src/*.cpp)
-list(FILTER JAMIX_STUDY_SOURCES EXCLUDE REGEX ".*/main\\.cpp$")
+# jamix_study: one library of six rooms, each a folder with its headers in
+# include/jamix/study/<room>/ (docs/ARCHITECTURE.md: what each holds and may
+# include; tools/check_includes.py checks it); and the jamix command.
+set(JAMIX_STUDY_ROOMS analysis plot run models sweeps cli)
+set(JAMIX_STUDY_SOURCES "")
+foreach(room ${JAMIX_STUDY_ROOMS})
+  file(GLOB room_sources CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/${room}/*.cpp)
+  list(APPEND JAMIX_STUDY_SOURCES ${room_sources})
+endforeach()
+list(REMOVE_ITEM JAMIX_STUDY_SOURCES ${CMAKE_CURRENT_SOURCE_DIR}/cli/main.cpp)
 add_library(jamix_study STATIC ${JAMIX_STUDY_SOURCES})
 target_include_directories(jamix_study PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
 target_link_libraries(jamix_study
@@ -16,5 +23,5 @@ file(CONFIGURE OUTPUT ${CMAKE_CURRENT_BINARY_DIR}/generated/quickstart_scene.inc
 set_property(DIRECTORY APPEND PROPERTY CMAKE_CONFIGURE_DEPENDS ${PROJECT_SOURCE_DIR}/scenes/quickstart.toml)
 target_include_directories(jamix_study PRIVATE ${CMAKE_CURRENT_BINARY_DIR}/generated)
 
-add_executable(jamix src/main.cpp)
+add_executable(jamix cli/main.cpp)
 target_link_libraries(jamix PRIVATE jamix_study CLI11::CLI11 jamix_warnings)

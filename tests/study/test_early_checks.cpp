@@ -23,8 +23,8 @@
 #include "jamix/dem/silo.hpp"
 #include "jamix/dem/silo_builder.hpp"
 #include "jamix/dem/world.hpp"
-#include "jamix/study/scene.hpp"
-#include "jamix/study/size_estimate.hpp"
+#include "jamix/study/run/scene.hpp"
+#include "jamix/study/run/size_estimate.hpp"
 #include "cli.hpp"
 #include "scratch.hpp"
 

@@ -19,8 +19,8 @@
 #include <sstream>
 
 #include "jamix/arches/events.hpp"
-#include "jamix/study/run.hpp"
-#include "jamix/study/scene.hpp"
+#include "jamix/study/run/run.hpp"
+#include "jamix/study/run/scene.hpp"
 #include "scratch.hpp"
 
 namespace {

@@ -11,10 +11,10 @@
 
 #include "jamix/dem/errors.hpp"
 #include "jamix/dem/time_step.hpp"
-#include "jamix/study/fidelity.hpp"
-#include "jamix/study/map_compare.hpp"
-#include "jamix/study/run.hpp"
-#include "jamix/study/scene.hpp"
+#include "jamix/study/models/fidelity.hpp"
+#include "jamix/study/analysis/map_compare.hpp"
+#include "jamix/study/run/run.hpp"
+#include "jamix/study/run/scene.hpp"
 #include "scratch.hpp"
 
 namespace {

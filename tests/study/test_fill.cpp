@@ -4,7 +4,7 @@
 #include <cmath>
 
 #include "jamix/dem/world.hpp"
-#include "jamix/study/fill.hpp"
+#include "jamix/study/run/fill.hpp"
 
 namespace {
 

@@ -6,7 +6,7 @@
 #include <vector>
 
 #include "jamix/dem/errors.hpp"
-#include "jamix/study/flow.hpp"
+#include "jamix/study/analysis/flow.hpp"
 
 namespace {
 

@@ -24,7 +24,7 @@
 #include "jamix/dem/silo_builder.hpp"
 #include "jamix/dem/snapshot.hpp"
 #include "jamix/dem/world.hpp"
-#include "jamix/study/scene.hpp"
+#include "jamix/study/run/scene.hpp"
 #include "scratch.hpp"
 
 #ifdef JAMIX_BINARY

@@ -16,8 +16,8 @@
 
 #include "jamix/arches/events.hpp"
 #include "jamix/dem/snapshot.hpp"
-#include "jamix/study/run.hpp"
-#include "jamix/study/scene.hpp"
+#include "jamix/study/run/run.hpp"
+#include "jamix/study/run/scene.hpp"
 #include "scratch.hpp"
 
 namespace {

@@ -15,8 +15,8 @@
 #include <sstream>
 
 #include "jamix/dem/errors.hpp"
-#include "jamix/study/kinematic.hpp"
-#include "jamix/study/scene.hpp"
+#include "jamix/study/models/kinematic.hpp"
+#include "jamix/study/run/scene.hpp"
 #include "scratch.hpp"
 
 namespace {

@@ -15,9 +15,9 @@
 #include <nlohmann/json.hpp>
 #include <sstream>
 
-#include "jamix/study/commands.hpp"
-#include "jamix/study/run.hpp"
-#include "jamix/study/scene.hpp"
+#include "jamix/study/cli/commands.hpp"
+#include "jamix/study/run/run.hpp"
+#include "jamix/study/run/scene.hpp"
 #include "scratch.hpp"
 
 namespace {

@@ -14,9 +14,9 @@
 #include <sstream>
 
 #include "jamix/dem/errors.hpp"
-#include "jamix/study/map_compare.hpp"
-#include "jamix/study/run.hpp"
-#include "jamix/study/scene.hpp"
+#include "jamix/study/analysis/map_compare.hpp"
+#include "jamix/study/run/run.hpp"
+#include "jamix/study/run/scene.hpp"
 #include "scratch.hpp"
 
 namespace {

@@ -1,5 +1,5 @@
 // The mixing meter: boxes over the orifices, phi_i = N_i(t)/N_i(0), M = (1 - <phi>)/(1 - 1/n_o).
-#include "jamix/study/mixing.hpp"
+#include "jamix/study/analysis/mixing.hpp"
 
 #include <gtest/gtest.h>
 

@@ -1,5 +1,5 @@
 // PNG output: files read back with cairo, colours found where the documented mapping puts them.
-#include "jamix/study/plot.hpp"
+#include "jamix/study/plot/plot.hpp"
 
 #include <cairo.h>
 #include <gtest/gtest.h>

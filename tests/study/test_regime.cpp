@@ -5,7 +5,7 @@
 // can have had an exit that recently.
 #include <gtest/gtest.h>
 
-#include "jamix/study/regime.hpp"
+#include "jamix/study/analysis/regime.hpp"
 
 namespace {
 

@@ -21,8 +21,8 @@
 
 #include "jamix/dem/checkpoint.hpp"
 #include "jamix/dem/errors.hpp"
-#include "jamix/study/run.hpp"
-#include "jamix/study/scene.hpp"
+#include "jamix/study/run/run.hpp"
+#include "jamix/study/run/scene.hpp"
 #include "cli.hpp"
 #include "scratch.hpp"
 

@@ -6,7 +6,7 @@
 #include <filesystem>
 
 #include "jamix/dem/errors.hpp"
-#include "jamix/study/scene.hpp"
+#include "jamix/study/run/scene.hpp"
 
 namespace {
 

@@ -9,7 +9,7 @@
 #include <nlohmann/json.hpp>
 #include <sstream>
 
-#include "jamix/study/single_pass_study.hpp"
+#include "jamix/study/sweeps/single_pass_study.hpp"
 #include "scratch.hpp"
 
 namespace {

@@ -1,5 +1,5 @@
 // Steady state M_s: Chebyshev least squares, the window rule, the CSV command.
-#include "jamix/study/steady_state.hpp"
+#include "jamix/study/analysis/steady_state.hpp"
 
 #include <gtest/gtest.h>
 

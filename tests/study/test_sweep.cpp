@@ -12,7 +12,7 @@
 #include <sstream>
 
 #include "jamix/dem/errors.hpp"
-#include "jamix/study/sweep.hpp"
+#include "jamix/study/sweeps/sweep.hpp"
 #include "scratch.hpp"
 
 namespace {

@@ -1,0 +1,348 @@
+#include "jamix/study/analysis/map_compare.hpp"
+
+#include <fmt/format.h>
+
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+#include <filesystem>
+#include <fstream>
+#include <nlohmann/json.hpp>
+#include <random>
+
+#include "jamix/dem/errors.hpp"
+#include "jamix/mapping/smooth_map.hpp"
+
+namespace jamix::study {
+
+namespace fs = std::filesystem;
+
+void MapComparisonDef::validate() const {
+  if (cells < 4 || cells > 2000) throw InputError(fmt::format("map learn: --cells {}: must be in [4, 2000]", cells));
+  if (cycles < 1 || cycles > 100000)
+    throw InputError(fmt::format("map learn: --cycles {}: must be in [1, 100000]", cycles));
+  if (learn_passes < 0) throw InputError(fmt::format("map learn: --learn-passes {}: must be >= 0", learn_passes));
+  if (start_cycle < 0 || (start_cycle > 0 && start_cycle >= cycles))
+    throw InputError(fmt::format("map learn: start cycle {}: must be 0 (automatic) or in [1, cycles = {})", start_cycle,
+                                 cycles));
+  if (tracers < 100) throw InputError(fmt::format("map learn: tracers = {}: must be >= 100", tracers));
+  if (bootstrap < 0 || bootstrap == 1 || bootstrap > 10000)
+    throw InputError(fmt::format("map learn: bootstrap = {}: must be 0 (off) or in [2, 10000]", bootstrap));
+}
+
+namespace {
+
+double seconds_since(std::chrono::steady_clock::time_point t0) {
+  return std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+}
+
+// Each grain's passes in time order, keeping only grains whose first pass
+// (from inside the fill) is on record: their starting x is known.
+struct GrainPasses {
+  int color = 0;
+  std::vector<std::size_t> passes;  // indices into PassFile::passes
+};
+
+std::vector<GrainPasses> grains_with_start(const mapping::PassFile& f,
+                                           const std::vector<std::vector<std::size_t>>& by_grain) {
+  std::vector<GrainPasses> out;
+  for (const auto& ks : by_grain) {
+    if (!f.first[ks.front()]) continue;
+    out.push_back({f.passes[ks.front()].color, ks});
+  }
+  return out;
+}
+
+// Every grain that has made at least max(n, 1) passes: its x after the n-th
+// (n = 0: where it started), its x at the start, and its colour.
+struct GrainAt {
+  double x, x_start;
+  int color;
+};
+std::vector<GrainAt> positions_after(const mapping::PassFile& f, const std::vector<GrainPasses>& grains, int n) {
+  std::vector<GrainAt> xs;
+  for (const GrainPasses& g : grains) {
+    if (static_cast<int>(g.passes.size()) < std::max(n, 1)) continue;
+    const double x0 = f.passes[g.passes.front()].x_entry;
+    xs.push_back({n == 0 ? x0 : f.passes[g.passes[n - 1]].x_exit, x0, g.color});
+  }
+  return xs;
+}
+
+// Own-colour counts per box, at x (or, with at_start, at x_start).
+std::vector<double> box_counts(const std::vector<GrainAt>& xs, const mapping::MixingSetup& setup, bool at_start = false) {
+  const auto& g = setup.geometry;
+  std::vector<double> count(g.orifices, 0.0);
+  for (const GrainAt& p : xs) {
+    if (p.color < 0 || p.color >= g.orifices) continue;
+    const double x = at_start ? p.x_start : p.x;
+    const double lo = g.orifice_center(p.color + 1) - 0.5 * setup.box_width;
+    const double hi = g.orifice_center(p.color + 1) + 0.5 * setup.box_width;
+    if (x >= lo && x < hi) count[p.color] += 1.0;
+  }
+  return count;
+}
+
+// M and its binomial standard error from box counts against the counts at
+// the start (n0): phi_i = count_i / n0_i, Var phi_i = phi_i (1 - phi_i) / n0_i.
+std::pair<double, double> mixing_from_counts(const std::vector<double>& count, const std::vector<double>& n0) {
+  const std::size_t no = n0.size();
+  std::vector<double> phi(no);
+  double var_mean_phi = 0.0;
+  for (std::size_t i = 0; i < no; ++i) {
+    phi[i] = n0[i] > 0 ? count[i] / n0[i] : 0.0;
+    const double p = std::clamp(phi[i], 0.0, 1.0);
+    if (n0[i] > 0) var_mean_phi += p * (1.0 - p) / n0[i];
+  }
+  var_mean_phi /= static_cast<double>(no * no);
+  return {mapping::mixing_index(phi), std::sqrt(var_mean_phi) / (1.0 - 1.0 / static_cast<double>(no))};
+}
+
+// M after each grain's n-th pass, from the DEM's own pass records and measured
+// as the map measures it (boxes in x): x_0 is where the grain started (its
+// first pass's entry), x_n its exit after pass n. phi_i compares the grains
+// that have made n passes with where the same grains started, so a
+// shrinking population does not read as mixing. Grains cycle at different
+// rates (short paths over flowing orifices, long ones near walls and closed
+// valves), so the grains that have made many passes are a biased sample:
+// the series stops where fewer than 80 % of the grains (or 50) have made n
+// (in the 8-cycle controlled run 68 % had made 8 passes, and their M was
+// 0.31 against 0.24 predicted; through 7 passes, 84 %, the two agree).
+void dem_mixing_per_pass(const mapping::PassFile& f, const std::vector<GrainPasses>& grains,
+                         const mapping::MixingSetup& setup, int max_n, MapComparison& r) {
+  for (int n = 0; n <= max_n; ++n) {
+    const auto xs = positions_after(f, grains, n);
+    if (xs.size() < 50 || 5 * xs.size() < 4 * grains.size()) break;
+    const auto [M, err] = mixing_from_counts(box_counts(xs, setup), box_counts(xs, setup, true));
+    r.M_dem.push_back(M);
+    r.M_dem_err.push_back(err);
+    r.dem_grains.push_back(xs.size());
+  }
+}
+
+// The map's prediction from the DEM's own state after pass K: every grain's
+// x_K, repeated `replicas` times (so the map's own sampling noise is small
+// against the DEM's), moved by the stepper one cycle at a time. M(n) for
+// n = K..max_n uses the DEM's starting counts, so M(K) equals the DEM's.
+std::vector<double> predict_from_dem(const mapping::TracerStepper& stepper, const mapping::PassFile& f,
+                                     const std::vector<GrainPasses>& grains, const mapping::MixingSetup& setup, int K,
+                                     int max_n, std::size_t tracers, std::uint64_t seed) {
+  std::vector<double> M(max_n + 1, std::numeric_limits<double>::quiet_NaN());
+  const auto start = positions_after(f, grains, K);
+  if (start.empty()) return M;
+  const std::size_t replicas = std::max<std::size_t>(1, tracers / start.size());
+  std::vector<double> n0 = box_counts(start, setup, true);  // the same grains where they started
+  for (double& v : n0) v *= static_cast<double>(replicas);
+  std::vector<GrainAt> moved;
+  for (std::size_t rep = 0; rep < replicas; ++rep)
+    for (const GrainAt& g : start) moved.push_back({std::clamp(g.x, 0.0, stepper.width()), g.x_start, g.color});
+  std::vector<double> x(moved.size());
+  for (std::size_t k = 0; k < x.size(); ++k) x[k] = moved[k].x;
+  std::mt19937_64 rng(seed);
+  for (int n = K; n <= max_n; ++n) {
+    if (n > K) stepper.advance(x, static_cast<std::size_t>(n - 1), rng);
+    for (std::size_t k = 0; k < x.size(); ++k) moved[k].x = x[k];
+    M[n] = mixing_from_counts(box_counts(moved, setup), n0).first;
+  }
+  return M;
+}
+
+// One sample per complete pass that began at the free surface (a first
+// pass began inside the fill and is not a cycle of the map); with
+// learn_passes = K only each grain's passes 2..K+1 (the first cycles).
+// A sample maps the previous exit to this exit: the grain settles on the
+// surface within silo.settle_search of where it left, and that shift is
+// part of the cycle the map must reproduce.
+std::vector<mapping::MapSample> samples_of(const mapping::PassFile& passes,
+                                           const std::vector<std::vector<std::size_t>>& by_grain, int learn_passes,
+                                           double L) {
+  std::vector<mapping::MapSample> samples;
+  for (const auto& ks : by_grain) {
+    for (std::size_t o = 0; o < ks.size(); ++o) {
+      const std::size_t k = ks[o];
+      if (passes.first[k]) continue;
+      if (learn_passes > 0 && static_cast<int>(o) > learn_passes) break;
+      const double from = o > 0 ? passes.passes[ks[o - 1]].x_exit : passes.passes[k].x_entry;
+      samples.push_back({std::clamp(from, 0.0, L), std::clamp(passes.passes[k].x_exit, 0.0, L),
+                         passes.passes[k].state});
+    }
+  }
+  return samples;
+}
+
+// The standard error of M_kernel(n) - M_dem(n) from a bootstrap over grains:
+// each resample draws the grains with replacement, with all their passes,
+// learns its own kernel from them and sets its prediction beside its own
+// DEM M. It holds both the DEM's sampling error and the error of a map
+// learned from the same finite run, and their correlation; M_dem_err holds
+// only the first.
+std::vector<double> bootstrap_difference_error(const MapComparisonDef& def, const mapping::PassFile& passes,
+                                               const std::vector<std::vector<std::size_t>>& by_grain,
+                                               const mapping::MixingSetup& setup, double L, int K) {
+  const std::size_t cycles = static_cast<std::size_t>(def.cycles) + 1;
+  std::vector<double> sum(cycles, 0.0), sum_sq(cycles, 0.0);
+  std::vector<int> count(cycles, 0);
+  std::mt19937_64 rng(def.seed ^ 0x9e3779b97f4a7c15ull);
+  std::uniform_int_distribution<std::size_t> pick(0, by_grain.size() - 1);
+  const std::size_t tracers = std::max<std::size_t>(100, def.tracers / 10);  // the map's own noise stays small
+  for (int b = 0; b < def.bootstrap; ++b) {
+    std::vector<std::vector<std::size_t>> drawn(by_grain.size());
+    for (auto& g : drawn) g = by_grain[pick(rng)];
+    const std::vector<mapping::MapSample> samples = samples_of(passes, drawn, def.learn_passes, L);
+    if (samples.size() < 100) continue;
+    const mapping::TransferKernel kernel = mapping::learn_kernel(samples, {def.cells, L});
+    const std::vector<GrainPasses> grains = grains_with_start(passes, drawn);
+    MapComparison dem;
+    dem_mixing_per_pass(passes, grains, setup, def.cycles, dem);
+    const std::vector<double> M = predict_from_dem(mapping::KernelStepper(kernel), passes, grains, setup, K,
+                                                   def.cycles, tracers, def.seed + 1 + static_cast<std::uint64_t>(b));
+    for (std::size_t n = 0; n < std::min(cycles, dem.M_dem.size()); ++n) {
+      if (!std::isfinite(M[n])) continue;
+      const double d = M[n] - dem.M_dem[n];
+      sum[n] += d, sum_sq[n] += d * d, ++count[n];
+    }
+  }
+  std::vector<double> err(cycles, std::numeric_limits<double>::quiet_NaN());
+  for (std::size_t n = 0; n < cycles; ++n)
+    if (count[n] > 1) {
+      const double mean = sum[n] / count[n];
+      err[n] = std::sqrt(std::max(0.0, (sum_sq[n] - count[n] * mean * mean) / (count[n] - 1)));
+    }
+  return err;
+}
+
+}  // namespace
+
+namespace {
+
+// A finished multipass run folder: its summary, geometry, box width and pass records.
+struct MultipassRun {
+  nlohmann::json summary;
+  dem::SiloGeometry geometry;
+  double box_width = 0.0;
+  mapping::PassFile passes;
+};
+
+MultipassRun load_multipass_run(const std::string& run_dir, const std::string& who) {
+  const fs::path dir(run_dir);
+  std::ifstream sin(dir / "summary.json");
+  if (!sin) throw InputError(fmt::format("{}: no summary.json in '{}' (is it a finished run?)", who, run_dir));
+  MultipassRun run;
+  run.summary = nlohmann::json::parse(sin);
+  const auto& silo = run.summary.at("scene").at("silo");
+  if (silo.at("feed") != "multipass")
+    throw InputError(fmt::format("{}: '{}' is a {} run; the map is learned from multipass pass records", who,
+                                 run_dir, silo.at("feed").get<std::string>()));
+  run.geometry.orifices = silo.at("orifices");
+  run.geometry.orifice_width = silo.at("orifice_width");
+  run.geometry.spacing = silo.at("spacing");
+  run.geometry.edge = silo.at("edge");
+  run.geometry.thickness = silo.at("thickness");
+  run.box_width = run.summary.at("scene").at("mixing").at("box_width");
+  if (!fs::exists(dir / "passes.csv"))
+    throw InputError(fmt::format("{}: '{}' has no passes.csv (observe.passes was false)", who, run_dir));
+  run.passes = mapping::read_passes_csv_file((dir / "passes.csv").string());
+  return run;
+}
+
+}  // namespace
+
+CycleMixing mixing_per_cycle(const std::string& run_dir, int max_cycles) {
+  const MultipassRun run = load_multipass_run(run_dir, "mixing per cycle");
+  const mapping::MixingSetup setup{run.geometry, mapping::bands_between_orifices(run.geometry), run.box_width};
+  const auto grains = grains_with_start(run.passes, mapping::passes_by_grain(run.passes.passes));
+  MapComparison r;
+  dem_mixing_per_pass(run.passes, grains, setup, max_cycles, r);
+  return {r.M_dem, r.M_dem_err, r.dem_grains};
+}
+
+MapComparison compare_map_with_dem(const MapComparisonDef& def) {
+  def.validate();
+  const MultipassRun run = load_multipass_run(def.run_dir, "map learn");
+  const nlohmann::json& summary = run.summary;
+  const dem::SiloGeometry& geometry = run.geometry;
+  const double L = geometry.width();
+  const double box_width = run.box_width;
+
+  MapComparison r;
+  r.width = L;
+  r.dem_wall_s = summary.value("wall_s", 0.0);
+  const mapping::PassFile& passes = run.passes;
+  const double grains = summary.value("grains", 0.0);
+  if (grains > 0) r.dem_cycles = static_cast<double>(passes.passes.size()) / grains;
+
+  const auto t_learn = std::chrono::steady_clock::now();
+  const std::vector<std::vector<std::size_t>> by_grain = mapping::passes_by_grain(passes.passes);
+  const std::vector<mapping::MapSample> samples = samples_of(passes, by_grain, def.learn_passes, L);
+  if (samples.size() < 100)
+    throw InputError(fmt::format("map learn: only {} complete passes in '{}'; run longer (at least a few hundred)",
+                                 samples.size(), def.run_dir));
+  r.samples = samples.size();
+  r.learned_from = def.learn_passes > 0 ? fmt::format("passes 2..{} of each grain", def.learn_passes + 1)
+                                        : "all passes but each grain's first";
+
+  r.kernel = mapping::learn_kernel(samples, {def.cells, L});
+  const mapping::MixingSetup setup{geometry, mapping::bands_between_orifices(geometry), box_width};
+  const std::vector<GrainPasses> grains_list = grains_with_start(passes, by_grain);
+  r.start_cycle = def.start_cycle > 0 ? def.start_cycle : std::max(1, def.learn_passes);
+  if (def.kernel_only) {
+    r.map_learn_s = seconds_since(t_learn);
+    dem_mixing_per_pass(passes, grains_list, setup, def.cycles, r);
+    const auto t_iter = std::chrono::steady_clock::now();
+    r.M_kernel = predict_from_dem(mapping::KernelStepper(r.kernel), passes, grains_list, setup, r.start_cycle,
+                                  def.cycles, def.tracers, def.seed);
+    r.map_iterate_s = seconds_since(t_iter);
+    if (def.bootstrap > 0)
+      r.M_kernel_dem_err = bootstrap_difference_error(def, passes, by_grain, setup, L, r.start_cycle);
+    return r;
+  }
+  r.spectrum = mapping::transfer_spectrum(r.kernel);
+  r.refinement = mapping::refinement_check(samples, {std::max(10, def.cells / 4), L});
+  mapping::SampleLyapunovOptions lopt;
+  lopt.by_state = false;
+  r.lyapunov = mapping::lyapunov_from_samples(samples, lopt);
+  mapping::PairSeparationOptions popt;
+  popt.cycles = std::min(def.cycles, 5);
+  r.pairs = mapping::pair_separation(passes.passes, passes.first, L, popt);
+  std::unique_ptr<mapping::SmoothMapStepper> smooth;
+  try {
+    const mapping::SmoothMap F = mapping::SmoothMap::fit(samples);
+    smooth = std::make_unique<mapping::SmoothMapStepper>(mapping::TabulatedMap::from(F, 0.0, L), L, true);
+  } catch (const InputError& e) {
+    r.warnings.push_back(std::string("smooth map not fitted: ") + e.what());
+  }
+  r.map_learn_s = seconds_since(t_learn);
+
+  dem_mixing_per_pass(passes, grains_list, setup, def.cycles, r);
+  // The first pass starts inside the fill, not at the surface, so it is no
+  // cycle of the map: predictions start from the DEM's state after pass K.
+  const auto t_iter = std::chrono::steady_clock::now();
+  r.M_kernel = predict_from_dem(mapping::KernelStepper(r.kernel), passes, grains_list, setup, r.start_cycle, def.cycles,
+                                def.tracers, def.seed);
+  if (smooth)
+    r.M_smooth = predict_from_dem(*smooth, passes, grains_list, setup, r.start_cycle, def.cycles, def.tracers, def.seed);
+  r.map_iterate_s = seconds_since(t_iter);
+  if (def.bootstrap > 0)  // after the timing: the cost of the map is that of one
+    r.M_kernel_dem_err = bootstrap_difference_error(def, passes, by_grain, setup, L, r.start_cycle);
+  return r;
+}
+
+MapError map_error(const std::vector<double>& M_map, const std::vector<double>& M_dem,
+                   const std::vector<double>& M_dem_err, int first) {
+  MapError e;
+  double z2 = 0.0;
+  const std::size_t n = std::min({M_map.size(), M_dem.size(), M_dem_err.size()});
+  for (std::size_t k = static_cast<std::size_t>(std::max(first, 0)); k < n; ++k) {
+    if (!std::isfinite(M_map[k])) continue;
+    const double d = std::abs(M_map[k] - M_dem[k]);
+    const double z = M_dem_err[k] > 0 ? d / M_dem_err[k] : std::numeric_limits<double>::infinity();
+    e.max_abs = std::max(e.max_abs, d);
+    e.max_z = std::max(e.max_z, z);
+    z2 += z * z;
+    ++e.cycles;
+  }
+  if (e.cycles > 0) e.rms_z = std::sqrt(z2 / e.cycles);
+  return e;
+}
+
+}  // namespace jamix::study

@@ -1,0 +1,186 @@
+// Small subcommands: export to and import from LAMMPS, flow comparison, arch
+// detection on a dump.
+#include <fmt/format.h>
+
+#include <algorithm>
+#include <cmath>
+#include <filesystem>
+#include <fstream>
+#include <nlohmann/json.hpp>
+#include <ostream>
+
+#include "jamix/arches/arch_detection.hpp"
+#include "jamix/dem/errors.hpp"
+#include "jamix/study/cli/commands.hpp"
+#include "jamix/study/analysis/flow.hpp"
+#include "jamix/study/plot/plot.hpp"
+#include "jamix/study/models/lammps_export.hpp"
+#include "jamix/study/run/run.hpp"
+#include "jamix/study/run/scene.hpp"
+#include "jamix/study/run/folders.hpp"
+
+namespace jamix::study {
+
+namespace {
+Scene scene_or_default(const std::string& path) { return path.empty() ? quickstart_scene() : read_scene_file(path); }
+
+nlohmann::json read_json(const std::string& path) {
+  std::ifstream in(path);
+  if (!in) throw InputError(fmt::format("cannot open '{}'", path));
+  try {
+    return nlohmann::json::parse(in);
+  } catch (const nlohmann::json::exception& e) {
+    throw InputError(fmt::format("'{}' is not valid JSON: {}", path, e.what()));
+  }
+}
+// A run's summary.json, given the run folder or the file itself.
+nlohmann::json read_run_summary(const std::string& p) {
+  return read_json(std::filesystem::is_directory(p) ? (std::filesystem::path(p) / "summary.json").string() : p);
+}
+}  // namespace
+
+int export_lammps_command(const std::string& scene_path, const std::string& dir, const std::string& fill_cache,
+                          const std::vector<std::string>& overrides, std::ostream& log) {
+  if (scene_path.empty() && !overrides.empty()) throw InputError("export-lammps: --set needs a scene file");
+  const Scene scene = scene_path.empty() ? quickstart_scene() : read_scene_file(scene_path, overrides);
+  RunConfig config;
+  config.out = dir;
+  config.fill_cache = fill_cache;
+  require_writable_folder(dir, "export-lammps DIR");
+  export_lammps(scene, filled_silo(scene, config, log), dir);
+  log << fmt::format("jamix: wrote {0}/silo.data, {0}/in.silo, {0}/colors.csv; run: cd {0} && lmp -in in.silo\n", dir);
+  return 0;
+}
+
+int lammps_efflux_command(const std::string& dump, const std::string& scene_path, const std::string& colors,
+                          const std::string& out, std::ostream& log) {
+  import_lammps_efflux(scene_or_default(scene_path), dump, colors, out, log);
+  return 0;
+}
+
+namespace {
+// The flow rates of a run summary: a summary without them (an unfinished or
+// another tool's run) is named with what is missing, not a raw JSON message.
+void require_flow_rates(const nlohmann::json& s, const std::string& run) {
+  for (const char* key : {"flow_rate", "flow_rate_err"}) {
+    if (!s.is_object() || !s.contains(key))
+      throw InputError(fmt::format("{}: the summary has no {}: not the summary.json of a finished jamix run", run, key));
+    if (!s.at(key).is_array() || !std::all_of(s.at(key).begin(), s.at(key).end(), [](const auto& v) { return v.is_number(); }))
+      throw InputError(fmt::format("{}: {} is {}: expected an array of numbers, one per orifice", run, key,
+                                   s.at(key).dump()));
+  }
+  if (s.at("flow_rate").size() != s.at("flow_rate_err").size())
+    throw InputError(fmt::format("{}: flow_rate has {} values but flow_rate_err {}: one of each per orifice", run,
+                                 s.at("flow_rate").size(), s.at("flow_rate_err").size()));
+}
+}  // namespace
+
+int compare_flow_command(const std::string& a, const std::string& b, double max_relative, std::ostream& out) {
+  const nlohmann::json A = read_run_summary(a), B = read_run_summary(b);
+  require_flow_rates(A, a);
+  require_flow_rates(B, b);
+  const auto& ra = A.at("flow_rate");
+  const auto& rb = B.at("flow_rate");
+  if (ra.size() != rb.size())
+    throw InputError(fmt::format("the runs have {} and {} orifices: nothing to compare", ra.size(), rb.size()));
+  nlohmann::json rows = nlohmann::json::array();
+  bool all_ok = true;
+  auto compare = [&](double x, double ex, double y, double ey, nlohmann::json row) {
+    const double diff = x - y, sigma = std::sqrt(ex * ex + ey * ey);
+    const double rel = std::fabs(diff) / (0.5 * (x + y));
+    const bool ok = std::fabs(diff) <= 2.0 * sigma && rel <= max_relative;
+    row.update({{"a", x}, {"a_err", ex}, {"b", y}, {"b_err", ey}, {"difference", diff}, {"combined_err", sigma},
+                {"sigmas", sigma > 0 ? std::fabs(diff) / sigma : INFINITY}, {"relative", rel}, {"agree", ok}});
+    all_ok = all_ok && ok;
+    return row;
+  };
+  for (std::size_t k = 0; k < ra.size(); ++k)
+    rows.push_back(compare(ra[k], A.at("flow_rate_err")[k], rb[k], B.at("flow_rate_err")[k], {{"orifice", k + 1}}));
+  nlohmann::json total = nullptr;
+  auto has_total = [](const nlohmann::json& s) {
+    return s.contains("flow_rate_total") && s.at("flow_rate_total").is_number() && s.contains("flow_rate_total_err") &&
+           s.at("flow_rate_total_err").is_number();
+  };
+  if (has_total(A) && has_total(B)) {
+    const bool keep = all_ok;
+    total = compare(A.at("flow_rate_total"), A.at("flow_rate_total_err"), B.at("flow_rate_total"),
+                    B.at("flow_rate_total_err"), {{"orifice", "all"}});
+    all_ok = keep && total["agree"].get<bool>();
+  }
+  out << nlohmann::json{{"a", a}, {"b", b}, {"rule", fmt::format("|a - b| <= 2 combined standard errors and <= {:g} "
+                                                                 "relative", max_relative)},
+                        {"orifices", rows}, {"total", total}, {"agree", all_ok}}
+             .dump(2)
+      << "\n";
+  return all_ok ? 0 : 1;
+}
+
+int beverloo_command(const std::vector<std::string>& runs, const std::string& png, std::ostream& out) {
+  std::vector<double> D, W, W_err;
+  nlohmann::json points = nlohmann::json::array();
+  for (const std::string& p : runs) {
+    const nlohmann::json s = read_run_summary(p);
+    if (!s.contains("flow_rate_total") || !s.contains("flow_rate_total_err") || !s.contains("scene"))
+      throw InputError(fmt::format("{}: no flow_rate_total, flow_rate_total_err and scene: not a jamix run summary", p));
+    const auto& silo = s.at("scene").at("silo");
+    const double width = silo.at("orifice_width").get<double>();
+    const double orifices = silo.at("orifices").get<double>();
+    // The law is per orifice: the mean over the orifices (they are far enough
+    // apart, w >> D, to flow independently).
+    D.push_back(width);
+    W.push_back(s.at("flow_rate_total").get<double>() / orifices);
+    W_err.push_back(s.at("flow_rate_total_err").get<double>() / orifices);
+    points.push_back({{"run", p}, {"D", width}, {"W", W.back()}, {"W_err", W_err.back()}});
+  }
+  const BeverlooFit fit = fit_beverloo(D, W, W_err);
+  for (std::size_t i = 0; i < D.size(); ++i)
+    points[i]["W_fit"] = fit.C * std::pow(std::max(0.0, D[i] - fit.k), 1.5);
+  out << nlohmann::json{{"law", "W = C (D - k)^(3/2), W per orifice [grains/tau], D and k in d"},
+                        {"C", fit.C}, {"C_err", fit.C_err}, {"k", fit.k}, {"k_err", fit.k_err},
+                        {"chi2", fit.chi2}, {"dof", fit.dof}, {"error_scale", fit.error_scale},
+                        {"points", points}}
+             .dump(2)
+      << "\n";
+  if (!png.empty()) {
+    LinePlot plot;
+    plot.title = fmt::format("Beverloo: C = {:.3f} +- {:.3f}, k = {:.2f} +- {:.2f} d", fit.C, fit.C_err, fit.k, fit.k_err);
+    plot.x_axis.label = "orifice width D [d]";
+    plot.y_axis.label = "flow rate per orifice W [grains/tau]";
+    plot.x_axis.min = 0.0;
+    plot.y_axis.min = 0.0;
+    plot.legend_corner = LegendCorner::TopLeft;
+    Series curve;
+    curve.label = "fit";
+    curve.color = {20, 45, 150};
+    const double d_max = *std::max_element(D.begin(), D.end()) * 1.05;
+    for (int i = 0; i <= 100; ++i) {
+      const double d = fit.k + (d_max - fit.k) * i / 100.0;
+      curve.x.push_back(d);
+      curve.y.push_back(fit.C * std::pow(d - fit.k, 1.5));
+    }
+    plot.add(curve);
+    Series measured;
+    measured.label = "jamix runs";
+    measured.x = D;
+    measured.y = W;
+    measured.color = {150, 20, 30};
+    measured.line = false;
+    measured.marker = Marker::Circle;
+    measured.marker_size = 5.0;
+    plot.add(measured);
+    plot.write_png(png);
+  }
+  return 0;
+}
+
+int arches_command(const std::string& dump, const std::string& scene_path, std::ostream& out) {
+  // Only the silo is read: an analysis of a dump needs no length of run.
+  const Scene scene = scene_path.empty() ? quickstart_scene() : read_scene_file(scene_path, {}, SceneUse::Silo);
+  const dem::Snapshot snap = dem::read_lammps_dump_file(dump);
+  const arches::ArchDetectionDef def;
+  arches::require_dump_of_silo(snap, scene.silo, def, dump, scene.source);
+  out << arches::detect_arches_json(snap, scene.silo.geometry, def).dump(2) << "\n";
+  return 0;
+}
+
+}  // namespace jamix::study

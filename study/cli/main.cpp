@@ -1,0 +1,275 @@
+// The jamix command. Subcommands are thin: parse options, call the function
+// in jamix/study/commands.hpp (or the module's command function), turn
+// InputError into a message and status 2.
+#include <CLI/CLI.hpp>
+#include <fmt/format.h>
+#include <fmt/ranges.h>
+
+#include <algorithm>
+#include <iostream>
+#include <string>
+#include <vector>
+
+#include "jamix/arches/jamstats.hpp"
+#include "jamix/dem/errors.hpp"
+#include "jamix/mapping/command.hpp"
+#include "jamix/study/cli/commands.hpp"
+#include "jamix/study/models/fidelity.hpp"
+#include "jamix/study/analysis/steady_state.hpp"
+#include "jamix/study/sweeps/single_pass_study.hpp"
+#include "jamix/study/analysis/regime.hpp"
+#include "jamix/study/run/scene.hpp"
+#include "jamix/study/run/size_estimate.hpp"
+#include "jamix/study/run/stop_request.hpp"
+#include "jamix/study/sweeps/sweep.hpp"
+
+namespace {
+
+// CLI11 answers an unknown first word only with "A subcommand is required",
+// and with --help after it prints the main help with exit 0. Each word that
+// must name a command (the first, and the one after `study` or `map`) is
+// checked here first: an unknown one is named, with the commands there are.
+// Returns the exit status for an unknown command, 0 when every one is known.
+int refuse_unknown_command(const CLI::App& app, int argc, char** argv, std::ostream& err) {
+  const CLI::App* at = &app;
+  std::string where = "jamix";
+  for (int i = 1; i < argc; ++i) {
+    const std::string word = argv[i];
+    const auto commands = at->get_subcommands([](const CLI::App*) { return true; });
+    if (commands.empty() || word.empty() || word.front() == '-') return 0;  // options are CLI11's to check
+    const auto known = std::find_if(commands.begin(), commands.end(),
+                                    [&](const CLI::App* c) { return c->get_name() == word; });
+    if (known != commands.end()) {
+      at = *known;
+      where += " " + word;
+      continue;
+    }
+    std::vector<std::string> names;
+    std::string nearest;
+    int nearest_distance = 3;  // suggest only a near miss (a typo), at most 2 edits away
+    for (const CLI::App* c : commands) {
+      names.push_back(c->get_name());
+      if (const int d = jamix::study::edit_distance(word, c->get_name()); d < nearest_distance) {
+        nearest_distance = d;
+        nearest = c->get_name();
+      }
+    }
+    err << fmt::format("jamix: error: unknown command '{}'{}; the commands of {} are: {} ({} --help says what each "
+                       "does)\n",
+                       word, nearest.empty() ? "" : fmt::format(" (did you mean '{}'?)", nearest), where,
+                       fmt::join(names, ", "), where);
+    return 2;
+  }
+  return 0;
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  CLI::App app{"jamix: jamming and mixing of granular matter in silos with several exit orifices"};
+  app.require_subcommand(1);
+  app.set_version_flag("--version", "jamix 0.1.0");
+
+  jamix::study::RunOptions run;
+  CLI::App* run_cmd = app.add_subcommand("run", "Run a scene (default: the built-in quickstart scene)");
+  run_cmd->add_option("scene", run.scene, "Scene file (TOML); see scenes/ and docs/scenes.md");
+  run_cmd->add_option("--out", run.out, "Output directory")->required();
+  run_cmd->add_option("--threads", run.threads, "Worker threads")->check(CLI::Range(1, 256));
+  run_cmd->add_flag("--resume", run.resume, "Continue from the last checkpoint in --out");
+  run_cmd->add_flag("--overwrite", run.overwrite, "Replace the run already in --out (refused otherwise)");
+  run_cmd->add_flag("--allow-long", run.allow_long,
+                    "Run a discharge estimated at more than a year of CPU (refused otherwise)");
+  run_cmd->add_option("--fill-cache", run.fill_cache, "Folder of saved fills: reuse a matching one, save new ones");
+  run_cmd->add_flag("--quiet", run.quiet, "No progress lines");
+  run_cmd->add_option("--set", run.set, "Override a scene key: --set silo.orifice_width=4 (repeatable)");
+
+  std::string scene, dir, fill_cache, dump, colors, out, csv, a, b;
+  double max_relative = 0.05;
+  std::vector<std::string> run_dirs;
+
+  CLI::App* export_cmd = app.add_subcommand("export-lammps", "Write a LAMMPS data file and input deck for a scene");
+  export_cmd->add_option("scene", scene, "Scene file (TOML)")->required();
+  export_cmd->add_option("dir", dir, "Output folder")->required();
+  export_cmd->add_option("--fill-cache", fill_cache, "Folder of saved fills");
+  std::vector<std::string> export_set;
+  export_cmd->add_option("--set", export_set, "Override a scene key, as for run (repeatable)");
+
+  CLI::App* import_cmd = app.add_subcommand("lammps-efflux", "Turn the exported deck's efflux dump into efflux.csv and flow rates");
+  import_cmd->add_option("dump", dump, "efflux.dump written by the deck")->required();
+  import_cmd->add_option("--scene", scene, "The scene that was exported")->required();
+  import_cmd->add_option("--colors", colors, "colors.csv written by export-lammps");
+  import_cmd->add_option("--out", out, "Output folder")->required();
+
+  CLI::App* compare_cmd = app.add_subcommand("compare-flow", "Compare the flow rates of two runs (summary.json or run folders)");
+  compare_cmd->add_option("a", a, "First run")->required();
+  compare_cmd->add_option("b", b, "Second run")->required();
+  compare_cmd->add_option("--max-relative", max_relative, "Largest relative difference accepted (default 0.05)");
+
+  std::string png;
+  CLI::App* beverloo_cmd = app.add_subcommand("beverloo", "Fit W = C (D - k)^(3/2) to runs at several orifice widths");
+  beverloo_cmd->add_option("runs", run_dirs, "Run folders or summary.json files, one per orifice width")->required();
+  beverloo_cmd->add_option("--png", png, "Also draw the points and the fitted curve");
+
+  CLI::App* arches_cmd = app.add_subcommand("arches", "Detect blocking arches over each orifice in a dump");
+  arches_cmd->add_option("--dump", dump, "LAMMPS-style text dump (ITEM: ATOMS id type x y z radius ...)")->required();
+  arches_cmd->add_option("--scene", scene, "Scene giving the orifice geometry")->required();
+
+  CLI::App* steady_cmd = app.add_subcommand("steady", "Steady-state M_s of a mixing curve (tenth-degree Chebyshev fit)");
+  steady_cmd->add_option("--csv", csv, "CSV with columns drop,M")->required();
+
+  CLI::App* jamstats_cmd = app.add_subcommand("jamstats", "Jamming statistics over one or more run folders");
+  jamstats_cmd->add_option("dirs", run_dirs, "Run folders (events.jsonl, efflux.csv)")->required();
+  jamstats_cmd->add_option("--out", out, "Output folder (default: the first run folder)");
+  jamix::arches::JamStatsDef jamstats_def;
+  jamstats_cmd->add_option("--warmup", jamstats_def.warmup,
+                           "Statistics begin this many tau after each run's start (default: its jamming.warmup)");
+
+  jamix::study::RegimeCriteria regime;
+  std::vector<std::string> regime_dirs;
+  CLI::App* regime_cmd =
+      app.add_subcommand("regime", "Does a run show the paper's random-mechanism regime? (docs/jamming.md)");
+  regime_cmd->add_option("dirs", regime_dirs, "Run folders (events.jsonl, efflux.csv, summary.json)")->required();
+  regime_cmd->add_option("--warmup", regime.warmup,
+                         "The check begins this many tau after each run's start (default: its jamming.warmup)");
+  regime_cmd->add_option("--min-time", regime.min_time, "Least run time after the warm-up [tau] (default 300)")
+      ->check(CLI::NonNegativeNumber);
+  regime_cmd->add_option("--window", regime.window,
+                         "efflux.csv: an orifice flows if it had an exit this recently [tau] (default 5)")
+      ->check(CLI::PositiveNumber);
+
+  jamix::study::SinglePassStudyDef study;
+  std::string shard = "0/1";
+  CLI::App* study_cmd = app.add_subcommand("study", "Studies: sweeps of runs and their report");
+  CLI::App* single_cmd = study_cmd->add_subcommand("single-pass", "M_s against T and height (the paper's Figs. 2-4)");
+  study_cmd->require_subcommand(1);
+  single_cmd->add_option("--scene", study.base_scene, "Controlled-geometry scene")->required();
+  single_cmd->add_option("--random", study.random_scene, "Random-mechanism scene (optional)");
+  single_cmd->add_option("--T", study.T, "Switching periods T [d], e.g. --T 0 10 20 38.4")->expected(1, -1);
+  single_cmd->add_option("--drop", study.drop, "Mean drop of every run [d]");
+  single_cmd->add_option("--out", study.out, "Study folder")->required();
+  single_cmd->add_option("--shard", shard, "i/n: run the variants with index % n == i (default 0/1)");
+  single_cmd->add_flag("--report-only", study.report_only, "Only write the report from finished variants");
+  single_cmd->add_option("--threads", study.run.threads, "Engine threads per run")->check(CLI::Range(1, 256));
+  single_cmd->add_option("--fill-cache", study.run.fill_cache, "Folder of saved fills (variants share one fill)");
+  single_cmd->add_flag("--quiet", study.run.quiet, "No progress lines");
+
+  jamix::study::SweepDef sweep;
+  std::vector<std::string> sweep_grids;
+  std::string sweep_seeds = "1", sweep_shard = "0/1";
+  CLI::App* sweep_cmd = app.add_subcommand("sweep", "Any scene keys over a grid, several seeds each, one table");
+  sweep_cmd->add_option("scene", sweep.scene, "Base scene file (TOML)")->required();
+  sweep_cmd->add_option("--grid", sweep_grids,
+                        "KEY=V1,V2,... or KEY=FROM:TO:STEP (repeatable: the product is swept)")->required();
+  sweep_cmd->add_option("--seeds", sweep_seeds, "Seeds per grid point: 1,2,5 or 1:4 (default 1)");
+  sweep_cmd->add_option("--out", sweep.out, "Sweep folder (one run folder per variant)")->required();
+  sweep_cmd->add_option("--set", sweep.set, "Override a scene key in every variant (repeatable)");
+  sweep_cmd->add_option("--shard", sweep_shard, "i/n: run the variants with index % n == i (default 0/1)");
+  sweep_cmd->add_flag("--report-only", sweep.report_only, "Only write the report from finished variants");
+  sweep_cmd->add_option("--warmup", sweep.warmup,
+                        "Statistics begin this many tau after each run's start (default: its jamming.warmup)");
+  sweep_cmd->add_option("--threads", sweep.run.threads, "Engine threads per run")->check(CLI::Range(1, 256));
+  sweep_cmd->add_option("--fill-cache", sweep.run.fill_cache, "Folder of saved fills (default: DIR/fills)");
+  sweep_cmd->add_flag("--quiet", sweep.run.quiet, "No progress lines from the runs");
+  sweep_cmd->add_option("--reference", sweep.reference,
+                        "CSV observable,x,y,label: reference points drawn on the plots (e.g. a paper's statements)");
+
+  CLI::App* map_cmd = app.add_subcommand("map", "Learned per-cycle mixing maps");
+  map_cmd->require_subcommand(1);
+  CLI::App* map_learn = map_cmd->add_subcommand("learn", "Learn the map of a multipass run (RUN_DIR/passes.csv)");
+  std::string map_dir;
+  int map_cells = 60, map_cycles = 12, map_learn_passes = 0;
+  map_learn->add_option("run_dir", map_dir, "Folder of a finished multipass run")->required();
+  map_learn->add_option("--cells", map_cells, "Grid cells of the transfer operator (default 60)")->check(CLI::Range(4, 2000));
+  map_learn->add_option("--cycles", map_cycles, "Cycles to predict (default 12)")->check(CLI::Range(1, 100000));
+  map_learn->add_option("--learn-passes", map_learn_passes, "Learn only from each grain's passes 2..K+1 (default: all)");
+
+  jamix::study::FidelityDef fidelity;
+  std::string fidelity_shard = "0/1";
+  CLI::App* fidelity_cmd = app.add_subcommand(
+      "fidelity", "Run a scene at each level of the fidelity ladder; table of cost and error against the best level");
+  fidelity_cmd->add_option("scene", fidelity.scene, "Scene file (TOML)")->required();
+  fidelity_cmd->add_option("--out", fidelity.out, "Folder: <level>/seed<k>/ runs and fidelity.json, .md, .png")->required();
+  fidelity_cmd->add_option("--seeds", fidelity.seeds, "Seeds per level (default 1 2 3)")->expected(1, -1);
+  fidelity_cmd->add_option("--levels", fidelity.levels, "Levels to run (default all): paper soft_2e5 soft_2e4 "
+                                                       "short_column disks_2d kinematic map")->expected(1, -1);
+  fidelity_cmd->add_option("--budget", fidelity.budget_s, "Skip a level whose estimated CPU s per run exceeds this (default 3600)");
+  fidelity_cmd->add_option("--short-column", fidelity.ladder.short_column, "Column height of the short_column level [d] (default 30)");
+  fidelity_cmd->add_option("--shard", fidelity_shard, "i/n: run the DEM runs with index % n == i (default 0/1)");
+  fidelity_cmd->add_flag("--report-only", fidelity.report_only, "Only write the table from finished runs");
+  fidelity_cmd->add_option("--kinematic-transport", fidelity.kinematic_transport,
+                           "B and b_p of the kinematic level: literature (B = 2 d, b_p = 0.5 d; default) or fitted "
+                           "(to the reference grains' travel times; recorded either way)")
+      ->check(CLI::IsMember({"literature", "fitted"}));
+  fidelity_cmd->add_option("--threads", fidelity.run.threads, "Engine threads per run")->check(CLI::Range(1, 256));
+  fidelity_cmd->add_option("--fill-cache", fidelity.run.fill_cache, "Folder of saved fills");
+  fidelity_cmd->add_flag("--quiet", fidelity.run.quiet, "No progress lines");
+
+  std::vector<std::string> plan_set;
+  CLI::App* plan_cmd = app.add_subcommand("plan", "Say which fidelity level a scene would run at, why, and what it computes");
+  plan_cmd->add_option("scene", scene, "Scene file (TOML)")->required();
+  plan_cmd->add_option("--set", plan_set, "Override a scene key, as for run (repeatable)");
+
+  CLI::App* lyapunov_cmd = app.add_subcommand("lyapunov", "Lyapunov exponent of a 1D map learned from samples");
+  lyapunov_cmd->add_option("--samples", csv, "CSV with columns x,x_next (optional state)")->required();
+
+  if (const int status = refuse_unknown_command(app, argc, argv, std::cerr); status != 0) return status;
+  try {
+    app.parse(argc, argv);
+  } catch (const CLI::ParseError& e) {
+    return app.exit(e);
+  }
+  try {
+    namespace st = jamix::study;
+    for (const auto& [cmd, threads] : {std::pair{run_cmd, run.threads}, std::pair{single_cmd, study.run.threads},
+                                       std::pair{sweep_cmd, sweep.run.threads}, std::pair{fidelity_cmd, fidelity.run.threads}})
+      if (*cmd) {
+        st::warn_if_more_threads_than_cores(threads, std::cerr);
+        st::install_stop_on_signal();  // a simulation stops at a checkpoint on SIGINT/SIGTERM (exit 4, resumable)
+      }
+    if (*run_cmd) return st::run_command(run, std::cerr);
+    if (*export_cmd) return st::export_lammps_command(scene, dir, fill_cache, export_set, std::cerr);
+    if (*import_cmd) return st::lammps_efflux_command(dump, scene, colors, out, std::cerr);
+    if (*compare_cmd) return st::compare_flow_command(a, b, max_relative, std::cout);
+    if (*beverloo_cmd) return st::beverloo_command(run_dirs, png, std::cout);
+    if (*arches_cmd) return st::arches_command(dump, scene, std::cout);
+    if (*steady_cmd) return st::steady_command(csv, std::cout);
+    if (*lyapunov_cmd) return jamix::mapping::lyapunov_command(csv, std::cout);
+    if (*map_learn) return jamix::study::map_learn_command(map_dir, map_cells, map_cycles, map_learn_passes, std::cout);
+    if (*fidelity_cmd) {
+      if (std::sscanf(fidelity_shard.c_str(), "%d/%d", &fidelity.shard_index, &fidelity.shard_count) != 2)
+        throw jamix::InputError(fmt::format("--shard {}: expected i/n, e.g. 0/2", fidelity_shard));
+      return st::fidelity_study(fidelity, std::cerr);
+    }
+    if (*plan_cmd) return st::plan_command(st::read_scene_file(scene, plan_set), std::cout);
+    if (*single_cmd) {
+      if (std::sscanf(shard.c_str(), "%d/%d", &study.shard_index, &study.shard_count) != 2)
+        throw jamix::InputError(fmt::format("--shard {}: expected i/n, e.g. 0/4", shard));
+      return jamix::study::single_pass_study(study, std::cerr);
+    }
+    if (*sweep_cmd) {
+      if (std::sscanf(sweep_shard.c_str(), "%d/%d", &sweep.shard_index, &sweep.shard_count) != 2)
+        throw jamix::InputError(fmt::format("--shard {}: expected i/n, e.g. 0/2", sweep_shard));
+      for (const std::string& g : sweep_grids) sweep.grids.push_back(jamix::study::parse_sweep_grid(g));
+      sweep.seeds = jamix::study::parse_sweep_seeds(sweep_seeds);
+      return jamix::study::sweep(sweep, std::cerr);
+    }
+    if (*regime_cmd) return st::regime_command(regime_dirs, regime, std::cout);
+    if (*jamstats_cmd) {
+      const std::string dir = out.empty() ? run_dirs.front() : out;
+      const int status = jamix::arches::jamstats_command(run_dirs, dir, std::cout, jamstats_def);
+      jamix::study::jamstats_plots(dir, run_dirs.front(), std::cerr);
+      return status;
+    }
+  } catch (const jamix::InputError& e) {
+    std::cerr << "jamix: error: " << e.what() << "\n";
+    return 2;
+  } catch (const jamix::SimulationError& e) {
+    std::cerr << "jamix: simulation stopped: " << e.what() << "\n";
+    return 3;
+  } catch (const std::exception& e) {
+    // A bug or an unreadable file we did not anticipate: say what, not "terminate called".
+    std::cerr << "jamix: internal error: " << e.what() << "\n";
+    return 5;  // (4 is a run stopped on request, to be resumed)
+  }
+  return 0;
+}

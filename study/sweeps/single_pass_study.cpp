@@ -1,0 +1,271 @@
+#include "jamix/study/sweeps/single_pass_study.hpp"
+
+#include <fmt/format.h>
+
+#include <algorithm>
+#include <cmath>
+#include <filesystem>
+#include <fstream>
+#include <map>
+#include <nlohmann/json.hpp>
+#include <ostream>
+#include <sstream>
+
+#include "jamix/dem/errors.hpp"
+#include "jamix/study/models/fidelity.hpp"
+#include "jamix/study/plot/plot.hpp"
+#include "jamix/study/analysis/steady_state.hpp"
+
+namespace jamix::study {
+
+namespace fs = std::filesystem;
+
+void SinglePassStudyDef::validate() const {
+  if (base_scene.empty()) throw InputError("study: --scene is required (the controlled-geometry scene)");
+  if (out.empty()) throw InputError("study: --out DIR is required");
+  if (T.empty()) throw InputError("study: --T needs at least one value");
+  for (double t : T)
+    if (!(t >= 0.0)) throw InputError(fmt::format("study: --T contains {}: periods must be >= 0 d", t));
+  if (shard_count < 1 || shard_index < 0 || shard_index >= shard_count)
+    throw InputError(fmt::format("study: --shard {}/{}: need 0 <= i < n", shard_index, shard_count));
+}
+
+namespace {
+
+struct Variant {
+  std::string name;   // folder name
+  double T;           // [d]; < 0 for the random mechanism
+  Scene scene;
+};
+
+std::string t_name(double T) { return fmt::format("T{:g}", T); }
+
+std::vector<Variant> variants(const SinglePassStudyDef& def) {
+  const Scene base = read_scene_file(def.base_scene);
+  const double t_max = *std::max_element(def.T.begin(), def.T.end());
+  const double drop = def.drop > 0.0  ? def.drop
+                      : base.drop     ? *base.drop
+                      : t_max > 0.0   ? t_max * base.protocol.switches
+                                      : 0.0;
+  if (!(drop > 0.0))
+    throw InputError("study: give --drop (or integration.drop in the scene): every variant runs to the same mean drop");
+  std::vector<Variant> v;
+  for (double T : def.T) {
+    Scene s = base;
+    s.duration.reset();
+    s.drop = drop;
+    if (T > 0.0) {
+      s.protocol.kind = ProtocolKind::Controlled;
+      s.protocol.T = T;
+      // Keep alternating to the common drop (the paper runs T = 38.4 beyond its 14 periods too).
+      s.protocol.switches = std::max(s.protocol.switches, static_cast<int>(std::ceil(drop / T)) + 1);
+    } else {
+      s.protocol = ProtocolDef{};
+    }
+    s.name = base.name + "_" + t_name(T);
+    s.validate();
+    v.push_back({t_name(T), T, s});
+  }
+  if (!def.random_scene.empty()) {
+    Scene s = read_scene_file(def.random_scene);
+    s.duration.reset();
+    s.drop = drop;
+    s.protocol = ProtocolDef{};
+    s.protocol.kind = ProtocolKind::Random;
+    s.validate();
+    v.push_back({"random", -1.0, s});
+  }
+  return v;
+}
+
+struct Curve {
+  std::vector<double> t, drop;
+  std::vector<std::vector<double>> M;  // per height
+  std::vector<std::string> heights;    // column names M_z<h>
+};
+
+Curve read_mixing(const fs::path& csv) {
+  std::ifstream in(csv);
+  if (!in) throw InputError(fmt::format("cannot open '{}'", csv.string()));
+  Curve c;
+  std::string line;
+  std::getline(in, line);
+  std::stringstream h(line);
+  std::vector<std::string> cols;
+  for (std::string name; std::getline(h, name, ',');) cols.push_back(name);
+  for (std::size_t k = 3; k < cols.size(); ++k) c.heights.push_back(cols[k]);
+  c.M.resize(c.heights.size());
+  while (std::getline(in, line)) {
+    std::stringstream row(line);
+    std::vector<double> v;
+    for (std::string x; std::getline(row, x, ',');) v.push_back(std::stod(x));
+    if (v.size() != cols.size()) continue;
+    c.t.push_back(v[0]), c.drop.push_back(v[1]);
+    for (std::size_t k = 0; k < c.heights.size(); ++k) c.M[k].push_back(v[3 + k]);
+  }
+  return c;
+}
+
+void report(const SinglePassStudyDef& def, const std::vector<Variant>& vs, std::ostream& log) {
+  struct Done {
+    const Variant* v;
+    Curve curve;
+    std::vector<SteadyStateResult> steady;  // per height
+    std::string ended_early;                // why the run stopped short of the study's drop (empty: it did not)
+  };
+  std::vector<Done> done;
+  for (const Variant& v : vs) {
+    const fs::path dir = fs::path(def.out) / v.name;
+    if (!fs::exists(dir / "summary.json") || !fs::exists(dir / "mixing.csv")) continue;
+    Done d{&v, read_mixing(dir / "mixing.csv"), {}, {}};
+    {
+      std::ifstream in(dir / "summary.json");
+      const auto summary = nlohmann::json::parse(in);
+      const double drop = summary.value("drop", 0.0), target = v.scene.drop.value_or(0.0);
+      // A run that stopped well short of the common drop (every orifice
+      // jammed) has no steady state to compare, whatever its fit says.
+      if (target > 0.0 && drop < 0.9 * target)
+        d.ended_early = fmt::format("ended at drop {:.3g} d of {:g}: {}", drop, target,
+                                    summary.value("ended_because", std::string("?")));
+    }
+    for (const auto& M : d.curve.M) {
+      if (!d.ended_early.empty()) {
+        SteadyStateResult none;
+        none.reason = d.ended_early;
+        d.steady.push_back(none);
+        continue;
+      }
+      SteadyStateDef sd;
+      sd.spread = Spread::Absolute;  // M near 0 high up: a relative spread is meaningless there
+      try {
+        d.steady.push_back(steady_state(d.curve.drop, M, sd));
+      } catch (const InputError&) {
+        d.steady.push_back(SteadyStateResult{});
+      }
+    }
+    done.push_back(std::move(d));
+  }
+  if (done.empty()) {
+    log << "jamix study: no finished variant yet; nothing to report\n";
+    return;
+  }
+  // steady.csv and table.md
+  {
+    std::ofstream csv(fs::path(def.out) / "steady.csv");
+    csv << "variant,T,height,M_s,M_s_error,window_from,window_to,points\n";
+    std::ofstream md(fs::path(def.out) / "table.md");
+    md << "| variant | T [d] |";
+    for (const auto& h : done.front().curve.heights) md << " M_s " << h.substr(2) << " |";
+    md << "\n|---|---|";
+    for (std::size_t k = 0; k < done.front().curve.heights.size(); ++k) md << "---|";
+    md << "\n";
+    for (const Done& d : done) {
+      md << "| " << d.v->name << " | " << (d.v->T >= 0 ? fmt::format("{:g}", d.v->T) : "random") << " |";
+      for (std::size_t k = 0; k < d.steady.size(); ++k) {
+        const auto& r = d.steady[k];
+        csv << fmt::format("{},{},{},{},{},{},{},{}\n", d.v->name, d.v->T >= 0 ? fmt::format("{:g}", d.v->T) : "random",
+                           d.curve.heights[k].substr(3), r.M_s ? fmt::format("{:.5f}", *r.M_s) : "",
+                           r.M_s_error ? fmt::format("{:.5f}", *r.M_s_error) : "",
+                           r.window_from ? fmt::format("{:.1f}", *r.window_from) : "",
+                           r.window_to ? fmt::format("{:.1f}", *r.window_to) : "", r.points);
+        md << (!d.ended_early.empty() ? std::string(" (ended early) |")
+               : !r.M_s         ? std::string(" (no steady state) |")
+               : r.M_s_error ? fmt::format(" {:.3f} ± {:.3f} |", *r.M_s, *r.M_s_error)
+                             : fmt::format(" {:.3f} |", *r.M_s));
+      }
+      md << "\n";
+    }
+    for (const Done& d : done)
+      if (!d.ended_early.empty()) md << "\n" << d.v->name << ": " << d.ended_early << "\n";
+  }
+  // Fig. 2c / 4: M at the lowest height against the mean drop, with the fits dashed.
+  {
+    LinePlot p;
+    p.title = "Degree of mixing at the lowest box (Figs. 2c, 4)";
+    p.x_axis.label = "mean drop <v_z> t / d";
+    p.y_axis.label = "M";
+    int c = 0;
+    for (const Done& d : done) {
+      const Rgb col = kSeriesPalette[c++ % kSeriesPalette.size()];
+      p.add({d.v->name, d.curve.drop, d.curve.M[0], col});
+      if (d.steady[0].points > 0 && d.curve.drop.size() > 2) {
+        std::vector<double> fy;
+        for (double x : d.curve.drop) fy.push_back(d.steady[0].fit(x));
+        Series fit{"", d.curve.drop, fy, {0, 0, 0}};
+        fit.dashed = true;
+        fit.line_width = 1.5;
+        p.add(fit);
+      }
+    }
+    p.write_png((fs::path(def.out) / "fig2c_M_vs_drop.png").string());
+  }
+  // Fig. 3a: M against the number of switchings n = drop / T.
+  {
+    LinePlot p;
+    p.title = "M against the number of switchings (Fig. 3a)";
+    p.x_axis.label = "n = mean drop / T";
+    p.y_axis.label = "M";
+    int c = 0, n = 0;
+    for (const Done& d : done) {
+      if (!(d.v->T > 0.0)) continue;
+      std::vector<double> x;
+      for (double dr : d.curve.drop) x.push_back(dr / d.v->T);
+      p.add({d.v->name, x, d.curve.M[0], kSeriesPalette[c++ % kSeriesPalette.size()]});
+      ++n;
+    }
+    if (n > 0) p.write_png((fs::path(def.out) / "fig3a_M_vs_n.png").string());
+  }
+  // Fig. 3b: M_s against T, one series per height.
+  {
+    LinePlot p;
+    p.title = "Steady-state mixing against T (Fig. 3b)";
+    p.x_axis.label = "T";
+    p.y_axis.label = "M_s";
+    const Marker markers[] = {Marker::Circle, Marker::Diamond, Marker::TriangleUp, Marker::TriangleLeft, Marker::TriangleDown};
+    for (std::size_t k = 0; k < done.front().curve.heights.size(); ++k) {
+      Series s{"z = " + done.front().curve.heights[k].substr(3) + " d", {}, {}, kSeriesPalette[k % kSeriesPalette.size()]};
+      s.marker = markers[k % 5];
+      s.marker_size = 5.0;
+      for (const Done& d : done)
+        if (d.v->T >= 0.0 && k < d.steady.size() && d.steady[k].M_s) s.x.push_back(d.v->T), s.y.push_back(*d.steady[k].M_s);
+      if (!s.x.empty()) p.add(s);
+    }
+    if (!p.series().empty()) p.write_png((fs::path(def.out) / "fig3b_Ms_vs_T.png").string());
+  }
+  log << fmt::format("jamix study: report of {} finished variants in {}: steady.csv, table.md, fig2c_M_vs_drop.png, "
+                     "fig3a_M_vs_n.png, fig3b_Ms_vs_T.png\n",
+                     done.size(), def.out);
+}
+
+}  // namespace
+
+int single_pass_study(const SinglePassStudyDef& def, std::ostream& log) {
+  def.validate();
+  fs::create_directories(def.out);
+  const std::vector<Variant> vs = variants(def);
+  if (!def.report_only) {
+    for (std::size_t i = 0; i < vs.size(); ++i) {
+      if (static_cast<int>(i % def.shard_count) != def.shard_index) continue;
+      const fs::path dir = fs::path(def.out) / vs[i].name;
+      if (fs::exists(dir / "summary.json")) {
+        log << fmt::format("jamix study: variant {}/{} {} is finished; skipped\n", i + 1, vs.size(), vs[i].name);
+        continue;
+      }
+      RunConfig c = def.run;
+      c.out = dir.string();
+      if (c.fill_cache.empty()) c.fill_cache = (fs::path(def.out) / "fills").string();  // variants share the fill
+      c.resume = fs::exists(dir / "checkpoint.jck");
+      c.overwrite = !c.resume;  // unfinished and no checkpoint: nothing there to keep
+      log << fmt::format("jamix study: variant {}/{} {} ({}){}\n", i + 1, vs.size(), vs[i].name,
+                         vs[i].T > 0 ? fmt::format("controlled, T = {:g} d", vs[i].T)
+                         : vs[i].T == 0 ? "all orifices open"
+                                        : "random mechanism",
+                         c.resume ? ", resuming" : "");
+      run_resolved(resolve_fidelity(vs[i].scene, log), c, log);  // a scene may name its fidelity level
+    }
+  }
+  report(def, vs, log);
+  return 0;
+}
+
+}  // namespace jamix::study

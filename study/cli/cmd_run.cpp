@@ -7,6 +7,7 @@
 #include "jamix/study/models/fidelity.hpp"
 #include "jamix/study/run/run.hpp"
 #include "jamix/study/run/scene.hpp"
+#include "jamix/study/run/size_estimate.hpp"
 
 namespace jamix::study {
 

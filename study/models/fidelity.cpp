@@ -28,25 +28,6 @@ namespace jamix::study {
 
 namespace fs = std::filesystem;
 
-const std::vector<FidelityLevel>& fidelity_levels() {
-  static const std::vector<FidelityLevel> levels = {
-      {"paper", "quasi-3D DEM, k_n = 2e6, gamma_n = 50 (e = 0.96): the paper's grains", true},
-      {"soft_2e5", "k_n = 2e5, gamma_n scaled to keep e = 0.96, automatic step sqrt(10) larger", true},
-      {"soft_2e4", "k_n = 2e4, the same scaling", true},
-      {"short_column", "soft_2e4 with a short column fed at the top", true},
-      {"disks_2d", "short_column in 2D disks", true},
-      {"kinematic", "no contacts: kinematic velocity field, Markov jamming, fitted to the best DEM level", false},
-      {"map", "the learned map, multipass mixing only", false},
-  };
-  return levels;
-}
-
-const std::vector<std::string>& fidelity_observables() {
-  static const std::vector<std::string> names = {"flow_rate", "M_mean", "M_end", "M_s",
-                                                 "jam_rate",  "avalanche", "M_cycle"};
-  return names;
-}
-
 namespace {
 
 nlohmann::json read_summary(const std::string& dir) {
@@ -262,51 +243,6 @@ std::string seed_dir(const FidelityDef& def, const std::string& level, std::uint
 }
 
 bool finished(const std::string& dir) { return fs::exists(fs::path(dir) / "summary.json"); }
-
-/// Estimated CPU seconds of one run of `s` on the DEM engine.
-}  // namespace
-
-double estimated_discharge_time(const Scene& s) {
-  if (s.duration) return *s.duration;
-  const auto& g = s.silo.geometry;
-  const double drop = s.drop ? *s.drop : s.protocol.switches * s.protocol.T;
-  const double drop_rate = g.orifices * beverloo_area_flux(g.orifice_width) / g.width();  // [d/tau]
-  return drop_rate > 0 ? drop / drop_rate : 1e9;
-}
-
-double estimated_cpu_seconds(const Scene& s, double speed) {
-  const auto& g = s.silo.geometry;
-  const double n = default_grains_per_area(s);
-  const double grains = n * g.width() * s.silo.fill_height;
-  return grains * (estimated_discharge_time(s) / s.time_step()) / speed;
-}
-
-namespace {
-// Seconds in the unit a person reads at a glance.
-std::string readable_seconds(double s) {
-  if (s < 120.0) return fmt::format("{:.3g} s", s);
-  if (s < 2.0 * 3600.0) return fmt::format("{:.3g} min", s / 60.0);
-  if (s < 2.0 * 86400.0) return fmt::format("{:.3g} h", s / 3600.0);
-  if (s < 2.0 * 365.25 * 86400.0) return fmt::format("{:.3g} days", s / 86400.0);
-  return fmt::format("{:.3g} years", s / (365.25 * 86400.0));
-}
-}  // namespace
-
-std::string describe_planned_discharge(const Scene& s) {
-  std::string length;
-  if (s.duration)
-    length = fmt::format("{:g} tau (integration.duration)", *s.duration);
-  else if (s.drop)
-    length = fmt::format("a mean drop of {:g} d (integration.drop), about {:.3g} tau", *s.drop,
-                         estimated_discharge_time(s));
-  else
-    length = fmt::format("{} switches of T = {:g} d (protocol.switches, protocol.T), about {:.3g} tau",
-                         s.protocol.switches, s.protocol.T, estimated_discharge_time(s));
-  return fmt::format("planned discharge: {}; about {} of CPU at 3e6 grain-steps/s (the fill comes on top)", length,
-                     readable_seconds(estimated_cpu_seconds(s)));
-}
-
-namespace {
 
 /// A run's grain moves for the kinematic fit. Single pass: every mobile
 /// grain of the first snapshot, to where it was in the last (if it came

@@ -17,6 +17,7 @@
 #include "jamix/study/analysis/flow.hpp"
 #include "jamix/study/analysis/mixing.hpp"
 #include "jamix/study/run/progress.hpp"
+#include "jamix/study/run/size_estimate.hpp"
 #include "jamix/study/run/protocol.hpp"
 #include "jamix/study/run/stop_request.hpp"
 #include "jamix/study/run/folders.hpp"
@@ -203,25 +204,6 @@ TransportFit fit_transport(const dem::SiloGeometry& geometry, double height, con
   fit.rms_log_time_at_default =
       path_misfit(geometry, height, q, literature.diffusion_length, literature.grain_diffusion, samples).rms_log_time;
   return fit;
-}
-
-double default_grains_per_area(const Scene& scene) {
-  const double p = scene.silo.polydispersity;
-  if (scene.silo.geometry.is_2d()) {
-    // Disks: packing fraction 0.82, <d^2> = 1 + p^2/3 for d uniform in [1-p, 1+p].
-    return 0.82 / (std::numbers::pi / 4.0 * (1.0 + p * p / 3.0));
-  }
-  // Spheres across the thickness: packing fraction 0.6, <d^3> = 1 + p^2.
-  return 0.6 * scene.silo.geometry.thickness / (std::numbers::pi / 6.0 * (1.0 + p * p));
-}
-
-double beverloo_area_flux(double D) {
-  // docs/validation.md: W = 3.24 (D - 1.21 d)^(3/2) grains/tau for the 3 d thick
-  // slot at k_n = 2e5 (D = 3..6 d), divided by the grains per d^2 of that slot
-  // (packing fraction 0.6, polydispersity 0.15: 3.37 per d^2).
-  constexpr double C = 3.24, k = 1.21;
-  const double per_area = 0.6 * 3.0 / (std::numbers::pi / 6.0 * (1.0 + 0.15 * 0.15));
-  return D > k ? C * std::pow(D - k, 1.5) / per_area : 0.0;
 }
 
 // ------------------------------------------------------------ the run

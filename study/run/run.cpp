@@ -21,7 +21,6 @@
 #include "jamix/dem/engine_build.hpp"
 #include "jamix/dem/errors.hpp"
 #include "jamix/dem/silo.hpp"
-#include "jamix/study/models/fidelity.hpp"
 #include "jamix/study/analysis/flow.hpp"
 #include "jamix/study/analysis/mixing.hpp"
 #include "jamix/study/plot/plot.hpp"

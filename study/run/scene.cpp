@@ -15,7 +15,7 @@
 #include "jamix/study/analysis/mixing.hpp"
 #include "jamix/dem/particles.hpp"
 #include "jamix/dem/time_step.hpp"
-#include "jamix/study/models/fidelity.hpp"
+#include "jamix/study/run/fidelity_levels.hpp"
 #include "jamix/study/run/size_estimate.hpp"
 #include "jamix/dem/neighbor_list.hpp"
 

@@ -7,6 +7,7 @@
 #include <algorithm>
 #include <cmath>
 #include <fstream>
+#include <numbers>
 #include <ostream>
 #include <sstream>
 #include <thread>
@@ -105,6 +106,67 @@ void warn_if_more_threads_than_cores(int threads, std::ostream& log) {
     log << fmt::format("jamix: warning: --threads {} is more than the {} cores this machine gives jamix: the threads "
                        "would wait for each other (slower, not faster); use at most --threads {}\n",
                        threads, cores, cores);
+}
+
+// ------------------------------------------------------------ how long
+
+double default_grains_per_area(const Scene& scene) {
+  const double p = scene.silo.polydispersity;
+  if (scene.silo.geometry.is_2d()) {
+    // Disks: packing fraction 0.82, <d^2> = 1 + p^2/3 for d uniform in [1-p, 1+p].
+    return 0.82 / (std::numbers::pi / 4.0 * (1.0 + p * p / 3.0));
+  }
+  // Spheres across the thickness: packing fraction 0.6, <d^3> = 1 + p^2.
+  return 0.6 * scene.silo.geometry.thickness / (std::numbers::pi / 6.0 * (1.0 + p * p));
+}
+
+double beverloo_area_flux(double D) {
+  // docs/validation.md: W = 3.24 (D - 1.21 d)^(3/2) grains/tau for the 3 d thick
+  // slot at k_n = 2e5 (D = 3..6 d), divided by the grains per d^2 of that slot
+  // (packing fraction 0.6, polydispersity 0.15: 3.37 per d^2).
+  constexpr double C = 3.24, k = 1.21;
+  const double per_area = 0.6 * 3.0 / (std::numbers::pi / 6.0 * (1.0 + 0.15 * 0.15));
+  return D > k ? C * std::pow(D - k, 1.5) / per_area : 0.0;
+}
+
+double estimated_discharge_time(const Scene& s) {
+  if (s.duration) return *s.duration;
+  const auto& g = s.silo.geometry;
+  const double drop = s.drop ? *s.drop : s.protocol.switches * s.protocol.T;
+  const double drop_rate = g.orifices * beverloo_area_flux(g.orifice_width) / g.width();  // [d/tau]
+  return drop_rate > 0 ? drop / drop_rate : 1e9;
+}
+
+double estimated_cpu_seconds(const Scene& s, double speed) {
+  const auto& g = s.silo.geometry;
+  const double n = default_grains_per_area(s);
+  const double grains = n * g.width() * s.silo.fill_height;
+  return grains * (estimated_discharge_time(s) / s.time_step()) / speed;
+}
+
+namespace {
+// Seconds in the unit a person reads at a glance.
+std::string readable_seconds(double s) {
+  if (s < 120.0) return fmt::format("{:.3g} s", s);
+  if (s < 2.0 * 3600.0) return fmt::format("{:.3g} min", s / 60.0);
+  if (s < 2.0 * 86400.0) return fmt::format("{:.3g} h", s / 3600.0);
+  if (s < 2.0 * 365.25 * 86400.0) return fmt::format("{:.3g} days", s / 86400.0);
+  return fmt::format("{:.3g} years", s / (365.25 * 86400.0));
+}
+}  // namespace
+
+std::string describe_planned_discharge(const Scene& s) {
+  std::string length;
+  if (s.duration)
+    length = fmt::format("{:g} tau (integration.duration)", *s.duration);
+  else if (s.drop)
+    length = fmt::format("a mean drop of {:g} d (integration.drop), about {:.3g} tau", *s.drop,
+                         estimated_discharge_time(s));
+  else
+    length = fmt::format("{} switches of T = {:g} d (protocol.switches, protocol.T), about {:.3g} tau",
+                         s.protocol.switches, s.protocol.T, estimated_discharge_time(s));
+  return fmt::format("planned discharge: {}; about {} of CPU at 3e6 grain-steps/s (the fill comes on top)", length,
+                     readable_seconds(estimated_cpu_seconds(s)));
 }
 
 }  // namespace jamix::study

@@ -44,21 +44,11 @@
 
 #include <nlohmann/json.hpp>
 
+#include "jamix/study/run/fidelity_levels.hpp"
 #include "jamix/study/run/run.hpp"
 #include "jamix/study/run/scene.hpp"
 
 namespace jamix::study {
-
-struct FidelityLevel {
-  std::string name;
-  std::string description;
-  bool dem = true;  ///< runs the DEM engine (else a reduced model)
-};
-
-/// The ladder, most faithful first.
-const std::vector<FidelityLevel>& fidelity_levels();
-/// Observable names, as above.
-const std::vector<std::string>& fidelity_observables();
 
 /// Passes per grain the map level learns from (each grain's passes 2..1+K).
 inline constexpr int kMapLearnPasses = 2;
@@ -122,21 +112,6 @@ FidelityChoice choose_fidelity(const Scene& scene, const nlohmann::json& table, 
 /// via scene_at_level; "auto" via choose_fidelity on scene.fidelity_table
 /// (printing the choice to `log`). Throws InputError for auto without a table.
 Scene resolve_fidelity(const Scene& scene, std::ostream& log);
-
-/// Estimated CPU seconds of one DEM run of the scene: grains from the
-/// packing estimate, steps from the duration or the drop at the Beverloo
-/// flow rate, at `speed` grain-steps per second.
-double estimated_cpu_seconds(const Scene& scene, double speed = 3e6);
-/// [tau] The discharge a scene plans: its duration, or its drop (given, or
-/// protocol.switches x protocol.T) at the Beverloo flow rate.
-double estimated_discharge_time(const Scene& scene);
-/// "planned discharge: a mean drop of 1e+12 d (integration.drop), about 2.1e+12 tau; about 3e+05 years of CPU
-/// at 3e6 grain-steps/s (the fill comes on top)": what jamix run prints before its fill, and jamix plan.
-std::string describe_planned_discharge(const Scene& scene);
-/// [CPU s] A DEM discharge estimated to take longer than this (a year) is
-/// refused by jamix run unless --allow-long is given: `drop = 1e12` used to
-/// run until it was killed.
-inline constexpr double kLongestPlannedCpuSeconds = 365.25 * 86400.0;
 
 /// `jamix plan`: what a run of the scene would compute, at which level and
 /// why, without running it.

@@ -125,11 +125,6 @@ struct TransportFit {
 TransportFit fit_transport(const dem::SiloGeometry& geometry, double height, const std::vector<double>& q,
                            const std::vector<TransportSample>& samples);
 
-/// Grains per d^2 of the x-z plane and the area flux of one orifice [d^2/tau]
-/// the model uses when the scene gives none (KinematicDef).
-double default_grains_per_area(const Scene& scene);
-double beverloo_area_flux(double orifice_width);
-
 /// Runs the scene with the kinematic model into config.out. Returns 0.
 /// Throws InputError for bad input (an unreadable markov_rates, flow_rate of
 /// the wrong length).

@@ -3,7 +3,7 @@
 // work: a folder that is a file, lies below a file or cannot be written is
 // refused with a plain message (InputError, exit 2) instead of a raw
 // filesystem error (exit 5), and before the fill rather than hours after it.
-// Private to study/src.
+// Used by the run, the kinematic model and the commands that write folders.
 
 #include <string>
 

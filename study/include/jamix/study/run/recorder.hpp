@@ -1,8 +1,8 @@
 #pragma once
-// The run's recorder (private to study/src): what a silo publishes, written
-// to efflux.csv, passes.csv and events.jsonl. Shared by the DEM run
-// (run.cpp) and the kinematic reduced model (kinematic.cpp), so both write
-// the same files with the same meaning.
+// The run's recorder: what a silo publishes, written to efflux.csv,
+// passes.csv and events.jsonl. Shared by the DEM run (run/run.cpp) and the
+// kinematic reduced model (models/kinematic.cpp), so both write the same
+// files with the same meaning.
 
 #include <fmt/format.h>
 

@@ -1,8 +1,8 @@
 #pragma once
-// What the DEM run (run.cpp) and the kinematic model (kinematic.cpp) share
-// beyond the Recorder (recorder.hpp): the mixing reference both measure M
-// against and checkpoint, the mixing.csv header, and the checks a
-// checkpoint must pass before either resumes from it. Private to study/src.
+// What the DEM run (run/run.cpp) and the kinematic model
+// (models/kinematic.cpp) share beyond the Recorder (recorder.hpp): the mixing
+// reference both measure M against and checkpoint, the mixing.csv header,
+// and the checks a checkpoint must pass before either resumes from it.
 
 #include <fmt/format.h>
 #include <fmt/ranges.h>

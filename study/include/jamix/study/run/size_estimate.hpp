@@ -1,9 +1,10 @@
 #pragma once
-// How large a DEM run of a scene is, known before anything is built: the
-// grain count and the memory the run will hold, against what this machine
-// has. `jamix run` prints it and refuses a scene that cannot fit before the
-// fill (one of a billion orifices allocated for 40 s and died of bad_alloc);
-// `jamix plan` prints the same lines.
+// How large and how long a DEM run of a scene is, known before anything is
+// built: the grain count and the memory the run will hold, against what this
+// machine has, and the planned discharge with its CPU time. `jamix run`
+// prints both and refuses a scene that cannot fit before the fill (one of a
+// billion orifices allocated for 40 s and died of bad_alloc) or would take
+// more than a year; `jamix plan` prints the same lines.
 
 #include <cstddef>
 #include <iosfwd>
@@ -55,5 +56,27 @@ int machine_cores();
 /// Warns on `log` when `threads` exceeds machine_cores(): threads beyond the
 /// cores wait for each other (256 on 2 cores ran 30 times slower than 2).
 void warn_if_more_threads_than_cores(int threads, std::ostream& log);
+
+/// Grains per d^2 of the x-z plane a scene's packing holds, and the area flux
+/// of one orifice [d^2/tau] by the Beverloo fit of docs/validation.md: what
+/// the estimates below assume, and what the kinematic model
+/// (models/kinematic.hpp) uses when the scene gives none (KinematicDef).
+double default_grains_per_area(const Scene& scene);
+double beverloo_area_flux(double orifice_width);
+
+/// Estimated CPU seconds of one DEM run of the scene: grains from the
+/// packing estimate, steps from the duration or the drop at the Beverloo
+/// flow rate, at `speed` grain-steps per second.
+double estimated_cpu_seconds(const Scene& scene, double speed = 3e6);
+/// [tau] The discharge a scene plans: its duration, or its drop (given, or
+/// protocol.switches x protocol.T) at the Beverloo flow rate.
+double estimated_discharge_time(const Scene& scene);
+/// "planned discharge: a mean drop of 1e+12 d (integration.drop), about 2.1e+12 tau; about 3e+05 years of CPU
+/// at 3e6 grain-steps/s (the fill comes on top)": what jamix run prints before its fill, and jamix plan.
+std::string describe_planned_discharge(const Scene& scene);
+/// [CPU s] A DEM discharge estimated to take longer than this (a year) is
+/// refused by jamix run unless --allow-long is given: `drop = 1e12` used to
+/// run until it was killed.
+inline constexpr double kLongestPlannedCpuSeconds = 365.25 * 86400.0;
 
 }  // namespace jamix::study

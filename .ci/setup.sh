@@ -5,7 +5,7 @@ set -eu
 cd "$(dirname "$0")/.."
 
 PACKAGES="cmake g++ make pkg-config libeigen3-dev libgsl-dev libboost-graph-dev libgtest-dev \
-libtomlplusplus-dev nlohmann-json3-dev libcli11-dev libfmt-dev libcairo2-dev"
+libtomlplusplus-dev nlohmann-json3-dev libcli11-dev libfmt-dev libcairo2-dev python3"
 
 missing=""
 for p in $PACKAGES; do

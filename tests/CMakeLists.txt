@@ -12,6 +12,18 @@ add_test(NAME scratch.remove_after COMMAND ${CMAKE_COMMAND} -E rm -rf ${JAMIX_TE
 set_tests_properties(scratch.clear_before PROPERTIES FIXTURES_SETUP scratch)
 set_tests_properties(scratch.remove_after PROPERTIES FIXTURES_CLEANUP scratch)
 
+# Who may include whom (docs/ARCHITECTURE.md), checked by tools/check_includes.py:
+# the tree keeps every rule, and the check does fail, naming file, line, include
+# and rule, on a fixture tree that breaks three of them (tests/data/include_rules).
+find_package(Python3 REQUIRED COMPONENTS Interpreter)
+add_test(NAME IncludeRules.TreeKeepsThem
+         COMMAND ${Python3_EXECUTABLE} ${PROJECT_SOURCE_DIR}/tools/check_includes.py --root ${PROJECT_SOURCE_DIR})
+add_test(NAME IncludeRules.BrokenRulesAreReported
+         COMMAND ${Python3_EXECUTABLE} ${CMAKE_CURRENT_SOURCE_DIR}/include_rules/test_check_includes.py
+                 ${PROJECT_SOURCE_DIR}/tools/check_includes.py ${JAMIX_TEST_DATA_DIR}/include_rules)
+set_tests_properties(IncludeRules.TreeKeepsThem IncludeRules.BrokenRulesAreReported
+                     PROPERTIES LABELS include_rules TIMEOUT 60)
+
 foreach(module dem arches mapping study)
   file(GLOB sources CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/${module}/*.cpp)
   if(sources)

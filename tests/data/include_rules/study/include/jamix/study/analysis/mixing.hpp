@@ -1,0 +1,2 @@
+#pragma once
+// An analysis header (what run may include).

@@ -1,0 +1,2 @@
+#pragma once
+// A run header (the target of the forbidden includes).

@@ -1,0 +1,2 @@
+#pragma once
+// A header beside the run's sources, reached by a relative include.

@@ -1,4 +1,4 @@
-// The fill's settle test (study/fill.hpp).
+// The fill's settle test (study/run/fill.hpp).
 #include <gtest/gtest.h>
 
 #include <cmath>

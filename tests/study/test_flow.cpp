@@ -1,4 +1,4 @@
-// Flow rates and the Beverloo fit (study/flow.hpp).
+// Flow rates and the Beverloo fit (study/analysis/flow.hpp).
 #include <gtest/gtest.h>
 
 #include <cmath>

@@ -1,4 +1,4 @@
-// The paper's regime check (study/regime.hpp) on hand-made runs whose answer
+// The paper's regime check (study/analysis/regime.hpp) on hand-made runs whose answer
 // is known exactly: the times are multiples of 0.05 tau (the efflux sampling
 // step), so every figure below is exact up to one sampling step. With no
 // warm-up the exits are read from 5 tau (the window) on: before, no orifice

@@ -1,6 +1,6 @@
 // A run asked to stop (SIGTERM, as a job scheduler or `kill` sends it; SIGINT
 // from Ctrl-C is handled the same way) writes a checkpoint where it is and
-// exits with status 4, and `--resume` goes on from there (study/stop_request.hpp).
+// exits with status 4, and `--resume` goes on from there (study/run/stop_request.hpp).
 #include <gtest/gtest.h>
 #include <sys/wait.h>
 

@@ -1,4 +1,4 @@
-// `jamix sweep` (study/sweep.hpp): grids and seeds parsed with clear errors;
+// `jamix sweep` (study/sweeps/sweep.hpp): grids and seeds parsed with clear errors;
 // a tiny two-orifice silo swept over its orifice width in two shards, every
 // variant an ordinary run folder, the table's counts equal to what the run
 // folders hold (counted here independently from events.jsonl), a second call

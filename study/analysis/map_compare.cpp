@@ -27,7 +27,8 @@ void MapComparisonDef::validate() const {
                                  cycles));
   if (tracers < 100) throw InputError(fmt::format("map learn: tracers = {}: must be >= 100", tracers));
   if (bootstrap < 0 || bootstrap == 1 || bootstrap > 10000)
-    throw InputError(fmt::format("map learn: bootstrap = {}: must be 0 (off) or in [2, 10000]", bootstrap));
+    throw InputError(
+        fmt::format("map learn: --bootstrap {}: must be 0 (off) or a number of resamples in [2, 10000]", bootstrap));
 }
 
 namespace {

@@ -1,7 +1,7 @@
 // `jamix map learn RUN_DIR`: the per-cycle horizontal-displacement map of a
 // multipass run, learned from its pass records; its transfer-operator
 // spectrum and Lyapunov exponent; the mixing it predicts against the DEM's
-// own (study/map_compare.hpp does the work; this file writes and prints it).
+// own (study/analysis/map_compare.hpp does the work; this file writes and prints it).
 #include <fmt/format.h>
 
 #include <cmath>
@@ -30,12 +30,14 @@ nlohmann::json numbers_or_null(const std::vector<double>& v) {
 
 }  // namespace
 
-int map_learn_command(const std::string& run_dir, int cells, int cycles, int learn_passes, std::ostream& out) {
+int map_learn_command(const std::string& run_dir, int cells, int cycles, int learn_passes, int bootstrap,
+                      std::ostream& out) {
   MapComparisonDef def;
   def.run_dir = run_dir;
   def.cells = cells;
   def.cycles = cycles;
   def.learn_passes = learn_passes;
+  def.bootstrap = bootstrap;
   const MapComparison r = compare_map_with_dem(def);
   const fs::path dir(run_dir);
 
@@ -86,6 +88,14 @@ int map_learn_command(const std::string& run_dir, int cells, int cycles, int lea
       {"warnings", r.warnings},
       {"notes", "cycles are passes: M after each grain's n-th pass; the map predicts from the DEM's positions after pass start_cycle; errors compare the cycles after it"},
   };
+  if (bootstrap > 0) {
+    // Against this error the map is judged with its own sampling error as well as the DEM's (docs/mapping.md).
+    const MapError eb = map_error(r.M_kernel, r.M_dem, r.M_kernel_dem_err, r.start_cycle + 1);
+    j["bootstrap"] = bootstrap;
+    j["M_kernel_dem_err"] = numbers_or_null(r.M_kernel_dem_err);
+    j["error_kernel_bootstrap"] = {{"max_abs", eb.max_abs}, {"max_z", number_or_null(eb.max_z)},
+                                   {"rms_z", number_or_null(eb.rms_z)}, {"cycles", eb.cycles}};
+  }
   std::vector<std::vector<double>> P(r.kernel.cells, std::vector<double>(r.kernel.cells));
   for (int a = 0; a < r.kernel.cells; ++a)
     for (int b = 0; b < r.kernel.cells; ++b) P[a][b] = r.kernel.P(a, b);

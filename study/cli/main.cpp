@@ -177,11 +177,15 @@ int main(int argc, char** argv) {
   map_cmd->require_subcommand(1);
   CLI::App* map_learn = map_cmd->add_subcommand("learn", "Learn the map of a multipass run (RUN_DIR/passes.csv)");
   std::string map_dir;
-  int map_cells = 60, map_cycles = 12, map_learn_passes = 0;
+  int map_cells = 60, map_cycles = 12, map_learn_passes = 0, map_bootstrap = 0;
   map_learn->add_option("run_dir", map_dir, "Folder of a finished multipass run")->required();
   map_learn->add_option("--cells", map_cells, "Grid cells of the transfer operator (default 60)")->check(CLI::Range(4, 2000));
   map_learn->add_option("--cycles", map_cycles, "Cycles to predict (default 12)")->check(CLI::Range(1, 100000));
   map_learn->add_option("--learn-passes", map_learn_passes, "Learn only from each grain's passes 2..K+1 (default: all)");
+  map_learn->add_option("--bootstrap", map_bootstrap,
+                        "Resample the grains N times (each resample learns its own map) for the standard error of "
+                        "M_kernel - M_dem per cycle, M_kernel_dem_err in map.json: 0 = off (default), or N in "
+                        "[2, 10000]");
 
   jamix::study::FidelityDef fidelity;
   std::string fidelity_shard = "0/1";
@@ -234,7 +238,8 @@ int main(int argc, char** argv) {
     if (*arches_cmd) return st::arches_command(dump, scene, std::cout);
     if (*steady_cmd) return st::steady_command(csv, std::cout);
     if (*lyapunov_cmd) return jamix::mapping::lyapunov_command(csv, std::cout);
-    if (*map_learn) return jamix::study::map_learn_command(map_dir, map_cells, map_cycles, map_learn_passes, std::cout);
+    if (*map_learn)
+      return st::map_learn_command(map_dir, map_cells, map_cycles, map_learn_passes, map_bootstrap, std::cout);
     if (*fidelity_cmd) {
       if (std::sscanf(fidelity_shard.c_str(), "%d/%d", &fidelity.shard_index, &fidelity.shard_count) != 2)
         throw jamix::InputError(fmt::format("--shard {}: expected i/n, e.g. 0/2", fidelity_shard));

@@ -1,4 +1,4 @@
-// The DEM against its learned map (study/map_compare.hpp) on a small
+// The DEM against its learned map (study/analysis/map_compare.hpp) on a small
 // multipass silo: the map learned from the run's passes, or from only its
 // first two cycles, predicts the DEM's own M per cycle within its sampling
 // error, a map that does not mix fails the same check, and the cost of both
@@ -11,12 +11,16 @@
 #include <cmath>
 #include <cstdio>
 #include <filesystem>
+#include <fstream>
+#include <nlohmann/json.hpp>
 #include <sstream>
 
 #include "jamix/dem/errors.hpp"
 #include "jamix/study/analysis/map_compare.hpp"
+#include "jamix/study/cli/commands.hpp"
 #include "jamix/study/run/run.hpp"
 #include "jamix/study/run/scene.hpp"
+#include "cli.hpp"
 #include "scratch.hpp"
 
 namespace {
@@ -143,6 +147,43 @@ TEST_F(MapAgainstDem, MapLearnedFromTheFirstCyclesIsReportedWithItsError) {
   // Fewer samples than from all passes: two per grain at most.
   EXPECT_LE(r.samples, 2 * r.dem_grains.front());
 }
+
+// `jamix map learn --bootstrap N` writes the bootstrap error of M_kernel -
+// M_dem beside the map (a few resamples and cycles: the check is that it is
+// there and sound, not how large it is), and the errors against it.
+TEST_F(MapAgainstDem, MapLearnCommandWritesTheBootstrapError) {
+  std::ostringstream out;
+  ASSERT_EQ(map_learn_command(dir_->string(), 20, 4, 0, 3, out), 0);
+  std::ifstream in(*dir_ / "map" / "map.json");
+  const nlohmann::json j = nlohmann::json::parse(in);
+  EXPECT_EQ(j.at("bootstrap"), 3);
+  const int K = j.at("start_cycle");
+  const auto& err = j.at("M_kernel_dem_err");
+  ASSERT_EQ(err.size(), j.at("M_kernel").size());
+  ASSERT_EQ(err.size(), 5u);  // cycles 0..4
+  for (int n = K + 1; n < 5; ++n) {
+    ASSERT_TRUE(err[n].is_number()) << "cycle " << n << ": " << err[n];
+    EXPECT_GT(err[n].get<double>(), 0.0) << "cycle " << n;
+  }
+  EXPECT_EQ(j.at("error_kernel_bootstrap").at("cycles"), 4 - K);
+  EXPECT_TRUE(j.at("error_kernel_bootstrap").at("max_z").is_number());
+  // What the command prints carries it too.
+  EXPECT_TRUE(nlohmann::json::parse(out.str()).contains("M_kernel_dem_err"));
+  // Without --bootstrap the output is what it was: no bootstrap keys.
+  std::ostringstream plain;
+  ASSERT_EQ(map_learn_command(dir_->string(), 20, 4, 0, 0, plain), 0);
+  EXPECT_FALSE(nlohmann::json::parse(plain.str()).contains("M_kernel_dem_err"));
+}
+
+#ifdef JAMIX_BINARY
+// A resample count that gives no error (1) or none at all (< 0) is refused by
+// name, before any file is read.
+TEST(MapCompare, BootstrapOptionIsChecked) {
+  for (const char* n : {"1", "-2", "10001"})
+    jamix::test::expect_refused(jamix::test::run_jamix(std::string("map learn /nonexistent/run --bootstrap ") + n),
+                                {std::string("--bootstrap ") + n, "0 (off)", "[2, 10000]"});
+}
+#endif
 
 TEST(MapCompare, BadInputNamesTheProblem) {
   MapComparisonDef def;

@@ -24,7 +24,7 @@ struct MapComparisonDef {
   std::size_t tracers = 200000;  ///< [-] tracers per map form (the DEM's grains after pass K, repeated)
   std::uint64_t seed = 1;        ///< [-] tracer placement and steps
   int start_cycle = 0;           ///< [-] predict from the DEM's state after this pass; 0 = max(1, learn_passes) (jamix map learn: its first predicted cycle is then one it learned from)
-  int bootstrap = 0;             ///< [-] B > 0: resamples of the grains for M_kernel_dem_err
+  int bootstrap = 0;             ///< [-] B > 0: resamples of the grains for M_kernel_dem_err (jamix map learn --bootstrap)
   bool kernel_only = false;      ///< only the kernel and its prediction (no smooth map, spectrum, refinement, exponents): the fidelity ladder's map level
 
   /// Throws InputError naming the field: cells in [4, 2000], cycles in [1, 100000], learn_passes >= 0, tracers >= 100,

@@ -46,6 +46,9 @@ int jamstats_plots(const std::string& dir, const std::string& first_run, std::os
 /// `jamix map learn RUN_DIR`: kernel, spectrum, Lyapunov estimate and M per
 /// cycle (map against DEM) from a multipass run's passes.csv; writes RUN_DIR/map/.
 /// learn_passes = K > 0 learns only from each grain's passes 2..K+1 (to predict the later ones).
-int map_learn_command(const std::string& run_dir, int cells, int cycles, int learn_passes, std::ostream& out);
+/// bootstrap = B > 0 adds M_kernel_dem_err, the standard error of M_kernel - M_dem from B
+/// resamples of the grains (MapComparisonDef::bootstrap), and the errors against it; 0 = off.
+int map_learn_command(const std::string& run_dir, int cells, int cycles, int learn_passes, int bootstrap,
+                      std::ostream& out);
 
 }  // namespace jamix::study

@@ -15,6 +15,7 @@
 #include <sstream>
 
 #include "jamix/dem/errors.hpp"
+#include "jamix/mapping/lyapunov.hpp"  // batch_means: the block means of M_s's error
 
 namespace jamix::study {
 
@@ -291,19 +292,9 @@ SteadyStateResult steady_state(std::span<const double> drops, std::span<const do
     std::vector<double> in_window;
     for (std::size_t k = 0; k < drops.size(); ++k)
       if (drops[k] >= gx[best_i] && drops[k] <= gx[best_j]) in_window.push_back(values[k]);
-    constexpr std::size_t kBlocks = 4;
-    const std::size_t per = in_window.size() / kBlocks;
-    if (per >= 2) {
-      double means[kBlocks], mean = 0.0;
-      for (std::size_t b = 0; b < kBlocks; ++b) {
-        means[b] = 0.0;
-        for (std::size_t k = b * per; k < (b + 1) * per; ++k) means[b] += in_window[k];
-        means[b] /= static_cast<double>(per);
-        mean += means[b] / kBlocks;
-      }
-      double var = 0.0;
-      for (double m : means) var += (m - mean) * (m - mean) / (kBlocks - 1);
-      r.M_s_error = std::sqrt(var / kBlocks);
+    constexpr int kBlocks = 4;
+    if (in_window.size() >= 2 * kBlocks) {  // at least two points a block
+      r.M_s_error = mapping::batch_means(in_window, kBlocks).standard_error;
       guard.require_finite(*r.M_s_error, "error of M_s");
     }
   }

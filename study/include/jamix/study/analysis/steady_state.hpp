@@ -122,9 +122,11 @@ struct SteadyStateResult {
   std::optional<double> M_s;          ///< [-] mean of the fit over the window; empty if not steady
   std::optional<double> window_from;  ///< [drop] first grid point of the window
   std::optional<double> window_to;    ///< [drop] last grid point of the window
-  /// [-] standard error of M_s from the raw data: the window split into 4
-  /// blocks of consecutive points, sd(block means of M) / 2. Blocks, not
-  /// points: the oscillations about M_s are correlated over a period.
+  /// [-] standard error of M_s from the raw data: the window's points split
+  /// into 4 blocks of consecutive points (mapping::batch_means: every point,
+  /// block sizes differing by at most one), sd(block means of M) / 2; absent
+  /// below 8 points. Blocks, not points: the oscillations about M_s are
+  /// correlated over a period.
   std::optional<double> M_s_error;
   double window_spread = 0.0;         ///< spread (rule 2) over the chosen window (or the best short one)
   double longest_fraction = 0.0;      ///< [-] length of the longest window below tolerance / domain length

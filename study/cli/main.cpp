@@ -1,5 +1,5 @@
 // The jamix command. Subcommands are thin: parse options, call the function
-// in jamix/study/commands.hpp (or the module's command function), turn
+// in jamix/study/cli/commands.hpp (or the module's command function), turn
 // InputError into a message and status 2.
 #include <CLI/CLI.hpp>
 #include <fmt/format.h>

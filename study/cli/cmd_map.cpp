@@ -10,8 +10,8 @@
 #include <nlohmann/json.hpp>
 #include <ostream>
 
-#include "jamix/study/cli/commands.hpp"
 #include "jamix/study/analysis/map_compare.hpp"
+#include "jamix/study/cli/commands.hpp"
 #include "jamix/study/plot/plot.hpp"
 
 namespace jamix::study {

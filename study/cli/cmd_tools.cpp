@@ -11,13 +11,13 @@
 
 #include "jamix/arches/arch_detection.hpp"
 #include "jamix/dem/errors.hpp"
-#include "jamix/study/cli/commands.hpp"
 #include "jamix/study/analysis/flow.hpp"
-#include "jamix/study/plot/plot.hpp"
+#include "jamix/study/cli/commands.hpp"
 #include "jamix/study/models/lammps_export.hpp"
+#include "jamix/study/plot/plot.hpp"
+#include "jamix/study/run/folders.hpp"
 #include "jamix/study/run/run.hpp"
 #include "jamix/study/run/scene.hpp"
-#include "jamix/study/run/folders.hpp"
 
 namespace jamix::study {
 

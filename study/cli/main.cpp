@@ -13,14 +13,14 @@
 #include "jamix/arches/jamstats.hpp"
 #include "jamix/dem/errors.hpp"
 #include "jamix/mapping/command.hpp"
+#include "jamix/study/analysis/regime.hpp"
+#include "jamix/study/analysis/steady_state.hpp"
 #include "jamix/study/cli/commands.hpp"
 #include "jamix/study/models/fidelity.hpp"
-#include "jamix/study/analysis/steady_state.hpp"
-#include "jamix/study/sweeps/single_pass_study.hpp"
-#include "jamix/study/analysis/regime.hpp"
 #include "jamix/study/run/scene.hpp"
 #include "jamix/study/run/size_estimate.hpp"
 #include "jamix/study/run/stop_request.hpp"
+#include "jamix/study/sweeps/single_pass_study.hpp"
 #include "jamix/study/sweeps/sweep.hpp"
 
 namespace {

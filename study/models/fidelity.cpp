@@ -18,11 +18,11 @@
 #include "jamix/dem/errors.hpp"
 #include "jamix/dem/snapshot.hpp"
 #include "jamix/mapping/passes_io.hpp"
-#include "jamix/study/models/kinematic.hpp"
 #include "jamix/study/analysis/map_compare.hpp"
+#include "jamix/study/analysis/steady_state.hpp"
+#include "jamix/study/models/kinematic.hpp"
 #include "jamix/study/plot/plot.hpp"
 #include "jamix/study/run/size_estimate.hpp"
-#include "jamix/study/analysis/steady_state.hpp"
 
 namespace jamix::study {
 

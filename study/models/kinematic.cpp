@@ -16,13 +16,13 @@
 #include "jamix/dem/silo_builder.hpp"
 #include "jamix/study/analysis/flow.hpp"
 #include "jamix/study/analysis/mixing.hpp"
-#include "jamix/study/run/progress.hpp"
-#include "jamix/study/run/size_estimate.hpp"
-#include "jamix/study/run/protocol.hpp"
-#include "jamix/study/run/stop_request.hpp"
 #include "jamix/study/run/folders.hpp"
+#include "jamix/study/run/progress.hpp"
+#include "jamix/study/run/protocol.hpp"
 #include "jamix/study/run/recorder.hpp"
 #include "jamix/study/run/run_state.hpp"
+#include "jamix/study/run/size_estimate.hpp"
+#include "jamix/study/run/stop_request.hpp"
 
 namespace jamix::study {
 

@@ -24,14 +24,14 @@
 #include "jamix/study/analysis/flow.hpp"
 #include "jamix/study/analysis/mixing.hpp"
 #include "jamix/study/plot/plot.hpp"
+#include "jamix/study/run/folders.hpp"
 #include "jamix/study/run/progress.hpp"
 #include "jamix/study/run/protocol.hpp"
 #include "jamix/study/run/record_file.hpp"
-#include "jamix/study/run/size_estimate.hpp"
-#include "jamix/study/run/stop_request.hpp"
-#include "jamix/study/run/folders.hpp"
 #include "jamix/study/run/recorder.hpp"
 #include "jamix/study/run/run_state.hpp"
+#include "jamix/study/run/size_estimate.hpp"
+#include "jamix/study/run/stop_request.hpp"
 
 namespace jamix::study {
 

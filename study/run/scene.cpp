@@ -12,12 +12,12 @@
 #include <toml++/toml.h>
 
 #include "jamix/dem/errors.hpp"
-#include "jamix/study/analysis/mixing.hpp"
+#include "jamix/dem/neighbor_list.hpp"
 #include "jamix/dem/particles.hpp"
 #include "jamix/dem/time_step.hpp"
+#include "jamix/study/analysis/mixing.hpp"
 #include "jamix/study/run/fidelity_levels.hpp"
 #include "jamix/study/run/size_estimate.hpp"
-#include "jamix/dem/neighbor_list.hpp"
 
 namespace jamix::study {
 

@@ -12,9 +12,9 @@
 #include <sstream>
 
 #include "jamix/dem/errors.hpp"
+#include "jamix/study/analysis/steady_state.hpp"
 #include "jamix/study/models/fidelity.hpp"
 #include "jamix/study/plot/plot.hpp"
-#include "jamix/study/analysis/steady_state.hpp"
 
 namespace jamix::study {
 

@@ -19,9 +19,9 @@
 #include "jamix/arches/jamstats.hpp"
 #include "jamix/arches/statistics.hpp"
 #include "jamix/dem/errors.hpp"
+#include "jamix/study/analysis/regime.hpp"
 #include "jamix/study/models/fidelity.hpp"
 #include "jamix/study/plot/plot.hpp"
-#include "jamix/study/analysis/regime.hpp"
 #include "jamix/study/run/scene.hpp"
 
 namespace jamix::study {

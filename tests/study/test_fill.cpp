@@ -1,10 +1,10 @@
-// The fill's settle test (study/fill.hpp).
+// The fill's settle test (study/run/fill.hpp).
 #include <gtest/gtest.h>
 
 #include <cmath>
 
 #include "jamix/dem/world.hpp"
-#include "jamix/study/fill.hpp"
+#include "jamix/study/run/fill.hpp"
 
 namespace {
 

@@ -1,4 +1,4 @@
-// Flow rates and the Beverloo fit (study/flow.hpp).
+// Flow rates and the Beverloo fit (study/analysis/flow.hpp).
 #include <gtest/gtest.h>
 
 #include <cmath>
@@ -6,7 +6,7 @@
 #include <vector>
 
 #include "jamix/dem/errors.hpp"
-#include "jamix/study/flow.hpp"
+#include "jamix/study/analysis/flow.hpp"
 
 namespace {
 

@@ -1,0 +1,54 @@
+#pragma once
+// The `jamix` subcommands as plain functions, so tests call them without a
+// shell. Each returns the process exit status; InputError propagates to main,
+// which prints it and exits with status 2.
+#include <iosfwd>
+#include <string>
+#include <vector>
+
+namespace jamix::study {
+
+struct RunOptions {
+  std::string scene;      ///< scene file; empty = the built-in default scene
+  std::string out;        ///< output directory (created)
+  int threads = 1;        ///< worker threads for the engine
+  bool resume = false;    ///< continue from the last checkpoint in `out`
+  bool overwrite = false; ///< replace a run already in `out` (refused otherwise)
+  bool allow_long = false; ///< run a discharge estimated at more than kLongestPlannedCpuSeconds (refused otherwise)
+  std::string fill_cache; ///< folder of saved fills to reuse
+  bool quiet = false;     ///< no progress lines
+  std::vector<std::string> set;  ///< scene overrides, "section.key=value"
+};
+
+int run_command(const RunOptions& options, std::ostream& log);
+
+/// `jamix export-lammps SCENE DIR`: fill (or reuse a saved fill) and write the LAMMPS deck.
+/// `overrides` as `jamix run --set`.
+int export_lammps_command(const std::string& scene, const std::string& dir, const std::string& fill_cache,
+                          const std::vector<std::string>& overrides, std::ostream& log);
+/// `jamix lammps-efflux DUMP --scene S --out DIR [--colors colors.csv]`.
+int lammps_efflux_command(const std::string& dump, const std::string& scene, const std::string& colors,
+                          const std::string& out, std::ostream& log);
+/// `jamix compare-flow A B`: flow rates per orifice of two runs (summary.json),
+/// their difference against the combined error, as JSON. Returns 0 when every
+/// orifice agrees within 2 combined standard errors and `max_relative`, else 1.
+int compare_flow_command(const std::string& a, const std::string& b, double max_relative, std::ostream& out);
+/// `jamix beverloo RUN...`: the Beverloo fit W = C (D - k)^{3/2} of the mean
+/// flow rate per orifice against D over runs that differ in orifice width, as
+/// JSON; a PNG of the points and the curve when `png` is not empty.
+int beverloo_command(const std::vector<std::string>& runs, const std::string& png, std::ostream& out);
+/// `jamix arches --dump FILE --scene SCENE`: blocked or not per orifice, with the arch's ids, as JSON.
+int arches_command(const std::string& dump, const std::string& scene, std::ostream& out);
+/// PNG plots of what `jamix jamstats` wrote in `dir` (avalanche sizes, jam
+/// survival, orifices flowing over time).
+/// `first_run` (a run folder, may be empty) gives the end time of its flowing-count curve.
+int jamstats_plots(const std::string& dir, const std::string& first_run, std::ostream& log);
+/// `jamix map learn RUN_DIR`: kernel, spectrum, Lyapunov estimate and M per
+/// cycle (map against DEM) from a multipass run's passes.csv; writes RUN_DIR/map/.
+/// learn_passes = K > 0 learns only from each grain's passes 2..K+1 (to predict the later ones).
+/// bootstrap = B > 0 adds M_kernel_dem_err, the standard error of M_kernel - M_dem from B
+/// resamples of the grains (MapComparisonDef::bootstrap), and the errors against it; 0 = off.
+int map_learn_command(const std::string& run_dir, int cells, int cycles, int learn_passes, int bootstrap,
+                      std::ostream& out);
+
+}  // namespace jamix::study

@@ -75,7 +75,7 @@ std::string level_not_applicable(const Scene& scene, const std::string& level, c
   if (i < 0) return fmt::format("'{}' is not a fidelity level (levels: {})", level, level_list());
   if (level == "map" && scene.run.feed != dem::FeedMode::Multipass)
     return "the map level predicts multipass mixing only (silo.feed is not \"multipass\")";
-  if (i >= level_index("short_column") && level != "kinematic" && scene.observe.mixing) {
+  if (fidelity_levels()[static_cast<std::size_t>(i)].short_column && scene.observe.mixing) {
     const double top = std::min(scene.silo.fill_height, ladder.short_column);
     for (double h : scene.mixing.heights)
       if (h + 0.5 * scene.mixing.box_height > top)
@@ -92,13 +92,13 @@ Scene scene_at_level(const Scene& scene, const std::string& level, const LadderD
   Scene s = scene;
   s.fidelity = level;
   if (level == "kinematic") return s;
-  const int i = level_index(level);
-  const double kn = i == 0 ? 2e6 : i == 1 ? 2e5 : 2e4;
-  s.contact.kn = kn;
-  s.contact.gamma_n = 50.0 * std::sqrt(kn / 2e6);  // e = exp(-gamma_n t_c / 2) stays that of the paper
-  s.dt.reset();                                     // the automatic step t_c / 50
-  if (i >= level_index("short_column")) s.silo.fill_height = std::min(s.silo.fill_height, ladder.short_column);
-  if (i >= level_index("disks_2d")) s.silo.geometry.thickness = 0.0;
+  const FidelityLevel& l = fidelity_levels()[static_cast<std::size_t>(level_index(level))];
+  s.contact.kn = l.kn;
+  s.contact.gamma_n = 50.0 * std::sqrt(l.kn / 2e6);  // e = exp(-gamma_n t_c / 2) stays that of the paper
+  s.dt.reset();                                       // the automatic step t_c / steps_per_collision
+  s.steps_per_collision = l.steps_per_collision;
+  if (l.short_column) s.silo.fill_height = std::min(s.silo.fill_height, ladder.short_column);
+  if (l.disks) s.silo.geometry.thickness = 0.0;
   s.validate();
   return s;
 }

@@ -36,7 +36,7 @@ const std::vector<std::pair<std::string, std::vector<std::string>>>& schema() {
                 "reinsert", "settle_search", "floor", "floor_spacing"}},
       {"particles", {"polydispersity"}},
       {"contact", {"kn", "gamma_n", "gamma_t", "mu", "kt_over_kn", "dampflag"}},
-      {"integration", {"dt", "duration", "drop", "skin"}},
+      {"integration", {"dt", "steps_per_collision", "duration", "drop", "skin"}},
       {"protocol", {"kind", "T", "switch_orifices", "switches", "schedule"}},
       {"fill", {"ke_threshold", "max_time"}},
       {"valve", {"width", "height"}},
@@ -389,6 +389,13 @@ Scene parse_scene(const std::string& text, const std::string& source, const std:
         t.fail(*n, "dt", "must be \"auto\" or a positive number in tau");
       }
     }
+    if (const toml::node* n = t.find("steps_per_collision")) {
+      if (s.dt)
+        t.fail(*n, "steps_per_collision",
+               "sets the \"auto\" step (t_c / steps_per_collision); it cannot be given with a numeric dt");
+      s.steps_per_collision = t.number("steps_per_collision", s.steps_per_collision,
+                                       "steps per collision time of the lightest pair, for dt = \"auto\"");
+    }
     s.duration = t.optional_number("duration", "tau of discharge after the fill");
     s.drop = t.optional_number("drop", "mean drop <v_z> t / d after the fill");
     s.skin = t.number("skin", s.skin, "Verlet skin in d");
@@ -592,6 +599,10 @@ void Scene::validate() const {
     throw InputError(fmt::format("output.sample_every = {}: must be positive", output.sample_every));
   if (output.picture_width < 100 || output.picture_width > 8000)
     throw InputError(fmt::format("output.picture_width = {}: must lie in [100, 8000] px", output.picture_width));
+  // Below 5 steps per collision the two-body errors pass 2 % (docs/performance.md, "The time step").
+  if (!(steps_per_collision >= 5.0 && steps_per_collision <= 10000.0))
+    throw InputError(fmt::format("integration.steps_per_collision = {}: must lie in [5, 10000] (default {})",
+                                 steps_per_collision, dem::kDefaultStepsPerCollision));
   if (dt) {
     const double m = dem::grain_mass(silo.smallest_diameter(), silo.geometry.is_2d() ? dem::Dimension::Two : dem::Dimension::Three);
     const double bound = dem::stability_bound(contact, m, dem::inertia_factor(silo.geometry.is_2d() ? dem::Dimension::Two : dem::Dimension::Three));
@@ -606,7 +617,7 @@ void Scene::validate() const {
 double Scene::time_step() const {
   if (dt) return *dt;
   const auto dim = silo.geometry.is_2d() ? dem::Dimension::Two : dem::Dimension::Three;
-  return dem::auto_time_step(contact, dem::grain_mass(silo.smallest_diameter(), dim));
+  return dem::auto_time_step(contact, dem::grain_mass(silo.smallest_diameter(), dim), steps_per_collision);
 }
 
 nlohmann::json Scene::to_json() const {
@@ -665,6 +676,11 @@ nlohmann::json Scene::to_json() const {
   }
   if (duration) j["integration"]["duration"] = *duration;
   if (drop) j["integration"]["drop"] = *drop;
+  // Written only when it is not the default, so that the scenes (and the
+  // checkpoints and saved fills keyed by them) of runs made before the key
+  // existed stay the same; the resolved step is "dt" either way.
+  if (steps_per_collision != dem::kDefaultStepsPerCollision)
+    j["integration"]["steps_per_collision"] = steps_per_collision;
   return j;
 }
 

@@ -63,6 +63,14 @@ TEST(FidelityLadder, EachLevelChangesWhatItSays) {
   EXPECT_TRUE(disks.silo.geometry.is_2d());
   EXPECT_EQ(disks.silo.fill_height, 30.0);
   EXPECT_EQ(disks.fidelity, "disks_2d");
+  // The step's rungs: the paper's grains, only the step coarser.
+  const Scene step25 = scene_at_level(base, "paper_step25", ladder);
+  const Scene paper = scene_at_level(base, "paper", ladder);
+  EXPECT_EQ(step25.contact.kn, 2e6);
+  EXPECT_EQ(step25.contact.gamma_n, paper.contact.gamma_n);
+  EXPECT_DOUBLE_EQ(step25.time_step(), 2.0 * paper.time_step());  // t_c/25 against t_c/50
+  EXPECT_EQ(step25.silo.fill_height, base.silo.fill_height);
+  EXPECT_EQ(step25.silo.geometry.thickness, base.silo.geometry.thickness);
   // The map is for multipass mixing only.
   EXPECT_NE(level_not_applicable(base, "map").find("multipass"), std::string::npos);
   EXPECT_THROW(scene_at_level(base, "map"), jamix::InputError);

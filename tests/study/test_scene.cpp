@@ -6,6 +6,8 @@
 #include <filesystem>
 
 #include "jamix/dem/errors.hpp"
+#include "jamix/dem/particles.hpp"
+#include "jamix/dem/time_step.hpp"
 #include "jamix/study/run/scene.hpp"
 
 namespace {
@@ -69,6 +71,22 @@ TEST(Scene, UnknownKeyIsNamedWithTheNearestValidOne) {
   EXPECT_EQ(far.find("did you mean"), std::string::npos) << far;  // nothing close: no suggestion
 }
 
+// The "auto" step is t_c / steps_per_collision of the lightest pair (two
+// 0.85 d grains at the default polydispersity): exact, from time_step.hpp.
+TEST(Scene, StepsPerCollisionSetsTheAutomaticStep) {
+  const Scene fine = parse_scene(kMinimal, "s.toml");
+  const Scene coarse = parse_scene("[integration]\nduration = 5.0\nsteps_per_collision = 20\n", "s.toml");
+  const double m = jamix::dem::grain_mass(fine.silo.smallest_diameter(), jamix::dem::Dimension::Three);
+  const double tc = jamix::dem::collision_time(fine.contact, 0.5 * m);
+  EXPECT_DOUBLE_EQ(fine.time_step(), tc / 50.0);
+  EXPECT_DOUBLE_EQ(coarse.time_step(), tc / 20.0);
+  // Recorded when it is not the default (and the resolved step always).
+  EXPECT_FALSE(fine.to_json()["integration"].contains("steps_per_collision"));
+  EXPECT_EQ(coarse.to_json()["integration"]["steps_per_collision"], 20.0);
+  EXPECT_DOUBLE_EQ(coarse.to_json()["integration"]["dt"].get<double>(), tc / 20.0);
+  EXPECT_NE(fine.fill_hash(), coarse.fill_hash());  // another step fills another silo
+}
+
 TEST(Scene, WrongTypeOrValueNamesKeyValueAndAllowed) {
   std::string e = error_of(kMinimal + "[contact]\nkn = \"soft\"\n");
   EXPECT_NE(e.find("contact.kn = \"soft\": must be a number"), std::string::npos) << e;
@@ -85,6 +103,11 @@ TEST(Scene, WrongTypeOrValueNamesKeyValueAndAllowed) {
   e = error_of("[integration]\nduration = 5.0\ndt = 0.01\n");
   EXPECT_NE(e.find("integration.dt = 0.01 tau exceeds the stability bound"), std::string::npos) << e;
   EXPECT_NE(e.find("k_n = 200000"), std::string::npos) << e;
+  e = error_of("[integration]\nduration = 5.0\ndt = 1e-4\nsteps_per_collision = 25\n");
+  EXPECT_NE(e.find("integration.steps_per_collision"), std::string::npos) << e;
+  EXPECT_NE(e.find("cannot be given with a numeric dt"), std::string::npos) << e;
+  e = error_of("[integration]\nduration = 5.0\nsteps_per_collision = 3\n");
+  EXPECT_NE(e.find("integration.steps_per_collision = 3: must lie in [5, 10000]"), std::string::npos) << e;
   e = error_of("[integration]\nduration = 5.0\ndrop = 10\n");
   EXPECT_NE(e.find("both set"), std::string::npos) << e;
   e = error_of("[silo]\nfill_height = 20\n");

@@ -36,10 +36,11 @@ double stability_bound(const ContactParams& c, double lightest_mass, double iner
 /// Default step: this fraction of the lightest pair's collision time.
 inline constexpr double kDefaultStepsPerCollision = 50.0;
 
-/// The step "auto" means: t_c / 50 for a pair of the lightest grains
-/// (m_eff = lightest_mass / 2).
-inline double auto_time_step(const ContactParams& c, double lightest_mass) {
-  return collision_time(c, 0.5 * lightest_mass) / kDefaultStepsPerCollision;
+/// The step "auto" means: t_c / steps_per_collision (50 unless a scene says
+/// otherwise) for a pair of the lightest grains (m_eff = lightest_mass / 2).
+inline double auto_time_step(const ContactParams& c, double lightest_mass,
+                             double steps_per_collision = kDefaultStepsPerCollision) {
+  return collision_time(c, 0.5 * lightest_mass) / steps_per_collision;
 }
 
 }  // namespace jamix::dem

@@ -14,6 +14,7 @@
 #include "jamix/dem/contact_law.hpp"
 #include "jamix/dem/silo.hpp"
 #include "jamix/dem/silo_builder.hpp"
+#include "jamix/dem/time_step.hpp"
 #include "jamix/study/run/fill.hpp"
 
 namespace jamix::study {
@@ -99,7 +100,8 @@ struct Scene {
   dem::SiloBuildDef silo{};   ///< [silo] geometry, fill_height; [particles] polydispersity
   dem::SiloRunDef run{};      ///< [silo] feed; [valve]
   dem::ContactParams contact{};
-  std::optional<double> dt;   ///< [tau]; empty = "auto" (t_c/50 of the lightest pair)
+  std::optional<double> dt;   ///< [tau]; empty = "auto" (t_c / steps_per_collision of the lightest pair)
+  double steps_per_collision = dem::kDefaultStepsPerCollision;  ///< [-] the "auto" step's fraction of t_c
   double skin = 0.1;          ///< [d] Verlet skin
   std::optional<double> duration;  ///< [tau] of discharge after the fill
   std::optional<double> drop;      ///< [d] of mean drop after the fill (alternative to duration)

@@ -12,6 +12,8 @@
 
 namespace jamix::dem {
 
+const char* feed_color_name(FeedColor f) { return f == FeedColor::Leaver ? "leaver" : "orifice"; }
+
 const char* feed_mode_name(FeedMode f) {
   switch (f) {
     case FeedMode::SinglePass: return "single-pass";
@@ -122,16 +124,17 @@ void Silo::stage_exits() {
         insert_at_surface(i, x[0], x[1], 0.0, build_.geometry.width());
         break;
       case FeedMode::SinglePass: {
-        // A new grain of the same colour (and size, keeping the size
-        // distribution) at the free surface of its colour's band.
+        // A new grain (of the leaver's size, keeping the size distribution)
+        // at the free surface of a band, in that band's colour: the leaver's
+        // colour's band, or the band above the orifice it left by.
         const SiloGeometry& g = build_.geometry;
-        const int c = std::clamp(e.color, 0, g.orifices - 1);
+        const int c = run_.feed_color == FeedColor::Orifice ? e.orifice - 1 : std::clamp(e.color, 0, g.orifices - 1);
         const double lo = c == 0 ? 0.0 : g.orifice_center(c) + 0.5 * g.spacing;
         const double hi = c == g.orifices - 1 ? g.width() : g.orifice_center(c + 1) + 0.5 * g.spacing;
         const double r = s.radius[i];
         std::uniform_real_distribution<double> ux(lo + r, hi - r), uy(0.0, g.is_2d() ? 0.0 : g.thickness);
         const double nx = ux(rng_), ny = uy(rng_);
-        world_.renew(i, world_.take_next_id(), e.color);
+        world_.renew(i, world_.take_next_id(), run_.feed_color == FeedColor::Orifice ? c : e.color);
         insert_at_surface(i, nx, ny, lo, hi);  // settles within its band
         break;
       }

@@ -367,6 +367,7 @@ void KinematicRun::step(double dt) {
   double v_top_sum = 0.0;
   int v_top_n = 0;
   std::vector<std::size_t> left;
+  std::vector<int> left_by;  // the orifice (0-based) each leaver left by
   for (std::size_t i = 0; i < points_.size(); ++i) {
     Point& p = points_[i];
     const auto [u, v] = field_->velocity(p.x, p.z);
@@ -394,20 +395,23 @@ void KinematicRun::step(double dt) {
     p.x = std::clamp(p.x, xc - half, xc + half);
     recorder_->on_efflux({t_ + dt, p.id, best + 1, p.color, p.x});
     left.push_back(i);
+    left_by.push_back(best);
   }
   // The feed: the top moves down as a plug; a new grain fills the strip it left.
   const double v_top = v_top_n ? v_top_sum / v_top_n : 0.0;
-  for (std::size_t i : left) {
-    Point& p = points_[i];
+  for (std::size_t n = 0; n < left.size(); ++n) {
+    Point& p = points_[left[n]];
     const double z = height_ - uniform_(rng_) * std::max(v_top * dt, 1e-6);
     if (scene_.run.feed == dem::FeedMode::Multipass) {
       p.x = std::clamp(p.x, 0.0, L), p.z = z;  // the same grain where it left
       recorder_->on_insert({t_ + dt, p.id, p.color, Vec3(p.x, 0.5 * g_.thickness, p.z), true});
     } else if (scene_.run.feed == dem::FeedMode::SinglePass) {
-      // A new grain of the same colour, anywhere over its band.
-      const double lo = p.color == 0 ? 0.0 : g_.orifice_center(p.color + 1) - 0.5 * g_.spacing;
-      const double hi = p.color == g_.orifices - 1 ? L : g_.orifice_center(p.color + 1) + 0.5 * g_.spacing;
-      p = {lo + uniform_(rng_) * (hi - lo), z, next_id_++, p.color};
+      // A new grain anywhere over a band, in its colour: the leaver's colour's
+      // band, or the band above the orifice it left by (dem::FeedColor).
+      const int c = scene_.run.feed_color == dem::FeedColor::Orifice ? left_by[n] : p.color;
+      const double lo = c == 0 ? 0.0 : g_.orifice_center(c + 1) - 0.5 * g_.spacing;
+      const double hi = c == g_.orifices - 1 ? L : g_.orifice_center(c + 1) + 0.5 * g_.spacing;
+      p = {lo + uniform_(rng_) * (hi - lo), z, next_id_++, c};
       recorder_->on_insert({t_ + dt, p.id, p.color, Vec3(p.x, 0.5 * g_.thickness, p.z), false});
     } else {
       p.id = -1;  // gone

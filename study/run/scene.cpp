@@ -32,7 +32,7 @@ constexpr int kMaxInt = std::numeric_limits<int>::max();
 const std::vector<std::pair<std::string, std::vector<std::string>>>& schema() {
   static const std::vector<std::pair<std::string, std::vector<std::string>>> s = {
       {"", {"seed", "name", "fidelity", "fidelity_table"}},
-      {"silo", {"orifices", "orifice_width", "spacing", "edge", "thickness", "fill_height", "feed", "exit_depth",
+      {"silo", {"orifices", "orifice_width", "spacing", "edge", "thickness", "fill_height", "feed", "feed_color", "exit_depth",
                 "reinsert", "settle_search", "floor", "floor_spacing"}},
       {"particles", {"polydispersity"}},
       {"contact", {"kn", "gamma_n", "gamma_t", "mu", "kt_over_kn", "dampflag"}},
@@ -354,6 +354,12 @@ Scene parse_scene(const std::string& text, const std::string& source, const std:
     s.run.feed = feed == "multipass" ? dem::FeedMode::Multipass
                  : feed == "none"    ? dem::FeedMode::None
                                      : dem::FeedMode::SinglePass;
+    if (const toml::node* n = t.find("feed_color")) {
+      if (s.run.feed != dem::FeedMode::SinglePass)
+        t.fail(*n, "feed_color", "is a rule of the single-pass feed (silo.feed = \"single-pass\")");
+      s.run.feed_color = t.choice("feed_color", "leaver", {"leaver", "orifice"}) == "orifice" ? dem::FeedColor::Orifice
+                                                                                          : dem::FeedColor::Leaver;
+    }
     s.run.exit_depth = t.number("exit_depth", s.run.exit_depth, "depth below the floor top at which a grain has left");
     s.run.settle_search = t.number("settle_search", s.run.settle_search,
                                    "distance [d] within which a (re)inserted grain settles into the lowest spot");
@@ -676,11 +682,12 @@ nlohmann::json Scene::to_json() const {
   }
   if (duration) j["integration"]["duration"] = *duration;
   if (drop) j["integration"]["drop"] = *drop;
-  // Written only when it is not the default, so that the scenes (and the
+  // Written only when they are not the default, so that the scenes (and the
   // checkpoints and saved fills keyed by them) of runs made before the key
   // existed stay the same; the resolved step is "dt" either way.
   if (steps_per_collision != dem::kDefaultStepsPerCollision)
     j["integration"]["steps_per_collision"] = steps_per_collision;
+  if (run.feed_color != dem::FeedColor::Leaver) j["silo"]["feed_color"] = dem::feed_color_name(run.feed_color);
   return j;
 }
 
@@ -689,6 +696,7 @@ std::string Scene::fill_hash() const {
   nlohmann::json key = {{"silo", j["silo"]}, {"particles", j["particles"]}, {"contact", j["contact"]},
                         {"dt", time_step()}, {"skin", skin}, {"fill", j["fill"]}, {"seed", seed}};
   key["silo"].erase("feed");  // the feed starts after the fill
+  key["silo"].erase("feed_color");
   key["silo"].erase("exit_depth");
   key["silo"].erase("reinsert");
   key["silo"].erase("settle_search");

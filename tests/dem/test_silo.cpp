@@ -30,7 +30,7 @@ SiloBuildDef small_build() {
 
 // A chaotic run: every test on it must pass for any seed (JAMIX_TEST_SEED).
 Silo settled_silo(FeedMode feed, std::uint64_t seed = jamix::test::chaotic_seed(5),
-                  double settle_search = SiloRunDef{}.settle_search) {
+                  double settle_search = SiloRunDef{}.settle_search, FeedColor feed_color = FeedColor::Leaver) {
   const SiloBuildDef b = small_build();
   WorldDef wd = silo_world_def(b, initial_column_height(b));
   wd.contact.kn = 2e4;
@@ -42,6 +42,7 @@ Silo settled_silo(FeedMode feed, std::uint64_t seed = jamix::test::chaotic_seed(
   SiloRunDef run;
   run.feed = feed;
   run.settle_search = settle_search;
+  run.feed_color = feed_color;
   Silo silo(std::move(w), b, run, layout, seed);
   silo.remove_plugs();
   return silo;
@@ -119,6 +120,37 @@ TEST(Silo, SinglePassKeepsEveryColourAndNeverOverlaps) {
     EXPECT_FALSE(exited.count(e.id)) << "a new grain reused the id of a leaver";
     EXPECT_EQ(color_band(silo.geometry(), e.position[0]), e.color);
   }
+}
+
+// feed_color = orifice: each replacement goes on the band above the orifice
+// its leaver left by, in that band's colour, so colour counts move by exactly
+// the cross flow (leavers whose colour is not their orifice's band).
+TEST(Silo, SinglePassByOrificeRefillsTheDrainedBand) {
+  Silo silo = settled_silo(FeedMode::SinglePass, jamix::test::chaotic_seed(5), SiloRunDef{}.settle_search,
+                           FeedColor::Orifice);
+  auto counts = color_counts(silo.world());
+  // The middle orifice closed: its band drains through the outer two, so
+  // grains surely leave by another band's orifice.
+  silo.close_orifice(2);
+  Log log;
+  silo.subscribe(&log);
+  silo.run(60000);  // 12 tau
+  ASSERT_GT(log.inserts.size(), 20u);
+  ASSERT_EQ(log.inserts.size(), log.efflux.size());
+  long crossed = 0;
+  for (std::size_t n = 0; n < log.efflux.size(); ++n) {
+    const EffluxEvent& e = log.efflux[n];
+    const InsertEvent& ins = log.inserts[n];  // a leaver's replacement is announced right after it
+    EXPECT_EQ(ins.color, e.orifice - 1) << "leaver " << e.id;
+    EXPECT_EQ(color_band(silo.geometry(), ins.position[0]), ins.color);
+    --counts[e.color];
+    ++counts[ins.color];
+    crossed += e.color != e.orifice - 1;
+  }
+  EXPECT_EQ(color_counts(silo.world()), counts);
+  // Some grains left by another band's orifice, so the two rules really
+  // differ on this run (under the default rule the first EXPECT above fails).
+  EXPECT_GT(crossed, 0) << "no cross flow: the test cannot tell the rules apart";
 }
 
 // The same grain goes back on the surface at the x where it left: exactly

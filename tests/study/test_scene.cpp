@@ -108,6 +108,11 @@ TEST(Scene, WrongTypeOrValueNamesKeyValueAndAllowed) {
   EXPECT_NE(e.find("cannot be given with a numeric dt"), std::string::npos) << e;
   e = error_of("[integration]\nduration = 5.0\nsteps_per_collision = 3\n");
   EXPECT_NE(e.find("integration.steps_per_collision = 3: must lie in [5, 10000]"), std::string::npos) << e;
+  e = error_of(kMinimal + "[silo]\nfeed = \"multipass\"\nfeed_color = \"orifice\"\n");
+  EXPECT_NE(e.find("silo.feed_color"), std::string::npos) << e;
+  EXPECT_NE(e.find("single-pass feed"), std::string::npos) << e;
+  e = error_of(kMinimal + "[silo]\nfeed_color = \"orifices\"\n");
+  EXPECT_NE(e.find("did you mean \"orifice\""), std::string::npos) << e;
   e = error_of("[integration]\nduration = 5.0\ndrop = 10\n");
   EXPECT_NE(e.find("both set"), std::string::npos) << e;
   e = error_of("[silo]\nfill_height = 20\n");

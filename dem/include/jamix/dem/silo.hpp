@@ -33,6 +33,19 @@ enum class Reinsert { Surface, Fall };
 /// Scene spelling of a feed mode: "single-pass", "multipass", "none".
 const char* feed_mode_name(FeedMode f);
 
+/// Single pass: which band a leaver's replacement goes on, and so its colour
+/// (band k has colour k). The paper keeps "the height of each column of
+/// (colored) particles ... constant by inserting new particles of same
+/// color at the free surface", which reads both ways:
+/// - Leaver: a grain of the leaver's colour on its colour's band (every
+///   colour's count is kept);
+/// - Orifice: a grain on the band above the orifice it left by, in that
+///   band's colour (every column's height is kept where it is drained).
+enum class FeedColor { Leaver, Orifice };
+
+/// Scene spelling: "leaver", "orifice".
+const char* feed_color_name(FeedColor f);
+
 struct ValveDef {
   double width = 0.0;   ///< [d] width of the frozen region centred over the orifice's gap; 0 = its clear gap plus the largest grain diameter, so no grain overhangs the throat unfrozen (paper: 3 d over a 3 d orifice); see valve_width()
   double height = 5.0;  ///< [d] height of the frozen region above the floor top (paper: 5 d)
@@ -40,6 +53,7 @@ struct ValveDef {
 
 struct SiloRunDef {
   FeedMode feed = FeedMode::SinglePass;  ///< how leavers are replaced
+  FeedColor feed_color = FeedColor::Leaver;  ///< single pass: which band (and colour) a replacement gets
   ValveDef valve{};                      ///< region frozen by a closed valve
   double exit_depth = 2.0;               ///< [d] a grain whose centre is this far below the floor top has left
   Reinsert reinsert = Reinsert::Surface; ///< multipass only

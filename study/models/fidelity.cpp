@@ -547,8 +547,9 @@ int fidelity_study(const FidelityDef& def, std::ostream& log) {
             << std::flush;  // a line per run as it starts, also when the log is a file
         fs::create_directories(dir);
         std::ofstream run_log((fs::path(dir).parent_path() / fmt::format("seed{}.log", seed)).string(), std::ios::app);
+        int status = 0;
         try {
-          run_scene(s, rc, run_log);
+          status = run_scene(s, rc, run_log);
         } catch (const CheckpointIncompatible& e) {
           // A checkpoint this build cannot continue (an older format, a changed scene): the run starts
           // again. Any other error stops the study and keeps the checkpoint.
@@ -557,8 +558,11 @@ int fidelity_study(const FidelityDef& def, std::ostream& log) {
           fs::rename(fs::path(dir) / "checkpoint.jck", fs::path(dir) / "checkpoint.jck.unusable");
           rc.resume = false;
           rc.overwrite = true;
-          run_scene(s, rc, run_log);
+          status = run_scene(s, rc, run_log);
         }
+        // Stopped (a signal: checkpointed) or failed: the study stops here, as a sweep does, instead of
+        // starting the next runs only to stop each at once; the report waits for the next call.
+        if (status != 0) return status;
       }
     }
   }
@@ -595,7 +599,7 @@ int fidelity_study(const FidelityDef& def, std::ostream& log) {
       rc.quiet = true;
       rc.overwrite = true;  // the kinematic level is always rerun with the latest fit
       std::ofstream run_log((fs::path(def.out) / "kinematic" / fmt::format("seed{}.log", seed)).string());
-      run_kinematic(s, rc, run_log);  // cheap: always rerun, so a new fit is used
+      if (const int status = run_kinematic(s, rc, run_log); status != 0) return status;  // cheap: always rerun, so a new fit is used
     }
   }
 

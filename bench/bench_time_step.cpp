@@ -15,6 +15,7 @@
 // depend on N alone (tests/dem/test_two_body.cpp, StiffnessFrom2e3To2e8).
 #include <fmt/format.h>
 
+#include <array>
 #include <cmath>
 #include <cstdio>
 #include <cstdlib>
@@ -114,7 +115,7 @@ int main(int argc, char** argv) try {
   for (double n : o.steps) {
     const double dt = tc / n;
     // Each error is the largest over where in a step the touch falls.
-    std::vector<double> worst(8, 0.0);
+    std::array<double, 8> worst{};  // one per error column of the table
     for (int k = 0; k < kPhases; ++k) {
       const double phase = static_cast<double>(k) / kPhases;
       const CollisionResult head = collide(c, dt, 0, false, phase);
@@ -122,7 +123,7 @@ int main(int argc, char** argv) try {
       const CollisionResult flat = collide(undamped, dt, 0, false, phase);
       const CollisionResult at45 = collide(c, dt, 45, false, phase);
       const CollisionResult at80 = collide(c, dt, 80, false, phase);
-      const double errors[8] = {head.restitution / e - 1,
+      const std::array<double, 8> errors = {head.restitution / e - 1,
                                 head.contact_time / tc - 1,
                                 wall.restitution / e_wall - 1,
                                 flat.energy_ratio - 1,
@@ -130,7 +131,7 @@ int main(int argc, char** argv) try {
                                 at45.restitution - ref_45.restitution,
                                 at45.tangential_restitution - ref_45.tangential_restitution,
                                 at80.tangential_restitution - ref_80.tangential_restitution};
-      for (int i = 0; i < 8; ++i)
+      for (std::size_t i = 0; i < errors.size(); ++i)
         if (std::fabs(errors[i]) > std::fabs(worst[i])) worst[i] = errors[i];
     }
     std::printf("| %.0f | %.4g | %.3f |", n, dt, dt / bound);

@@ -129,8 +129,7 @@ void Silo::stage_exits() {
         // colour's band, or the band above the orifice it left by.
         const SiloGeometry& g = build_.geometry;
         const int c = run_.feed_color == FeedColor::Orifice ? e.orifice - 1 : std::clamp(e.color, 0, g.orifices - 1);
-        const double lo = c == 0 ? 0.0 : g.orifice_center(c) + 0.5 * g.spacing;
-        const double hi = c == g.orifices - 1 ? g.width() : g.orifice_center(c + 1) + 0.5 * g.spacing;
+        const auto [lo, hi] = color_band_span(g, c);
         const double r = s.radius[i];
         std::uniform_real_distribution<double> ux(lo + r, hi - r), uy(0.0, g.is_2d() ? 0.0 : g.thickness);
         const double nx = ux(rng_), ny = uy(rng_);

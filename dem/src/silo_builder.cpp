@@ -172,6 +172,11 @@ int color_band(const SiloGeometry& g, double x) {
   return static_cast<int>(std::clamp(k, 0.0, static_cast<double>(g.orifices - 1)));
 }
 
+BandSpan color_band_span(const SiloGeometry& g, int band) {
+  return {band == 0 ? 0.0 : g.orifice_center(band) + 0.5 * g.spacing,
+          band == g.orifices - 1 ? g.width() : g.orifice_center(band + 1) + 0.5 * g.spacing};
+}
+
 SiloLayout build_silo(World& world, const SiloBuildDef& def, std::mt19937_64& rng) {
   def.validate();
   const SiloGeometry& g = def.geometry;

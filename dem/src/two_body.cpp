@@ -67,8 +67,8 @@ CollisionResult collide_two_grains(const CollisionDef& def) {
   const auto& s = w.state();
   auto centre_line = [&] { return Vec3((s.position[1] - s.position[0]).normalized()); };
   auto gap = [&] { return (s.position[1] - s.position[0]).norm() - radsum; };
-  // The tangent: the y axis crossed with n keeps it in the x-z plane, pointing along +z at first.
-  auto tangent = [](const Vec3& n) { return Vec3(Vec3(0, 1, 0).cross(n).normalized() * -1.0); };
+  // The tangent: n crossed with the y axis stays in the x-z plane, along +z at first.
+  auto tangent = [](const Vec3& n) { return Vec3(n.cross(Vec3::UnitY()).normalized()); };
 
   CollisionResult out;
   double vn_before = 0, vt_before = 0;
@@ -83,10 +83,7 @@ CollisionResult collide_two_grains(const CollisionDef& def) {
     }
     w.step();
     const double g = gap();
-    if (g < 0) {
-      ++out.steps_in_contact;
-      out.max_overlap = std::max(out.max_overlap, -g);
-    }
+    out.max_overlap = std::max(out.max_overlap, -g);
     // Free flight is a straight line, so the crossings interpolate exactly.
     if (t_start < 0 && g < 0) t_start = w.time() - def.dt * g / (g - g_prev);
     if (t_start >= 0 && g >= 0 && g_prev < 0) t_end = w.time() - def.dt * g / (g - g_prev);

@@ -47,6 +47,9 @@ int level_index(const std::string& level) {
   return -1;
 }
 
+/// A level that runs the DEM (every level above the kinematic model); `level` is a known name.
+bool dem_level(const std::string& level) { return fidelity_levels()[static_cast<std::size_t>(level_index(level))].dem; }
+
 std::string level_list() {
   std::string s;
   for (const auto& l : fidelity_levels()) s += (s.empty() ? "" : ", ") + l.name;
@@ -511,7 +514,7 @@ int fidelity_study(const FidelityDef& def, std::ostream& log) {
         p.why_skipped = fmt::format("the scene's column ({} d) is no taller than the short column ({} d)",
                                     base.silo.fill_height, def.ladder.short_column);
     }
-    if (p.why_skipped.empty() && level_index(name) < level_index("kinematic")) {
+    if (p.why_skipped.empty() && dem_level(name)) {
       // Estimate from this level's finished runs when there are any.
       double speed = def.speed;
       for (std::uint64_t seed : def.seeds) {
@@ -531,7 +534,7 @@ int fidelity_study(const FidelityDef& def, std::ostream& log) {
   if (!def.report_only) {
     long index = 0;
     for (const LevelPlan& p : plans) {
-      if (!p.why_skipped.empty() || level_index(p.name) >= level_index("kinematic")) continue;
+      if (!p.why_skipped.empty() || !dem_level(p.name)) continue;
       for (std::uint64_t seed : def.seeds) {
         if (index++ % def.shard_count != def.shard_index) continue;
         const std::string dir = seed_dir(def, p.name, seed);
@@ -571,7 +574,7 @@ int fidelity_study(const FidelityDef& def, std::ostream& log) {
   std::string reference;
   std::vector<std::string> ref_dirs;
   for (const LevelPlan& p : plans) {
-    if (!p.why_skipped.empty() || level_index(p.name) >= level_index("kinematic")) continue;
+    if (!p.why_skipped.empty() || !dem_level(p.name)) continue;
     std::vector<std::string> dirs;
     for (std::uint64_t seed : def.seeds)
       if (finished(seed_dir(def, p.name, seed))) dirs.push_back(seed_dir(def, p.name, seed));

@@ -94,6 +94,13 @@ double wall_top(const SiloBuildDef& def);
 /// meet half-way between orifices, the extreme bands reach the walls.
 int color_band(const SiloGeometry& g, double x);
 
+/// [d] The x-range [lo, hi] of colour band `band` (0-based): where
+/// color_band gives `band`. The single-pass feed draws new grains in it.
+struct BandSpan {
+  double lo, hi;
+};
+BandSpan color_band_span(const SiloGeometry& g, int band);
+
 /// Adds walls, floor, plugs and the dilute lattice of mobile grains (random
 /// diameters and small random offsets from `rng`, coloured by band).
 SiloLayout build_silo(World& world, const SiloBuildDef& def, std::mt19937_64& rng);

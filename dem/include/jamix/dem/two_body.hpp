@@ -29,7 +29,6 @@ struct CollisionResult {
   double contact_time = 0;            ///< [tau] first overlap to separation, interpolated between steps
   double energy_ratio = 0;            ///< [-] kinetic energy (with rotation) after / before
   double max_overlap = 0;             ///< [d] deepest overlap seen at a step
-  long steps_in_contact = 0;          ///< steps with the grains overlapping
 };
 
 /// Steps the collision until the grains separate (InputError if dt <= 0 or

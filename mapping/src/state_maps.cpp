@@ -72,6 +72,30 @@ std::vector<TransferKernel> learn_state_kernels(std::span<const MapSample> sampl
   return out;
 }
 
+std::vector<TransferKernel> learn_state_kernels_with_fallback(std::span<const MapSample> samples,
+                                                              const KernelOptions& options,
+                                                              const TransferKernel& pooled,
+                                                              std::size_t min_column_samples,
+                                                              std::size_t* replaced_columns) {
+  options.validate();
+  if (pooled.cells != options.cells || pooled.width != options.width)
+    throw InputError(fmt::format("state kernels: the pooled kernel has {} cells over {} d; need {} over {} d",
+                                 pooled.cells, pooled.width, options.cells, options.width));
+  std::vector<TransferKernel> out = learn_state_kernels(samples, options);
+  std::size_t replaced = 0;
+  for (TransferKernel& k : out)
+    for (int j = 0; j < k.cells; ++j) {
+      if (k.column_samples[j] >= min_column_samples) continue;
+      k.P.col(j) = pooled.P.col(j);
+      k.P_stderr.col(j) = pooled.P_stderr.col(j);
+      k.column_samples[j] = pooled.column_samples[j];
+      k.empty_column[j] = pooled.empty_column[j];
+      ++replaced;
+    }
+  if (replaced_columns) *replaced_columns = replaced;
+  return out;
+}
+
 std::vector<int> markov_chain(const Eigen::MatrixXd& transitions, int initial, std::size_t length, std::uint64_t seed) {
   const int m = static_cast<int>(transitions.rows());
   if (m == 0 || transitions.cols() != m)

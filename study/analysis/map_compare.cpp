@@ -8,10 +8,13 @@
 #include <filesystem>
 #include <fstream>
 #include <nlohmann/json.hpp>
+#include <limits>
+#include <map>
 #include <random>
 
 #include "jamix/dem/errors.hpp"
 #include "jamix/mapping/smooth_map.hpp"
+#include "jamix/mapping/state_maps.hpp"
 
 namespace jamix::study {
 
@@ -29,6 +32,38 @@ void MapComparisonDef::validate() const {
   if (bootstrap < 0 || bootstrap == 1 || bootstrap > 10000)
     throw InputError(
         fmt::format("map learn: --bootstrap {}: must be 0 (off) or a number of resamples in [2, 10000]", bootstrap));
+  if (!std::isfinite(state_window) || state_window < 0.0)
+    throw InputError(fmt::format("map learn: --state-window {}: must be >= 0 tau (0: the whole pass)", state_window));
+  if (min_state_column_samples < 1)
+    throw InputError("map learn: min_state_column_samples = 0: must be >= 1");
+}
+
+void pass_states_with_jams(mapping::PassFile& passes, std::vector<arches::Event> events, double window) {
+  arches::sort_events(events);
+  struct Spell {
+    int orifice;
+    double from, to;
+  };
+  std::vector<Spell> spells;
+  std::map<int, double> jammed_since;  // orifice -> t of its open jam
+  const double end = std::numeric_limits<double>::infinity();
+  for (const arches::Event& e : events) {
+    if (e.orifice > 32) throw InputError(fmt::format("pass states: orifice {} in the events; a state holds 32", e.orifice));
+    const auto open = jammed_since.find(e.orifice);
+    if (e.kind == arches::EventKind::Jam) {
+      if (open == jammed_since.end()) jammed_since[e.orifice] = e.t;
+    } else if (open != jammed_since.end() &&
+               (e.kind == arches::EventKind::Unjam || e.kind == arches::EventKind::ValveClose)) {
+      spells.push_back({e.orifice, open->second, e.t});  // a valve closing ends the jam: closed is in the state already
+      jammed_since.erase(open);
+    }
+  }
+  for (const auto& [orifice, from] : jammed_since) spells.push_back({orifice, from, end});
+  for (mapping::PassRecord& p : passes.passes) {
+    const double t0 = window > 0.0 ? std::max(p.t_entry, p.t_exit - window) : p.t_entry;
+    for (const Spell& sp : spells)
+      if (sp.from < p.t_exit && sp.to > t0) p.state |= 1u << (sp.orifice - 1);
+  }
 }
 
 namespace {
@@ -148,6 +183,79 @@ std::vector<double> predict_from_dem(const mapping::TracerStepper& stepper, cons
   return M;
 }
 
+// The state-conditioned prediction: as predict_from_dem, but each tracer's
+// n-th cycle moves with the kernel of the state its grain's own n-th pass
+// had in the DEM (steppers[a] for states[a]); a grain that has not made n
+// passes, or whose pass has a state no kernel was learned for, moves with
+// the pooled kernel.
+std::vector<double> predict_by_state(const std::vector<mapping::KernelStepper>& steppers,
+                                     const std::vector<std::uint32_t>& states, const mapping::KernelStepper& pooled,
+                                     const mapping::PassFile& f, const std::vector<GrainPasses>& grains,
+                                     const mapping::MixingSetup& setup, int K, int max_n, std::size_t tracers,
+                                     std::uint64_t seed) {
+  std::vector<double> M(max_n + 1, std::numeric_limits<double>::quiet_NaN());
+  std::vector<const GrainPasses*> started;  // the grains positions_after(K) keeps, in its order
+  for (const GrainPasses& g : grains)
+    if (static_cast<int>(g.passes.size()) >= std::max(K, 1)) started.push_back(&g);
+  const auto start = positions_after(f, grains, K);
+  if (start.empty()) return M;
+  const std::size_t replicas = std::max<std::size_t>(1, tracers / start.size());
+  std::vector<double> n0 = box_counts(start, setup, true);
+  for (double& v : n0) v *= static_cast<double>(replicas);
+  std::vector<GrainAt> moved;
+  std::vector<const GrainPasses*> grain_of;
+  for (std::size_t rep = 0; rep < replicas; ++rep)
+    for (std::size_t k = 0; k < start.size(); ++k) {
+      moved.push_back({std::clamp(start[k].x, 0.0, pooled.width()), start[k].x_start, start[k].color});
+      grain_of.push_back(started[k]);
+    }
+  std::mt19937_64 rng(seed);
+  std::vector<std::vector<std::size_t>> group(steppers.size() + 1);  // tracers per kernel; the last: pooled
+  std::vector<double> x;
+  for (int n = K; n <= max_n; ++n) {
+    if (n > K) {
+      for (auto& members : group) members.clear();
+      for (std::size_t t = 0; t < moved.size(); ++t) {
+        const GrainPasses& g = *grain_of[t];
+        int a = -1;
+        if (static_cast<int>(g.passes.size()) >= n) {  // its n-th pass: index n - 1
+          const auto it = std::lower_bound(states.begin(), states.end(), f.passes[g.passes[n - 1]].state);
+          if (it != states.end() && *it == f.passes[g.passes[n - 1]].state) a = static_cast<int>(it - states.begin());
+        }
+        group[a >= 0 ? a : steppers.size()].push_back(t);
+      }
+      for (std::size_t a = 0; a < group.size(); ++a) {
+        if (group[a].empty()) continue;
+        x.resize(group[a].size());
+        for (std::size_t i = 0; i < x.size(); ++i) x[i] = moved[group[a][i]].x;
+        (a < steppers.size() ? steppers[a] : pooled).advance(x, static_cast<std::size_t>(n - 1), rng);
+        for (std::size_t i = 0; i < x.size(); ++i) moved[group[a][i]].x = x[i];
+      }
+    }
+    M[n] = mixing_from_counts(box_counts(moved, setup), n0).first;
+  }
+  return M;
+}
+
+// The state kernels' steppers, with the pooled kernel's columns where a state saw too few samples.
+struct StateSteppers {
+  std::vector<std::uint32_t> states;
+  std::vector<std::size_t> samples;
+  std::vector<mapping::KernelStepper> steppers;
+  std::size_t replaced_columns = 0;
+};
+StateSteppers state_steppers(const std::vector<mapping::MapSample>& samples, const mapping::TransferKernel& pooled,
+                             const MapComparisonDef& def) {
+  StateSteppers s;
+  const mapping::StateStatistics st = mapping::state_statistics(samples);
+  s.states = st.states;
+  s.samples = st.counts;
+  for (const mapping::TransferKernel& k : mapping::learn_state_kernels_with_fallback(
+           samples, {pooled.cells, pooled.width}, pooled, def.min_state_column_samples, &s.replaced_columns))
+    s.steppers.emplace_back(k);
+  return s;
+}
+
 // One sample per complete pass that began at the free surface (a first
 // pass began inside the fill and is not a cycle of the map); with
 // learn_passes = K only each grain's passes 2..K+1 (the first cycles).
@@ -177,12 +285,27 @@ std::vector<mapping::MapSample> samples_of(const mapping::PassFile& passes,
 // DEM M. It holds both the DEM's sampling error and the error of a map
 // learned from the same finite run, and their correlation; M_dem_err holds
 // only the first.
-std::vector<double> bootstrap_difference_error(const MapComparisonDef& def, const mapping::PassFile& passes,
-                                               const std::vector<std::vector<std::size_t>>& by_grain,
-                                               const mapping::MixingSetup& setup, double L, int K) {
+// With by_state, the same for the state-conditioned prediction (second).
+struct BootstrapErrors {
+  std::vector<double> kernel, state;
+};
+// The sample standard deviation per cycle of the differences summed in sum, sum_sq over count resamples.
+std::vector<double> standard_deviations(const std::vector<double>& sum, const std::vector<double>& sum_sq,
+                                        const std::vector<int>& count) {
+  std::vector<double> err(sum.size(), std::numeric_limits<double>::quiet_NaN());
+  for (std::size_t n = 0; n < sum.size(); ++n)
+    if (count[n] > 1) {
+      const double mean = sum[n] / count[n];
+      err[n] = std::sqrt(std::max(0.0, (sum_sq[n] - count[n] * mean * mean) / (count[n] - 1)));
+    }
+  return err;
+}
+BootstrapErrors bootstrap_difference_error(const MapComparisonDef& def, const mapping::PassFile& passes,
+                                           const std::vector<std::vector<std::size_t>>& by_grain,
+                                           const mapping::MixingSetup& setup, double L, int K, bool by_state) {
   const std::size_t cycles = static_cast<std::size_t>(def.cycles) + 1;
-  std::vector<double> sum(cycles, 0.0), sum_sq(cycles, 0.0);
-  std::vector<int> count(cycles, 0);
+  std::vector<double> sum(cycles, 0.0), sum_sq(cycles, 0.0), sum_s(cycles, 0.0), sum_sq_s(cycles, 0.0);
+  std::vector<int> count(cycles, 0), count_s(cycles, 0);
   std::mt19937_64 rng(def.seed ^ 0x9e3779b97f4a7c15ull);
   std::uniform_int_distribution<std::size_t> pick(0, by_grain.size() - 1);
   const std::size_t tracers = std::max<std::size_t>(100, def.tracers / 10);  // the map's own noise stays small
@@ -202,14 +325,21 @@ std::vector<double> bootstrap_difference_error(const MapComparisonDef& def, cons
       const double d = M[n] - dem.M_dem[n];
       sum[n] += d, sum_sq[n] += d * d, ++count[n];
     }
-  }
-  std::vector<double> err(cycles, std::numeric_limits<double>::quiet_NaN());
-  for (std::size_t n = 0; n < cycles; ++n)
-    if (count[n] > 1) {
-      const double mean = sum[n] / count[n];
-      err[n] = std::sqrt(std::max(0.0, (sum_sq[n] - count[n] * mean * mean) / (count[n] - 1)));
+    if (!by_state) continue;
+    const StateSteppers st = state_steppers(samples, kernel, def);
+    const std::vector<double> Ms =
+        predict_by_state(st.steppers, st.states, mapping::KernelStepper(kernel), passes, grains, setup, K, def.cycles,
+                         tracers, def.seed + 7919 + static_cast<std::uint64_t>(b));
+    for (std::size_t n = 0; n < std::min(cycles, dem.M_dem.size()); ++n) {
+      if (!std::isfinite(Ms[n])) continue;
+      const double d = Ms[n] - dem.M_dem[n];
+      sum_s[n] += d, sum_sq_s[n] += d * d, ++count_s[n];
     }
-  return err;
+  }
+  BootstrapErrors e;
+  e.kernel = standard_deviations(sum, sum_sq, count);
+  if (by_state) e.state = standard_deviations(sum_s, sum_sq_s, count_s);
+  return e;
 }
 
 }  // namespace
@@ -222,9 +352,10 @@ struct MultipassRun {
   dem::SiloGeometry geometry;
   double box_width = 0.0;
   mapping::PassFile passes;
+  bool jams_in_states = false;  // events.jsonl was read into the pass states
 };
 
-MultipassRun load_multipass_run(const std::string& run_dir, const std::string& who) {
+MultipassRun load_multipass_run(const std::string& run_dir, const std::string& who, double state_window = 0.0) {
   const fs::path dir(run_dir);
   std::ifstream sin(dir / "summary.json");
   if (!sin) throw InputError(fmt::format("{}: no summary.json in '{}' (is it a finished run?)", who, run_dir));
@@ -243,6 +374,10 @@ MultipassRun load_multipass_run(const std::string& run_dir, const std::string& w
   if (!fs::exists(dir / "passes.csv"))
     throw InputError(fmt::format("{}: '{}' has no passes.csv (observe.passes was false)", who, run_dir));
   run.passes = mapping::read_passes_csv_file((dir / "passes.csv").string());
+  if (fs::exists(dir / "events.jsonl")) {
+    pass_states_with_jams(run.passes, arches::read_events_file((dir / "events.jsonl").string()), state_window);
+    run.jams_in_states = true;
+  }
   return run;
 }
 
@@ -259,7 +394,7 @@ CycleMixing mixing_per_cycle(const std::string& run_dir, int max_cycles) {
 
 MapComparison compare_map_with_dem(const MapComparisonDef& def) {
   def.validate();
-  const MultipassRun run = load_multipass_run(def.run_dir, "map learn");
+  const MultipassRun run = load_multipass_run(def.run_dir, "map learn", def.state_window);
   const nlohmann::json& summary = run.summary;
   const dem::SiloGeometry& geometry = run.geometry;
   const double L = geometry.width();
@@ -279,6 +414,7 @@ MapComparison compare_map_with_dem(const MapComparisonDef& def) {
     throw InputError(fmt::format("map learn: only {} complete passes in '{}'; run longer (at least a few hundred)",
                                  samples.size(), def.run_dir));
   r.samples = samples.size();
+  r.learned_samples = samples;
   r.learned_from = def.learn_passes > 0 ? fmt::format("passes 2..{} of each grain", def.learn_passes + 1)
                                         : "all passes but each grain's first";
 
@@ -294,7 +430,7 @@ MapComparison compare_map_with_dem(const MapComparisonDef& def) {
                                   def.cycles, def.tracers, def.seed);
     r.map_iterate_s = seconds_since(t_iter);
     if (def.bootstrap > 0)
-      r.M_kernel_dem_err = bootstrap_difference_error(def, passes, by_grain, setup, L, r.start_cycle);
+      r.M_kernel_dem_err = bootstrap_difference_error(def, passes, by_grain, setup, L, r.start_cycle, false).kernel;
     return r;
   }
   r.spectrum = mapping::transfer_spectrum(r.kernel);
@@ -323,8 +459,21 @@ MapComparison compare_map_with_dem(const MapComparisonDef& def) {
   if (smooth)
     r.M_smooth = predict_from_dem(*smooth, passes, grains_list, setup, r.start_cycle, def.cycles, def.tracers, def.seed);
   r.map_iterate_s = seconds_since(t_iter);
-  if (def.bootstrap > 0)  // after the timing: the cost of the map is that of one
-    r.M_kernel_dem_err = bootstrap_difference_error(def, passes, by_grain, setup, L, r.start_cycle);
+  r.jams_in_states = run.jams_in_states;
+  const StateSteppers st = state_steppers(samples, r.kernel, def);
+  r.states = st.states;
+  r.state_samples = st.samples;
+  const bool by_state = st.states.size() > 1;
+  if (by_state) {
+    r.state_replaced_columns = st.replaced_columns;
+    r.M_state = predict_by_state(st.steppers, st.states, mapping::KernelStepper(r.kernel), passes, grains_list, setup,
+                                 r.start_cycle, def.cycles, def.tracers, def.seed);
+  }
+  if (def.bootstrap > 0) {  // after the timing: the cost of the map is that of one
+    BootstrapErrors e = bootstrap_difference_error(def, passes, by_grain, setup, L, r.start_cycle, by_state);
+    r.M_kernel_dem_err = std::move(e.kernel);
+    r.M_state_dem_err = std::move(e.state);
+  }
   return r;
 }
 

@@ -30,19 +30,15 @@ nlohmann::json numbers_or_null(const std::vector<double>& v) {
 
 }  // namespace
 
-int map_learn_command(const std::string& run_dir, int cells, int cycles, int learn_passes, int bootstrap,
-                      std::ostream& out) {
-  MapComparisonDef def;
-  def.run_dir = run_dir;
-  def.cells = cells;
-  def.cycles = cycles;
-  def.learn_passes = learn_passes;
-  def.bootstrap = bootstrap;
+int map_learn_command(const MapComparisonDef& def, std::ostream& out) {
+  const std::string& run_dir = def.run_dir;
+  const int cycles = def.cycles, bootstrap = def.bootstrap;
   const MapComparison r = compare_map_with_dem(def);
   const fs::path dir(run_dir);
 
   const MapError ek = map_error(r.M_kernel, r.M_dem, r.M_dem_err, r.start_cycle + 1);
   const MapError es = map_error(r.M_smooth, r.M_dem, r.M_dem_err, r.start_cycle + 1);
+  const MapError est_state = map_error(r.M_state, r.M_dem, r.M_dem_err, r.start_cycle + 1);
   const auto& est = r.lyapunov.estimate;
   const nlohmann::json lyap = {{"lambda", est.valid ? number_or_null(est.lambda) : nlohmann::json(nullptr)},
                                {"stderr", est.valid ? number_or_null(est.standard_error) : nlohmann::json(nullptr)},
@@ -85,6 +81,18 @@ int map_learn_command(const std::string& run_dir, int cells, int cycles, int lea
         {"map_learn_s", r.map_learn_s},
         {"map_iterate_s", r.map_iterate_s},
         {"map_s_per_cycle", (r.map_iterate_s) / std::max(1, cycles)}}},
+      {"states",
+       {{"states", r.states},
+        {"samples", r.state_samples},
+        {"jams_included", r.jams_in_states},
+        {"window", def.state_window},
+        {"replaced_columns", r.state_replaced_columns},
+        {"notes", "state: bit k-1 set when orifice k was closed by a valve or jammed (events.jsonl) during the pass "
+                  "(or its last `window` tau); M_state moves each grain's n-th cycle with its own DEM pass's state "
+                  "kernel; replaced_columns: state-kernel columns with too few samples, taken from the pooled kernel"}}},
+      {"M_state", numbers_or_null(r.M_state)},
+      {"error_state",
+       {{"max_abs", est_state.max_abs}, {"max_z", number_or_null(est_state.max_z)}, {"cycles", est_state.cycles}}},
       {"warnings", r.warnings},
       {"notes", "cycles are passes: M after each grain's n-th pass; the map predicts from the DEM's positions after pass start_cycle; errors compare the cycles after it"},
   };
@@ -95,6 +103,12 @@ int map_learn_command(const std::string& run_dir, int cells, int cycles, int lea
     j["M_kernel_dem_err"] = numbers_or_null(r.M_kernel_dem_err);
     j["error_kernel_bootstrap"] = {{"max_abs", eb.max_abs}, {"max_z", number_or_null(eb.max_z)},
                                    {"rms_z", number_or_null(eb.rms_z)}, {"cycles", eb.cycles}};
+    if (!r.M_state.empty()) {
+      const MapError ebs = map_error(r.M_state, r.M_dem, r.M_state_dem_err, r.start_cycle + 1);
+      j["M_state_dem_err"] = numbers_or_null(r.M_state_dem_err);
+      j["error_state_bootstrap"] = {{"max_abs", ebs.max_abs}, {"max_z", number_or_null(ebs.max_z)},
+                                    {"rms_z", number_or_null(ebs.rms_z)}, {"cycles", ebs.cycles}};
+    }
   }
   std::vector<std::vector<double>> P(r.kernel.cells, std::vector<double>(r.kernel.cells));
   for (int a = 0; a < r.kernel.cells; ++a)
@@ -131,7 +145,19 @@ int map_learn_command(const std::string& run_dir, int cells, int cycles, int lea
     s3.dashed = true;
     plot.add(s3);
   }
+  if (!r.M_state.empty()) {
+    const auto [nz, mz] = from_start(r.M_state);
+    Series s4{"map: by orifice state", nz, mz, {148, 103, 189}};
+    s4.dashed = true;
+    plot.add(s4);
+  }
   plot.write_png((dir / "map" / "M_per_cycle.png").string());
+  {
+    // Orbit order (grain by grain), so `jamix lyapunov --samples` finds the chained links and the state transitions.
+    std::ofstream f(dir / "map" / "samples.csv");
+    f << "x,x_next,state\n";
+    for (const auto& smp : r.learned_samples) f << fmt::format("{:.10g},{:.10g},{}\n", smp.x, smp.x_next, smp.state);
+  }
 
   nlohmann::json brief = j;
   brief.erase("P");

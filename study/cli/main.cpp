@@ -176,16 +176,18 @@ int main(int argc, char** argv) {
   CLI::App* map_cmd = app.add_subcommand("map", "Learned per-cycle mixing maps");
   map_cmd->require_subcommand(1);
   CLI::App* map_learn = map_cmd->add_subcommand("learn", "Learn the map of a multipass run (RUN_DIR/passes.csv)");
-  std::string map_dir;
-  int map_cells = 60, map_cycles = 12, map_learn_passes = 0, map_bootstrap = 0;
-  map_learn->add_option("run_dir", map_dir, "Folder of a finished multipass run")->required();
-  map_learn->add_option("--cells", map_cells, "Grid cells of the transfer operator (default 60)")->check(CLI::Range(4, 2000));
-  map_learn->add_option("--cycles", map_cycles, "Cycles to predict (default 12)")->check(CLI::Range(1, 100000));
-  map_learn->add_option("--learn-passes", map_learn_passes, "Learn only from each grain's passes 2..K+1 (default: all)");
-  map_learn->add_option("--bootstrap", map_bootstrap,
+  jamix::study::MapComparisonDef map_def;
+  map_learn->add_option("run_dir", map_def.run_dir, "Folder of a finished multipass run")->required();
+  map_learn->add_option("--cells", map_def.cells, "Grid cells of the transfer operator (default 60)")->check(CLI::Range(4, 2000));
+  map_learn->add_option("--cycles", map_def.cycles, "Cycles to predict (default 12)")->check(CLI::Range(1, 100000));
+  map_learn->add_option("--learn-passes", map_def.learn_passes, "Learn only from each grain's passes 2..K+1 (default: all)");
+  map_learn->add_option("--bootstrap", map_def.bootstrap,
                         "Resample the grains N times (each resample learns its own map) for the standard error of "
                         "M_kernel - M_dem per cycle, M_kernel_dem_err in map.json: 0 = off (default), or N in "
                         "[2, 10000]");
+  map_learn->add_option("--state-window", map_def.state_window,
+                        "[tau] A pass's orifice state (for the state-conditioned maps) is what was closed or jammed "
+                        "during its last T tau; 0 = during the whole pass (default)");
 
   jamix::study::FidelityDef fidelity;
   std::string fidelity_shard = "0/1";
@@ -239,7 +241,7 @@ int main(int argc, char** argv) {
     if (*steady_cmd) return st::steady_command(csv, std::cout);
     if (*lyapunov_cmd) return jamix::mapping::lyapunov_command(csv, std::cout);
     if (*map_learn)
-      return st::map_learn_command(map_dir, map_cells, map_cycles, map_learn_passes, map_bootstrap, std::cout);
+      return st::map_learn_command(map_def, std::cout);
     if (*fidelity_cmd) {
       if (std::sscanf(fidelity_shard.c_str(), "%d/%d", &fidelity.shard_index, &fidelity.shard_count) != 2)
         throw jamix::InputError(fmt::format("--shard {}: expected i/n, e.g. 0/2", fidelity_shard));

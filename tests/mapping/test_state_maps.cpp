@@ -112,3 +112,29 @@ TEST(MarkovChain, DeterministicValidatedAndSimulatedFromStatistics) {
   EXPECT_NEAR(static_cast<double>(zeros) / seq.size(), st.frequencies[0], 4.0 * 0.006 * std::sqrt(2.0));
   EXPECT_THROW(simulate_states(st, 10, 3u, 1), jamix::InputError);  // unknown initial state
 }
+
+// The state kernels with the pooled kernel's columns where a state saw too
+// few samples: exact on hand-made samples over 4 cells of [0, 4].
+TEST(StateKernels, RarelySeenColumnsAreThePooledKernels) {
+  std::vector<MapSample> s;
+  for (int j = 0; j < 4; ++j)
+    for (int k = 0; k < 12; ++k) s.push_back({j + 0.5, std::fmod(j + 1.5, 4.0), 0u});  // state 0: cell j -> j + 1
+  for (int k = 0; k < 12; ++k) s.push_back({0.5, 0.5, 1u});                            // state 1: cell 0 stays, 12 samples
+  for (int k = 0; k < 3; ++k) s.push_back({2.5, 0.5, 1u});                             // ... cell 2 -> 0, only 3
+  const KernelOptions options{4, 4.0};
+  const TransferKernel pooled = learn_kernel(s, options);
+  std::size_t replaced = 0;
+  const auto k = learn_state_kernels_with_fallback(s, options, pooled, 10, &replaced);
+  ASSERT_EQ(k.size(), 2u);
+  EXPECT_EQ(replaced, 3u);  // state 1's cells 1, 2 (3 < 10 samples) and 3
+  EXPECT_DOUBLE_EQ(k[1].P(0, 0), 1.0);               // its own column: 12 samples
+  for (int j = 1; j < 4; ++j)
+    for (int i = 0; i < 4; ++i) EXPECT_DOUBLE_EQ(k[1].P(i, j), pooled.P(i, j)) << i << "," << j;
+  EXPECT_DOUBLE_EQ(pooled.P(0, 2), 3.0 / 15.0);      // the pooled column 2 holds state 1's three samples too
+  for (int j = 0; j < 4; ++j) EXPECT_DOUBLE_EQ(k[0].P((j + 1) % 4, j), 1.0);  // state 0: every column its own
+  // Must fail: without the fallback state 1's cell 2 is its 3 samples alone, not the pooled column.
+  const auto own = learn_state_kernels(s, options);
+  EXPECT_NE(own[1].P(0, 2), k[1].P(0, 2));
+  // A pooled kernel of another grid is refused by name.
+  EXPECT_THROW(learn_state_kernels_with_fallback(s, {5, 4.0}, pooled, 10), jamix::InputError);
+}

@@ -153,7 +153,12 @@ TEST_F(MapAgainstDem, MapLearnedFromTheFirstCyclesIsReportedWithItsError) {
 // there and sound, not how large it is), and the errors against it.
 TEST_F(MapAgainstDem, MapLearnCommandWritesTheBootstrapError) {
   std::ostringstream out;
-  ASSERT_EQ(map_learn_command(dir_->string(), 20, 4, 0, 3, out), 0);
+  MapComparisonDef def;
+  def.run_dir = dir_->string();
+  def.cells = 20;
+  def.cycles = 4;
+  def.bootstrap = 3;
+  ASSERT_EQ(map_learn_command(def, out), 0);
   std::ifstream in(*dir_ / "map" / "map.json");
   const nlohmann::json j = nlohmann::json::parse(in);
   EXPECT_EQ(j.at("bootstrap"), 3);
@@ -171,7 +176,8 @@ TEST_F(MapAgainstDem, MapLearnCommandWritesTheBootstrapError) {
   EXPECT_TRUE(nlohmann::json::parse(out.str()).contains("M_kernel_dem_err"));
   // Without --bootstrap the output is what it was: no bootstrap keys.
   std::ostringstream plain;
-  ASSERT_EQ(map_learn_command(dir_->string(), 20, 4, 0, 0, plain), 0);
+  def.bootstrap = 0;
+  ASSERT_EQ(map_learn_command(def, plain), 0);
   EXPECT_FALSE(nlohmann::json::parse(plain.str()).contains("M_kernel_dem_err"));
 }
 
@@ -184,6 +190,110 @@ TEST(MapCompare, BootstrapOptionIsChecked) {
                                 {std::string("--bootstrap ") + n, "0 (off)", "[2, 10000]"});
 }
 #endif
+
+// The random mechanism on the same small silo (scenes/tiny_multipass_random.toml:
+// orifices of 3.1 d that jam and unjam by themselves). The pass states hold
+// the jams (from events.jsonl), and the map conditioned on them, moving each
+// grain's cycle with its own pass's state kernel, is judged as the pooled
+// map is, by the same bounds. Measured on seeds 1-8 of this scene
+// (JAMIX_TEST_SEED, this machine's default build; 60 cells, 40 resamples):
+// 4 to 10 cycles compared; pooled map rms z 0.43 - 1.81, max z 0.71 - 3.34;
+// conditioned rms z 0.56 - 1.51, max z 0.95 - 2.58; 3 to 7 states each;
+// the frozen map rms z 5.07 - 5.91. (At 300 tau, one of six seeds had no
+// jam during any pass, so one state and no conditioned map.)
+class MapAgainstRandomDem : public ::testing::Test {
+ protected:
+  static void SetUpTestSuite() {
+    dir_ = new fs::path(jamix::test::scratch_dir("map_compare_random"));
+    std::vector<std::string> set;
+    if (jamix::test::seed_overridden()) set.push_back("seed=" + std::to_string(jamix::test::chaotic_seed(0)));
+    const Scene scene =
+        read_scene_file(std::string(JAMIX_SOURCE_DIR) + "/scenes/tiny_multipass_random.toml", set);
+    RunConfig c;
+    c.out = dir_->string();
+    c.quiet = true;
+    std::ostringstream log;
+    ASSERT_EQ(run_scene(scene, c, log), 0);
+  }
+  static void TearDownTestSuite() {
+    fs::remove_all(*dir_);
+    delete dir_;
+  }
+  static fs::path* dir_;
+};
+fs::path* MapAgainstRandomDem::dir_ = nullptr;
+
+TEST_F(MapAgainstRandomDem, PooledAndStateConditionedMapsPredictTheDemWithinTheirErrors) {
+  MapComparisonDef def;
+  def.run_dir = dir_->string();
+  def.cycles = 10;
+  def.bootstrap = 40;
+  const MapComparison r = compare_map_with_dem(def);
+  EXPECT_TRUE(r.jams_in_states);
+  // At least 4 cycles to compare (seeds 1-8: 4 to 10; the cycles stop where fewer than 80 % of the
+  // grains have made n passes, which a long jam beside a wall brings early).
+  ASSERT_GE(r.M_dem.size(), 5u);
+  const int first = r.start_cycle + 1;
+  const MapError e = map_error(r.M_kernel, r.M_dem, r.M_kernel_dem_err, first);
+  const MapError frozen = map_error(frozen_prediction(r), r.M_dem, r.M_kernel_dem_err, first);
+  std::printf("random: %zu cycles; pooled map rms z %.2f, max z %.2f; frozen rms z %.2f; states %zu\n",
+              r.M_dem.size() - 1, e.rms_z, e.max_z, frozen.rms_z, r.states.size());
+  expect_within_error(e);
+  // Must fail: a map that moves nothing (the DEM mixes: M rises well beyond its error).
+  EXPECT_GT(r.M_dem.back(), 4.0 * r.M_dem_err.back());
+  EXPECT_FALSE(within_error(frozen)) << "rms z = " << frozen.rms_z << ", max z = " << frozen.max_z;
+  // The states: every sample's state is one of r.states, with its count.
+  std::size_t counted = 0;
+  for (std::size_t n : r.state_samples) counted += n;
+  EXPECT_EQ(counted, r.samples);
+  if (r.states.size() < 2) {
+    // A realization without a jam during any pass (1 of 6 seeds): nothing to condition on.
+    EXPECT_TRUE(r.M_state.empty());
+    return;
+  }
+  ASSERT_EQ(r.M_state.size(), r.M_kernel.size());
+  EXPECT_DOUBLE_EQ(r.M_state[r.start_cycle], r.M_dem[r.start_cycle]);
+  const MapError es = map_error(r.M_state, r.M_dem, r.M_state_dem_err, first);
+  std::printf("random: state-conditioned map rms z %.2f, max z %.2f (replaced columns %zu)\n", es.rms_z, es.max_z,
+              r.state_replaced_columns);
+  expect_within_error(es);
+  EXPECT_FALSE(within_error(map_error(frozen_prediction(r), r.M_dem, r.M_state_dem_err, first)));
+}
+
+// Jams enter the pass states from the events, exactly: orifice k's bit when
+// a jam spell of k overlaps the pass (or its last window tau).
+TEST(PassStates, JamSpellsFromTheEventsSetTheirOrificesBits) {
+  jamix::mapping::PassFile f;
+  auto pass = [&](double t0, double t1, std::uint32_t valves) {
+    jamix::mapping::PassRecord p;
+    p.t_entry = t0, p.t_exit = t1, p.state = valves;
+    f.passes.push_back(p);
+    f.first.push_back(false);
+  };
+  pass(0.0, 9.0, 0);    // before the jam of orifice 2
+  pass(5.0, 12.0, 0);   // overlaps it
+  pass(21.0, 30.0, 1);  // after its unjam, valve 1 was closed: that bit stays
+  pass(25.0, 45.0, 0);  // overlaps orifice 3's jam, which never ends
+  pass(10.0, 50.0, 0);  // both jams
+  std::vector<jamix::arches::Event> events;
+  auto event = [&](double t, jamix::arches::EventKind kind, int orifice) { events.push_back({t, kind, orifice, {}}); };
+  event(40.0, jamix::arches::EventKind::Jam, 3);    // written out of time order: the detector dates jams back
+  event(10.0, jamix::arches::EventKind::Jam, 2);
+  event(20.0, jamix::arches::EventKind::Unjam, 2);
+  jamix::mapping::PassFile whole = f;
+  pass_states_with_jams(whole, events);
+  const std::vector<std::uint32_t> expected = {0u, 2u, 1u, 4u, 6u};
+  for (std::size_t k = 0; k < expected.size(); ++k) EXPECT_EQ(whole.passes[k].state, expected[k]) << "pass " << k;
+  // Only the last 8 tau of each pass: the fifth (42..50) no longer sees orifice 2's jam.
+  jamix::mapping::PassFile last = f;
+  pass_states_with_jams(last, events, 8.0);
+  EXPECT_EQ(last.passes[4].state, 4u);
+  EXPECT_EQ(last.passes[1].state, 2u);  // 4..12 still overlaps 10..20
+  // Must fail: without the events no pass sees a jam.
+  jamix::mapping::PassFile none = f;
+  pass_states_with_jams(none, {});
+  EXPECT_NE(none.passes[1].state, whole.passes[1].state);
+}
 
 TEST(MapCompare, BadInputNamesTheProblem) {
   MapComparisonDef def;

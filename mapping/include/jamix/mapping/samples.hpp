@@ -22,7 +22,9 @@ struct PassRecord {
   double x_exit = 0.0;      ///< [d] x where it left through an orifice
   double t_entry = 0.0;     ///< [tau] time of entry
   double t_exit = 0.0;      ///< [tau] time of exit
-  std::uint32_t state = 0;  ///< bit k-1 set when orifice k was jammed or closed at some time during the pass
+  /// Bit k-1 set when orifice k was closed by a valve at some time during the pass (passes.csv
+  /// as a run writes it), or jammed (once study::pass_states_with_jams has added the run's jams).
+  std::uint32_t state = 0;
 
   /// Throws InputError naming the field when a value is not finite or t_exit < t_entry.
   void validate() const;

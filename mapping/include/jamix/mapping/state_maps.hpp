@@ -45,6 +45,19 @@ StateConditionedMaps learn_state_maps(std::span<const MapSample> samples, const 
 /// One kernel per distinct state (same order as state_statistics(samples).states).
 std::vector<TransferKernel> learn_state_kernels(std::span<const MapSample> samples, const KernelOptions& options);
 
+/// One kernel per distinct state, as learn_state_kernels, except that a
+/// column with fewer than `min_column_samples` samples of its state is the
+/// `pooled` kernel's column (with its errors and sample count): where a state
+/// was seen too rarely to learn its move, grains move as in all states
+/// together rather than not at all (an empty column is the identity).
+/// `pooled` must have options' cells and width. `replaced_columns`, when
+/// given, receives how many columns were taken from it, over all states.
+std::vector<TransferKernel> learn_state_kernels_with_fallback(std::span<const MapSample> samples,
+                                                              const KernelOptions& options,
+                                                              const TransferKernel& pooled,
+                                                              std::size_t min_column_samples,
+                                                              std::size_t* replaced_columns = nullptr);
+
 /// A Markov chain of state indices: starts at `initial`, then index b follows
 /// a with probability transitions(a, b) (rows must sum to 1). Deterministic
 /// given the seed.

@@ -8,6 +8,7 @@
 #include <string>
 #include <vector>
 
+#include "jamix/arches/events.hpp"
 #include "jamix/mapping/iteration.hpp"
 #include "jamix/mapping/kernel.hpp"
 #include "jamix/mapping/lyapunov.hpp"
@@ -26,15 +27,23 @@ struct MapComparisonDef {
   int start_cycle = 0;           ///< [-] predict from the DEM's state after this pass; 0 = max(1, learn_passes) (jamix map learn: its first predicted cycle is then one it learned from)
   int bootstrap = 0;             ///< [-] B > 0: resamples of the grains for M_kernel_dem_err (jamix map learn --bootstrap)
   bool kernel_only = false;      ///< only the kernel and its prediction (no smooth map, spectrum, refinement, exponents): the fidelity ladder's map level
+  /// [tau] A pass's orifice state (the condition of the state-conditioned
+  /// maps): the orifices closed by a valve or jammed at some time during its
+  /// last state_window tau; 0 = during the whole pass.
+  double state_window = 0.0;
+  /// [-] In a state's kernel, a column with fewer samples of that state
+  /// takes the pooled kernel's column (mapping::learn_state_kernels_with_fallback).
+  std::size_t min_state_column_samples = 10;
 
   /// Throws InputError naming the field: cells in [4, 2000], cycles in [1, 100000], learn_passes >= 0, tracers >= 100,
-  /// bootstrap 0 or in [2, 10000].
+  /// bootstrap 0 or in [2, 10000], state_window >= 0 and finite, min_state_column_samples >= 1.
   void validate() const;
 };
 
 struct MapComparison {
   std::size_t samples = 0;   ///< [-] passes the map was learned from
   std::string learned_from;  ///< which passes, in words
+  std::vector<mapping::MapSample> learned_samples;  ///< the samples (x, x_next, state with the jams): `jamix lyapunov --samples` reads them
   double width = 0.0;        ///< [d] silo width L
   mapping::TransferKernel kernel;
   mapping::TransferSpectrum spectrum;
@@ -62,6 +71,19 @@ struct MapComparison {
   /// DEM's; NaN where fewer than 2 resamples reach cycle n. Empty without.
   std::vector<double> M_kernel_dem_err;
   std::vector<double> M_smooth;  ///< [-] with the smooth map F plus its Gaussian spread (empty when it could not be fitted)
+  /// [-] Conditioned on the orifice states: one kernel per state (a bitmask,
+  /// bit k-1 for orifice k closed or jammed during the pass; see
+  /// pass_states_with_jams), and each tracer's n-th cycle moved by the kernel
+  /// of the state its grain's own n-th pass had in the DEM: the switching
+  /// sequence the DEM produced, grain by grain (a grain that made fewer
+  /// passes moves with the pooled kernel). Empty when the samples have one
+  /// state only (then it is M_kernel).
+  std::vector<double> M_state;
+  std::vector<double> M_state_dem_err;  ///< [-] as M_kernel_dem_err, for M_state (each resample learns its state kernels)
+  std::vector<std::uint32_t> states;      ///< the distinct states of the learned samples, ascending
+  std::vector<std::size_t> state_samples;  ///< [-] samples per state
+  std::size_t state_replaced_columns = 0;  ///< [-] state-kernel columns taken from the pooled kernel (all states)
+  bool jams_in_states = false;             ///< the run's events.jsonl was read, so states hold jams as well as valves
   std::vector<std::string> warnings;
 
   double dem_wall_s = 0.0;        ///< [s] the run's discharge wall time
@@ -69,6 +91,16 @@ struct MapComparison {
   double map_learn_s = 0.0;       ///< [s] learning kernel, smooth map, spectrum and exponents
   double map_iterate_s = 0.0;     ///< [s] iterating both map forms for `cycles`
 };
+
+/// Adds the jams to each pass's state. passes.csv's state holds only the
+/// valves (the recorder writes a pass when its grain leaves, before the jam
+/// detector, which needs jamming.jam_time of quiet, has decided about the
+/// time just before); the jams come from the run's events: an orifice is
+/// jammed from a jam event's t (the last exit before it) to its unjam event's
+/// t, or to the end. Bit k-1 of a pass's state is set when orifice k was
+/// jammed at some time during [t_exit - window, t_exit] (window = 0: the
+/// whole pass, [t_entry, t_exit]). Events out of time order are sorted.
+void pass_states_with_jams(mapping::PassFile& passes, std::vector<arches::Event> events, double window = 0.0);
 
 /// M after each grain's n-th pass, n = 0..max_cycles, from a finished
 /// multipass run's pass records alone (the DEM side of compare_map_with_dem,

@@ -4,6 +4,8 @@
 // which prints it and exits with status 2.
 #include <iosfwd>
 #include <string>
+
+#include "jamix/study/analysis/map_compare.hpp"
 #include <vector>
 
 namespace jamix::study {
@@ -44,11 +46,12 @@ int arches_command(const std::string& dump, const std::string& scene, std::ostre
 /// `first_run` (a run folder, may be empty) gives the end time of its flowing-count curve.
 int jamstats_plots(const std::string& dir, const std::string& first_run, std::ostream& log);
 /// `jamix map learn RUN_DIR`: kernel, spectrum, Lyapunov estimate and M per
-/// cycle (map against DEM) from a multipass run's passes.csv; writes RUN_DIR/map/.
-/// learn_passes = K > 0 learns only from each grain's passes 2..K+1 (to predict the later ones).
-/// bootstrap = B > 0 adds M_kernel_dem_err, the standard error of M_kernel - M_dem from B
-/// resamples of the grains (MapComparisonDef::bootstrap), and the errors against it; 0 = off.
-int map_learn_command(const std::string& run_dir, int cells, int cycles, int learn_passes, int bootstrap,
-                      std::ostream& out);
+/// cycle (map against DEM, pooled and conditioned on the orifice states) from
+/// a multipass run's passes.csv and events.jsonl; writes RUN_DIR/map/ (map.json,
+/// M_per_cycle.png, samples.csv: x,x_next,state for `jamix lyapunov`).
+/// def.learn_passes = K > 0 learns only from each grain's passes 2..K+1 (to predict the later ones).
+/// def.bootstrap = B > 0 adds M_kernel_dem_err (and M_state_dem_err), the standard error of
+/// M_kernel - M_dem from B resamples of the grains, and the errors against it; 0 = off.
+int map_learn_command(const MapComparisonDef& def, std::ostream& out);
 
 }  // namespace jamix::study

@@ -66,6 +66,48 @@ void pass_states_with_jams(mapping::PassFile& passes, std::vector<arches::Event>
   }
 }
 
+PassMechanisms pass_mechanisms(const mapping::PassFile& passes, const std::vector<double>& band_edges) {
+  if (band_edges.size() < 3) throw InputError("pass mechanisms: need the edges of at least two colour bands");
+  const int bands = static_cast<int>(band_edges.size()) - 1;
+  auto band = [&](double x) {
+    const auto k = std::upper_bound(band_edges.begin(), band_edges.end(), x) - band_edges.begin() - 1;
+    return std::clamp(static_cast<int>(k), 0, bands - 1);
+  };
+  PassMechanisms m;
+  double ii = 0, ss = 0, bb = 0, tt = 0, ti = 0, ts = 0, tb = 0;
+  std::size_t ci = 0, cs = 0, cb = 0, ct = 0;
+  for (const auto& ks : mapping::passes_by_grain(passes.passes))
+    for (std::size_t o = 1; o < ks.size(); ++o) {
+      const mapping::PassRecord& p = passes.passes[ks[o]];
+      if (passes.first[ks[o]]) continue;
+      ++m.passes;
+      if (!std::isfinite(p.x_buried)) continue;
+      ++m.buried;
+      const double x_prev = passes.passes[ks[o - 1]].x_exit;
+      const double di = p.x_entry - x_prev, ds = p.x_buried - p.x_entry, db = p.x_exit - p.x_buried;
+      const double dt = di + ds + db;
+      ii += di * di, ss += ds * ds, bb += db * db, tt += dt * dt, ti += dt * di, ts += dt * ds, tb += dt * db;
+      ci += band(p.x_entry) != band(x_prev);
+      cs += band(p.x_buried) != band(p.x_entry);
+      cb += band(p.x_exit) != band(p.x_buried);
+      ct += band(p.x_exit) != band(x_prev);
+    }
+  if (m.buried == 0) return m;
+  const double n = static_cast<double>(m.buried);
+  m.rms_insert = std::sqrt(ii / n), m.rms_surface = std::sqrt(ss / n), m.rms_below = std::sqrt(bb / n);
+  m.rms_total = std::sqrt(tt / n);
+  if (tt > 0) m.share_insert = ti / tt, m.share_surface = ts / tt, m.share_below = tb / tt;
+  auto fraction = [&](std::size_t c, double& f, double& err) {
+    f = static_cast<double>(c) / n;
+    err = std::sqrt(f * (1.0 - f) / n);
+  };
+  fraction(ci, m.band_change_insert, m.band_change_insert_err);
+  fraction(cs, m.band_change_surface, m.band_change_surface_err);
+  fraction(cb, m.band_change_below, m.band_change_below_err);
+  fraction(ct, m.band_change_total, m.band_change_total_err);
+  return m;
+}
+
 namespace {
 
 double seconds_since(std::chrono::steady_clock::time_point t0) {
@@ -460,6 +502,7 @@ MapComparison compare_map_with_dem(const MapComparisonDef& def) {
     r.M_smooth = predict_from_dem(*smooth, passes, grains_list, setup, r.start_cycle, def.cycles, def.tracers, def.seed);
   r.map_iterate_s = seconds_since(t_iter);
   r.jams_in_states = run.jams_in_states;
+  r.mechanisms = pass_mechanisms(passes, setup.band_edges);
   const StateSteppers st = state_steppers(samples, r.kernel, def);
   r.states = st.states;
   r.state_samples = st.samples;

@@ -90,6 +90,23 @@ int map_learn_command(const MapComparisonDef& def, std::ostream& out) {
         {"notes", "state: bit k-1 set when orifice k was closed by a valve or jammed (events.jsonl) during the pass "
                   "(or its last `window` tau); M_state moves each grain's n-th cycle with its own DEM pass's state "
                   "kernel; replaced_columns: state-kernel columns with too few samples, taken from the pooled kernel"}}},
+      {"mechanisms",
+       {{"passes", r.mechanisms.passes},
+        {"buried", r.mechanisms.buried},
+        {"rms", {{"insert", r.mechanisms.rms_insert}, {"surface", r.mechanisms.rms_surface},
+                 {"below", r.mechanisms.rms_below}, {"total", r.mechanisms.rms_total}}},
+        {"share", {{"insert", r.mechanisms.share_insert}, {"surface", r.mechanisms.share_surface},
+                   {"below", r.mechanisms.share_below}}},
+        {"band_change", {{"insert", r.mechanisms.band_change_insert}, {"surface", r.mechanisms.band_change_surface},
+                         {"below", r.mechanisms.band_change_below}, {"total", r.mechanisms.band_change_total}}},
+        {"band_change_err",
+         {{"insert", r.mechanisms.band_change_insert_err}, {"surface", r.mechanisms.band_change_surface_err},
+          {"below", r.mechanisms.band_change_below_err}, {"total", r.mechanisms.band_change_total_err}}},
+        {"notes", "a cycle's shift (previous exit to this exit) = insert (exit x to the settling spot) + surface "
+                  "(to x_buried, where the grain went 3 d under the free surface: avalanching) + below (to the exit: "
+                  "the flow, whose band changes are the cross flow at the orifices); rms [d], share = "
+                  "<total*part>/<total^2>, band_change = fraction of buried passes whose colour band changed in that "
+                  "part"}}},
       {"M_state", numbers_or_null(r.M_state)},
       {"error_state",
        {{"max_abs", est_state.max_abs}, {"max_z", number_or_null(est_state.max_z)}, {"cycles", est_state.cycles}}},

@@ -455,7 +455,7 @@ void KinematicRun::start_fresh() {
   recorder_->efflux.create(path("efflux.csv"), "t,id,orifice,color,x_exit\n");
   recorder_->events.create(path("events.jsonl"), "");
   if (scene_.run.feed == dem::FeedMode::Multipass && scene_.observe.passes) {
-    recorder_->passes.create(path("passes.csv"), "id,color,t_entry,t_exit,x_entry,x_exit,state,first\n");
+    recorder_->passes.create(path("passes.csv"), Recorder::kPassesHeader);  // no surface: x_buried, t_buried NaN
     for (const Point& p : points_) recorder_->entries[p.id] = {p.x, 0.0, true};
   }
   valve_open_.assign(g_.orifices, true);

@@ -101,7 +101,10 @@ class Runner {
   double vz_integral_ = 0.0;  // integral of <-v_z> dt
   double last_sample_t_ = 0.0;
   long samples_ = 0;
-  long next_mixing_k_ = 0, next_snapshot_k_ = 1, next_picture_k_ = 1, next_jam_check_k_ = 1;
+  long next_mixing_k_ = 0, next_snapshot_k_ = 1, next_picture_k_ = 1, next_jam_check_k_ = 1, next_surface_k_ = 1;
+  // [tau] Between looks at the free surface (surface.csv, the burial of re-inserted grains in passes.csv):
+  // a grain sinks through the 3 d surface layer in tens of tau at the paper's flow rates.
+  static constexpr double kSurfaceEvery = 0.5;
   std::string ended_because_;  // set when the run ends before its planned end (all orifices jammed)
   long jam_checks_ = 0, arch_detections_ = 0;
   double jam_check_s_ = 0.0;  // [s] wall time spent in check_jams: the detection's overhead
@@ -259,7 +262,8 @@ void Runner::begin_discharge() {
   recorder_->efflux.create(path("efflux.csv"), "t,id,orifice,color,x_exit\n");
   recorder_->events.create(path("events.jsonl"), "");
   if (records_passes()) {
-    recorder_->passes.create(path("passes.csv"), "id,color,t_entry,t_exit,x_entry,x_exit,state,first\n");
+    recorder_->passes.create(path("passes.csv"), Recorder::kPassesHeader);
+    recorder_->surface.create(path("surface.csv"), "t,height_mean,height_min,height_max,slope_rms\n");
     const auto& s = world.state();
     for (std::size_t i = 0; i < s.size(); ++i)
       if (!world.info().wall[i]) recorder_->entries[world.info().id[i]] = {s.position[i][0], 0.0, true};
@@ -345,6 +349,10 @@ void Runner::sample() {
     ++next_jam_check_k_;
   }
   if (mixer_ && t + 1e-9 >= next_mixing_k_ * scene_.mixing.every) write_mixing_row();
+  if (records_passes() && t + 1e-9 >= next_surface_k_ * kSurfaceEvery) {
+    recorder_->observe_surface(world, t, scene_.silo.geometry.width());
+    ++next_surface_k_;
+  }
   if (scene_.output.snapshot_every > 0.0 && t + 1e-9 >= next_snapshot_k_ * scene_.output.snapshot_every) {
     write_snapshot(fmt::format("t{:08.2f}", t));
     ++next_snapshot_k_;
@@ -545,6 +553,7 @@ void Runner::checkpoint() {
                       {"next_snapshot_k", next_snapshot_k_},
                       {"next_picture_k", next_picture_k_},
                       {"next_jam_check_k", next_jam_check_k_},
+                      {"next_surface_k", next_surface_k_},
                       {"jam_checks", jam_checks_},
                       {"arch_detections", arch_detections_},
                       {"jam_check_s", jam_check_s_},
@@ -598,6 +607,8 @@ void Runner::restore_from(const dem::Checkpoint& c, const nlohmann::json& meta, 
   next_snapshot_k_ = r.at("next_snapshot_k");
   next_picture_k_ = r.at("next_picture_k");
   next_jam_check_k_ = r.at("next_jam_check_k");
+  // Checkpoints from before the surface record: it starts at the next multiple.
+  next_surface_k_ = r.value("next_surface_k", static_cast<long>(std::ceil(last_sample_t_ / kSurfaceEvery)));
   jam_checks_ = r.at("jam_checks");
   arch_detections_ = r.at("arch_detections");
   jam_check_s_ = r.value("jam_check_s", 0.0);

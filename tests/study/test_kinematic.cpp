@@ -246,7 +246,7 @@ TEST(KinematicRun, MultipassPassesChain) {
   std::ifstream in(dir / "passes.csv");
   std::string line;
   std::getline(in, line);
-  ASSERT_EQ(line, "id,color,t_entry,t_exit,x_entry,x_exit,state,first");
+  ASSERT_EQ(line, "id,color,t_entry,t_exit,x_entry,x_exit,state,first,x_buried,t_buried");  // no surface: NaN burials
   std::map<long, double> last_exit;
   int chained = 0, rows = 0;
   while (std::getline(in, line)) {

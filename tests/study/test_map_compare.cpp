@@ -112,6 +112,10 @@ TEST_F(MapAgainstDem, MapLearnedFromAllPassesPredictsTheDemWithinItsError) {
   // The transfer operator of a mixing map: lambda_2 inside the unit circle.
   EXPECT_TRUE(r.spectrum.leading_is_one);
   EXPECT_LT(r.spectrum.lambda2_modulus, 1.0);
+  // The mechanism split: an 8 d column buries a re-inserted grain 3 d deep before it can leave
+  // again (seed 3: every one of 2547 passes), and the three parts make up each shift.
+  EXPECT_GE(r.mechanisms.buried, 9 * r.mechanisms.passes / 10);
+  EXPECT_NEAR(r.mechanisms.share_insert + r.mechanisms.share_surface + r.mechanisms.share_below, 1.0, 1e-9);
   // Costs are measured (how they compare is a benchmark's figure, never a test's:
   // `jamix fidelity` reports it, docs/fidelity.md).
   EXPECT_GT(r.dem_wall_s, 0.0);
@@ -293,6 +297,47 @@ TEST(PassStates, JamSpellsFromTheEventsSetTheirOrificesBits) {
   jamix::mapping::PassFile none = f;
   pass_states_with_jams(none, {});
   EXPECT_NE(none.passes[1].state, whole.passes[1].state);
+}
+
+// The mechanism split, exactly, on hand-made passes over three bands of
+// [0, 30] (edges 0, 10, 20, 30): grain 1 enters at 4 after leaving at 4.5,
+// is buried at 12 (the surface took it into band 1) and leaves at 21 (cross
+// flow into band 2); grain 2 stays in band 0; grain 3 is never buried.
+TEST(PassMechanisms, ShiftsAndBandChangesPerPart) {
+  jamix::mapping::PassFile f;
+  auto pass = [&](long long id, double x_entry, double x_exit, double x_buried, bool first) {
+    jamix::mapping::PassRecord p;
+    p.id = id, p.x_entry = x_entry, p.x_exit = x_exit, p.x_buried = x_buried;
+    p.t_entry = static_cast<double>(f.passes.size()), p.t_exit = p.t_entry + 1.0;
+    f.passes.push_back(p);
+    f.first.push_back(first);
+  };
+  const double nan = std::nan("");
+  pass(1, 4.0, 4.5, nan, true);
+  pass(1, 4.0, 21.0, 12.0, false);
+  pass(2, 5.0, 5.0, nan, true);
+  pass(2, 5.5, 6.0, 5.5, false);
+  pass(3, 15.0, 15.0, nan, true);
+  pass(3, 15.0, 16.0, nan, false);
+  const PassMechanisms m = pass_mechanisms(f, {0.0, 10.0, 20.0, 30.0});
+  EXPECT_EQ(m.passes, 3u);
+  EXPECT_EQ(m.buried, 2u);
+  // Shifts: grain 1 insert -0.5, surface 8, below 9 (total 16.5); grain 2 insert 0.5, surface 0, below 0.5 (total 1).
+  EXPECT_NEAR(m.rms_insert, std::sqrt((0.25 + 0.25) / 2), 1e-12);
+  EXPECT_NEAR(m.rms_surface, std::sqrt(64.0 / 2), 1e-12);
+  EXPECT_NEAR(m.rms_below, std::sqrt((81.0 + 0.25) / 2), 1e-12);
+  EXPECT_NEAR(m.rms_total, std::sqrt((16.5 * 16.5 + 1.0) / 2), 1e-12);
+  const double tt = 16.5 * 16.5 + 1.0;
+  EXPECT_NEAR(m.share_surface, 16.5 * 8.0 / tt, 1e-12);
+  EXPECT_NEAR(m.share_below, (16.5 * 9.0 + 0.5) / tt, 1e-12);
+  EXPECT_NEAR(m.share_insert + m.share_surface + m.share_below, 1.0, 1e-12);
+  EXPECT_DOUBLE_EQ(m.band_change_surface, 0.5);  // grain 1 only
+  EXPECT_DOUBLE_EQ(m.band_change_below, 0.5);    // grain 1's cross flow
+  EXPECT_DOUBLE_EQ(m.band_change_insert, 0.0);
+  EXPECT_DOUBLE_EQ(m.band_change_total, 0.5);
+  EXPECT_NEAR(m.band_change_below_err, std::sqrt(0.25 / 2), 1e-12);
+  // Must fail: one band cannot be changed.
+  EXPECT_THROW(pass_mechanisms(f, {0.0, 30.0}), jamix::InputError);
 }
 
 TEST(MapCompare, BadInputNamesTheProblem) {

@@ -2,6 +2,8 @@
 // stopped (or killed with SIGKILL) and resumed reproduces the uninterrupted
 // run byte for byte, and bad input ends with a clear message and status 2.
 #include <gtest/gtest.h>
+
+#include <cmath>
 #include <signal.h>
 #include <sys/wait.h>
 #include <unistd.h>
@@ -460,14 +462,27 @@ TEST(Run, MultipassWritesOnePassPerExit) {
   std::ifstream passes(d / "passes.csv");
   std::string line;
   std::getline(passes, line);
-  EXPECT_EQ(line, "id,color,t_entry,t_exit,x_entry,x_exit,state,first");
-  int rows = 0, closed_during = 0;
+  EXPECT_EQ(line, "id,color,t_entry,t_exit,x_entry,x_exit,state,first,x_buried,t_buried");
+  int rows = 0, closed_during = 0, buried = 0;
   while (std::getline(passes, line)) {
     long long id;
     int color, state, first;
-    double t0, t1, x0, x1;
-    ASSERT_EQ(std::sscanf(line.c_str(), "%lld,%d,%lf,%lf,%lf,%lf,%d,%d", &id, &color, &t0, &t1, &x0, &x1, &state, &first), 8);
+    double t0, t1, x0, x1, xb, tb;
+    ASSERT_EQ(std::sscanf(line.c_str(), "%lld,%d,%lf,%lf,%lf,%lf,%d,%d,%lf,%lf", &id, &color, &t0, &t1, &x0, &x1,
+                          &state, &first, &xb, &tb),
+              10);
     EXPECT_LE(t0, t1);
+    // A burial is recorded only for a pass from the surface, inside it, in the silo.
+    if (!std::isnan(xb)) {
+      EXPECT_EQ(first, 0) << line;
+      EXPECT_GE(tb, t0) << line;
+      EXPECT_LE(tb, t1) << line;
+      EXPECT_GE(xb, 0.0) << line;
+      EXPECT_LE(xb, 26.0) << line;  // L = 2 edge + 2 spacing = 26 d
+      ++buried;
+    } else {
+      EXPECT_TRUE(std::isnan(tb)) << line;
+    }
     // Orifice 2 was closed from t = 3 to 6: bit 1 is set exactly for passes overlapping it.
     EXPECT_EQ((state & 2) != 0, t0 < 6.0 && t1 > 3.0) << line;
     closed_during += (state & 2) != 0;
@@ -478,7 +493,39 @@ TEST(Run, MultipassWritesOnePassPerExit) {
   for (const auto& e : summary["exits"]) exits += e.get<int>();
   EXPECT_EQ(rows, exits);
   EXPECT_GT(closed_during, 0);
+  (void)buried;  // in 8 tau hardly any re-inserted grain has gone 3 d under yet: MapAgainstDem counts them
   fs::remove_all(d);
+}
+
+// The surface record and the burials resume like every other output: a
+// multipass run stopped part way and resumed repeats passes.csv and
+// surface.csv byte for byte. Every grain is put back, so the free surface
+// stays near the fill height (8 d) throughout: the grains in flight below
+// the floor at any moment are a few of ~200.
+TEST(Run, MultipassSurfaceAndBurialsResume) {
+  const fs::path a = scratch("multipass_whole"), b = scratch("multipass_stopped");
+  ASSERT_EQ(run_in_process(tiny_scene(12.0, 1e9, "multipass"), a), 0);
+  EXPECT_EQ(run_in_process(tiny_scene(12.0, 1e9, "multipass"), b, false, 250), 4);  // stopped at 5 tau
+  EXPECT_EQ(run_in_process(tiny_scene(12.0, 1e9, "multipass"), b, true), 0);
+  for (const char* f : {"passes.csv", "surface.csv", "efflux.csv"})
+    EXPECT_TRUE(slurp(a / f) == slurp(b / f)) << f << " differs after the resume";
+  std::ifstream surface(a / "surface.csv");
+  std::string line;
+  std::getline(surface, line);
+  EXPECT_EQ(line, "t,height_mean,height_min,height_max,slope_rms");
+  int rows = 0;
+  while (std::getline(surface, line)) {
+    double t, mean, lo, hi, slope;
+    ASSERT_EQ(std::sscanf(line.c_str(), "%lf,%lf,%lf,%lf,%lf", &t, &mean, &lo, &hi, &slope), 5) << line;
+    EXPECT_LE(lo, mean);
+    EXPECT_LE(mean, hi);
+    EXPECT_NEAR(mean, 8.0, 2.0) << "t = " << t;  // the fill's 8 d; a flat 8 d column tops out at 8 + r
+    EXPECT_GE(slope, 0.0);
+    ++rows;
+  }
+  EXPECT_EQ(rows, 24);  // every 0.5 tau for 12 tau
+  fs::remove_all(a);
+  fs::remove_all(b);
 }
 
 }  // namespace

@@ -7,6 +7,7 @@
 // entry x of the next: the passes of one grain, in time order, are an orbit of
 // the per-cycle map x -> x' on [0, L].
 #include <cstdint>
+#include <limits>
 #include <iosfwd>
 #include <span>
 #include <string>
@@ -25,6 +26,11 @@ struct PassRecord {
   /// Bit k-1 set when orifice k was closed by a valve at some time during the pass (passes.csv
   /// as a run writes it), or jammed (once study::pass_states_with_jams has added the run's jams).
   std::uint32_t state = 0;
+  /// [d], [tau] Where and when the grain went under the surface layer
+  /// (passes.csv's x_buried, t_buried: study's Recorder::observe_surface);
+  /// NaN when it left first, or the file has no such columns.
+  double x_buried = std::numeric_limits<double>::quiet_NaN();
+  double t_buried = std::numeric_limits<double>::quiet_NaN();
 
   /// Throws InputError naming the field when a value is not finite or t_exit < t_entry.
   void validate() const;

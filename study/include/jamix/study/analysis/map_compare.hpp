@@ -40,6 +40,34 @@ struct MapComparisonDef {
   void validate() const;
 };
 
+/// The two mechanisms of multipass mixing the paper names, separated pass by
+/// pass: surface avalanching (the grain's lateral move from where it was put
+/// back to where it went under the surface layer, x_buried) against the flow
+/// below it, whose cross flow takes a grain out through another orifice than
+/// the one below where it was buried. Each shift of a grain's cycle, from its
+/// previous exit to this exit, is the sum of three: insertion (exit x to the
+/// settling spot, within silo.settle_search), surface (x_entry to x_buried)
+/// and below (x_buried to x_exit). Over passes with a recorded burial.
+struct PassMechanisms {
+  std::size_t passes = 0;  ///< [-] passes from the surface whose previous exit is on record
+  std::size_t buried = 0;  ///< [-] of them with a burial (the rest left before going under)
+  /// [d] Root mean square of each part of the shift, and of the whole.
+  double rms_insert = 0.0, rms_surface = 0.0, rms_below = 0.0, rms_total = 0.0;
+  /// [-] <total * part> / <total^2>: each part's share of the mean squared
+  /// shift; the three sum to 1 (a part that moves against the others has a
+  /// negative share).
+  double share_insert = 0.0, share_surface = 0.0, share_below = 0.0;
+  /// [-] Fractions of the buried passes whose colour band changed in each
+  /// part (band_change_below is the cross flow at the orifices), and over
+  /// the whole cycle; *_err their binomial standard errors (passes as
+  /// independent: a grain's consecutive passes are not quite).
+  double band_change_insert = 0.0, band_change_surface = 0.0, band_change_below = 0.0, band_change_total = 0.0;
+  double band_change_insert_err = 0.0, band_change_surface_err = 0.0, band_change_below_err = 0.0,
+         band_change_total_err = 0.0;
+};
+/// band_edges: n_o + 1 increasing edges (mapping::bands_between_orifices).
+PassMechanisms pass_mechanisms(const mapping::PassFile& passes, const std::vector<double>& band_edges);
+
 struct MapComparison {
   std::size_t samples = 0;   ///< [-] passes the map was learned from
   std::string learned_from;  ///< which passes, in words
@@ -84,6 +112,7 @@ struct MapComparison {
   std::vector<std::size_t> state_samples;  ///< [-] samples per state
   std::size_t state_replaced_columns = 0;  ///< [-] state-kernel columns taken from the pooled kernel (all states)
   bool jams_in_states = false;             ///< the run's events.jsonl was read, so states hold jams as well as valves
+  PassMechanisms mechanisms;               ///< surface avalanching against the flow below (not with kernel_only)
   std::vector<std::string> warnings;
 
   double dem_wall_s = 0.0;        ///< [s] the run's discharge wall time

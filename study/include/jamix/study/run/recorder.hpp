@@ -6,9 +6,13 @@
 
 #include <fmt/format.h>
 
+#include <algorithm>
+#include <cmath>
 #include <cstdint>
 #include <cstdio>
+#include <filesystem>
 #include <fstream>
+#include <limits>
 #include <map>
 #include <sstream>
 #include <string>
@@ -29,6 +33,22 @@ namespace jamix::study {
 /// it knows when an orifice is closed rather than jammed).
 class Recorder : public dem::SiloObserver {
  public:
+  /// passes.csv's columns. x_buried, t_buried: where and when the grain was
+  /// first found more than kSurfaceLayer below the free surface above it
+  /// (observe_surface), NaN when it never was (it left first, or the model
+  /// has no surface): what it moved on the surface before that is the
+  /// surface avalanching of its pass, what it moved after, the flow below.
+  static constexpr const char* kPassesHeader =
+      "id,color,t_entry,t_exit,x_entry,x_exit,state,first,x_buried,t_buried\n";
+  /// [d] Depth below the free surface at which a re-inserted grain counts as
+  /// buried, out of the surface's avalanches: a few grain layers. Avalanches
+  /// on a pile's slope move the top layers (a surface flow a few grains deep
+  /// on piles a few d high), and one re-inserted grain lands on top of the
+  /// last at each exit, so the grain is buried as the surface grows over it.
+  static constexpr double kSurfaceLayer = 3.0;
+  /// [d] Width of the x-bins of the surface profile (surface.csv, burial).
+  static constexpr double kSurfaceBin = 2.0;
+
   Recorder(int orifices, bool multipass, const arches::JamDetectorDef& jam)
       : exit_times(orifices), open_since(orifices, -1.0), monitor(orifices, jam, 0.0), multipass_(multipass) {}
 
@@ -56,12 +76,53 @@ class Recorder : public dem::SiloObserver {
     if (!multipass_) return;
     auto it = entries.find(e.id);
     if (it == entries.end()) return;
-    passes.write(fmt::format("{},{},{:.10g},{:.10g},{:.10g},{:.10g},{},{}\n", e.id, e.color, it->second.t, e.t,
-                             it->second.x, e.x_exit, state_during(it->second.t, e.t), it->second.first ? 1 : 0));
+    const Entry& en = it->second;
+    passes.write(fmt::format("{},{},{:.10g},{:.10g},{:.10g},{:.10g},{},{},{:.10g},{:.10g}\n", e.id, e.color, en.t, e.t,
+                             en.x, e.x_exit, state_during(en.t, e.t), en.first ? 1 : 0, en.x_buried, en.t_buried));
     entries.erase(it);
   }
   void on_insert(const dem::InsertEvent& e) override {
     if (multipass_) entries[e.id] = {e.position[0], e.t, false};
+  }
+
+  /// The free surface now: the top of the grains (z + r) in x-bins of
+  /// kSurfaceBin over [0, width]; a re-inserted grain not yet buried that
+  /// lies more than kSurfaceLayer below its bin's top is buried here, now.
+  /// Writes a row of surface.csv (when open): t, the mean, lowest and
+  /// highest bin top, and the rms slope between neighbouring bins.
+  void observe_surface(const dem::World& world, double t, double width) {
+    const auto& s = world.state();
+    const auto& info = world.info();
+    const int bins = std::max(1, static_cast<int>(std::floor(width / kSurfaceBin)));
+    std::vector<double> top(bins, -INFINITY);
+    auto bin_of = [&](double x) { return std::clamp(static_cast<int>(std::floor(x / width * bins)), 0, bins - 1); };
+    // Grains in free fall (silo.reinsert = "fall" drops them from the top) are not the surface.
+    for (std::size_t i = 0; i < s.size(); ++i)
+      if (!info.wall[i] && s.position[i][2] > 0.0 && s.velocity[i][2] > -1.0)
+        top[bin_of(s.position[i][0])] = std::max(top[bin_of(s.position[i][0])], s.position[i][2] + s.radius[i]);
+    if (multipass_)
+      for (std::size_t i = 0; i < s.size(); ++i) {
+        if (info.wall[i]) continue;
+        const auto it = entries.find(info.id[i]);
+        if (it == entries.end() || it->second.first || !std::isnan(it->second.x_buried)) continue;
+        const double z_top = top[bin_of(s.position[i][0])];
+        if (std::isfinite(z_top) && z_top - s.position[i][2] > kSurfaceLayer)
+          it->second.x_buried = s.position[i][0], it->second.t_buried = t;
+      }
+    if (!surface.is_open()) return;
+    double sum = 0.0, lo = INFINITY, hi = -INFINITY, slope2 = 0.0;
+    int used = 0, pairs = 0;
+    for (int b = 0; b < bins; ++b) {
+      if (!std::isfinite(top[b])) continue;
+      sum += top[b], lo = std::min(lo, top[b]), hi = std::max(hi, top[b]), ++used;
+      if (b + 1 < bins && std::isfinite(top[b + 1])) {
+        const double g = (top[b + 1] - top[b]) / (width / bins);
+        slope2 += g * g, ++pairs;
+      }
+    }
+    if (used == 0) return;
+    surface.write(fmt::format("{:.10g},{:.6g},{:.6g},{:.6g},{:.6g}\n", t, sum / used, lo, hi,
+                              pairs ? std::sqrt(slope2 / pairs) : 0.0));
   }
   void on_valve(const dem::ValveEvent& e) override {
     monitor.on_valve(e.t, e.orifice, e.open);
@@ -88,7 +149,7 @@ class Recorder : public dem::SiloObserver {
   /// monitor, the jam count and how far each file is written (flushed now).
   nlohmann::json save() {
     nlohmann::json e = nlohmann::json::array(), c = nlohmann::json::array();
-    for (const auto& [id, en] : entries) e.push_back({id, en.x, en.t, en.first});
+    for (const auto& [id, en] : entries) e.push_back({id, en.x, en.t, en.first, en.x_buried, en.t_buried});
     for (const auto& cl : closures) c.push_back({cl.orifice, cl.from, cl.to});
     return {{"entries", e},
             {"closures", c},
@@ -98,13 +159,18 @@ class Recorder : public dem::SiloObserver {
             {"files",
              {{"efflux", efflux.flush()},
               {"events", events.flush()},
-              {"passes", passes.is_open() ? passes.flush() : 0}}}};
+              {"passes", passes.is_open() ? passes.flush() : 0},
+             {"surface", surface.is_open() ? surface.flush() : 0}}}};
   }
   /// Back to a saved state: the files reopened and cut to where the
   /// checkpoint left them, the exit times read back from efflux.csv.
   /// `dir` holds the run's files; `j` is what save() returned.
   void restore(const nlohmann::json& j, const std::string& dir) {
-    for (const auto& e : j.at("entries")) entries[e[0].get<std::int64_t>()] = {e[1], e[2], e[3]};
+    for (const auto& e : j.at("entries")) {
+      Entry en{e[1], e[2], e[3]};
+      if (e.size() >= 6 && e[4].is_number()) en.x_buried = e[4], en.t_buried = e[5];  // NaN is saved as null
+      entries[e[0].get<std::int64_t>()] = en;
+    }
     for (const auto& cl : j.at("closures")) closures.push_back({cl[0], cl[1], cl[2]});
     open_since = j.at("open_since").get<std::vector<double>>();
     // Indexed by orifice from here on: a wrong count or orifice would read past the end.
@@ -125,6 +191,8 @@ class Recorder : public dem::SiloObserver {
     efflux.reopen(dir + "/efflux.csv", files.at("efflux"));
     events.reopen(dir + "/events.jsonl", files.at("events"));
     if (multipass_) passes.reopen(dir + "/passes.csv", files.at("passes"));
+    if (files.contains("surface") && std::filesystem::exists(dir + "/surface.csv"))
+      surface.reopen(dir + "/surface.csv", files.at("surface"));
     std::ifstream in(dir + "/efflux.csv");
     std::string line;
     std::getline(in, line);
@@ -139,15 +207,17 @@ class Recorder : public dem::SiloObserver {
   }
 
   struct Entry {
-    double x, t;
-    bool first;
+    double x, t;  ///< [d], [tau] where and when the pass began
+    bool first;   ///< the grain's first pass, from inside the fill
+    double x_buried = std::numeric_limits<double>::quiet_NaN();  ///< [d] observe_surface
+    double t_buried = std::numeric_limits<double>::quiet_NaN();  ///< [tau]
   };
   struct Closure {
     int orifice;
     double from, to;
   };
 
-  RecordFile efflux, events, passes;
+  RecordFile efflux, events, passes, surface;
   std::vector<std::vector<double>> exit_times;
   std::map<std::int64_t, Entry> entries;
   std::vector<Closure> closures;

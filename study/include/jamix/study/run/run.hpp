@@ -6,7 +6,8 @@
 //   efflux.csv     t,id,orifice,color,x_exit: one row per grain that left
 //   events.jsonl   one JSON object per valve (and jam/unjam) event
 //   mixing.csv     t,drop,M and M_z<h> per height (when mixing is observed)
-//   passes.csv     multipass: one row per completed pass
+//   passes.csv     multipass: one row per completed pass (with where the grain went under the surface)
+//   surface.csv    multipass: the free surface's mean, range and rms slope every 0.5 tau
 //   snapshots/     LAMMPS-style text dumps (OVITO, ParaView)
 //   pictures/      PNG front views coloured by band, mixing boxes outlined
 //   checkpoint.jck the state to resume from (--resume)

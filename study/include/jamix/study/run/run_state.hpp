@@ -87,7 +87,7 @@ inline void refuse_to_overwrite(const std::string& out, bool resume, bool overwr
 inline void clear_old_run(const std::string& out) {
   namespace fs = std::filesystem;
   for (const char* f : {"summary.json", "checkpoint.jck", "checkpoint.jck.tmp", "efflux.csv", "events.jsonl",
-                        "mixing.csv", "passes.csv", "snapshots", "pictures"}) {
+                        "mixing.csv", "passes.csv", "surface.csv", "snapshots", "pictures"}) {
     std::error_code ec;
     fs::remove_all(fs::path(out) / f, ec);
     if (ec)

@@ -38,31 +38,44 @@ void MapComparisonDef::validate() const {
     throw InputError("map learn: min_state_column_samples = 0: must be >= 1");
 }
 
-void pass_states_with_jams(mapping::PassFile& passes, std::vector<arches::Event> events, double window) {
+void pass_states_from_events(mapping::PassFile& passes, std::vector<arches::Event> events, double window) {
   arches::sort_events(events);
   struct Spell {
     int orifice;
     double from, to;
   };
   std::vector<Spell> spells;
-  std::map<int, double> jammed_since;  // orifice -> t of its open jam
+  std::map<int, double> jammed_since, closed_since;  // orifice -> t its open spell began
   const double end = std::numeric_limits<double>::infinity();
+  auto close_spell = [&](std::map<int, double>& open, int orifice, double t) {
+    if (const auto it = open.find(orifice); it != open.end()) {
+      spells.push_back({orifice, it->second, t});
+      open.erase(it);
+    }
+  };
   for (const arches::Event& e : events) {
     if (e.orifice > 32) throw InputError(fmt::format("pass states: orifice {} in the events; a state holds 32", e.orifice));
-    const auto open = jammed_since.find(e.orifice);
-    if (e.kind == arches::EventKind::Jam) {
-      if (open == jammed_since.end()) jammed_since[e.orifice] = e.t;
-    } else if (open != jammed_since.end() &&
-               (e.kind == arches::EventKind::Unjam || e.kind == arches::EventKind::ValveClose)) {
-      spells.push_back({e.orifice, open->second, e.t});  // a valve closing ends the jam: closed is in the state already
-      jammed_since.erase(open);
+    switch (e.kind) {
+      case arches::EventKind::Jam: jammed_since.try_emplace(e.orifice, e.t); break;
+      case arches::EventKind::Unjam: close_spell(jammed_since, e.orifice, e.t); break;
+      case arches::EventKind::ValveClose:  // a valve closing ends a jam (the monitor's rule); closed from here on
+        close_spell(jammed_since, e.orifice, e.t);
+        closed_since.try_emplace(e.orifice, e.t);
+        break;
+      case arches::EventKind::ValveOpen: close_spell(closed_since, e.orifice, e.t); break;
     }
   }
-  for (const auto& [orifice, from] : jammed_since) spells.push_back({orifice, from, end});
+  for (auto* open : {&jammed_since, &closed_since})
+    for (const auto& [orifice, from] : *open) spells.push_back({orifice, from, end});
   for (mapping::PassRecord& p : passes.passes) {
     const double t0 = window > 0.0 ? std::max(p.t_entry, p.t_exit - window) : p.t_entry;
+    // passes.csv rounds times to 10 digits, the events keep them whole: a jam dated to this pass's own
+    // exit (the last before it) must not count, so the overlap is judged a rounding step inside.
+    const double eps = 1e-9 * std::max(1.0, std::abs(p.t_exit));
+    std::uint32_t state = window > 0.0 ? 0u : p.state;  // passes.csv's valves cover the whole pass
     for (const Spell& sp : spells)
-      if (sp.from < p.t_exit && sp.to > t0) p.state |= 1u << (sp.orifice - 1);
+      if (sp.from < p.t_exit - eps && sp.to > t0 + eps) state |= 1u << (sp.orifice - 1);
+    p.state = state;
   }
 }
 
@@ -397,7 +410,9 @@ struct MultipassRun {
   bool jams_in_states = false;  // events.jsonl was read into the pass states
 };
 
-MultipassRun load_multipass_run(const std::string& run_dir, const std::string& who, double state_window = 0.0) {
+// with_states: the pass states get the run's jams (and, with a window, its valves) from events.jsonl.
+MultipassRun load_multipass_run(const std::string& run_dir, const std::string& who, bool with_states = false,
+                                double state_window = 0.0) {
   const fs::path dir(run_dir);
   std::ifstream sin(dir / "summary.json");
   if (!sin) throw InputError(fmt::format("{}: no summary.json in '{}' (is it a finished run?)", who, run_dir));
@@ -416,8 +431,10 @@ MultipassRun load_multipass_run(const std::string& run_dir, const std::string& w
   if (!fs::exists(dir / "passes.csv"))
     throw InputError(fmt::format("{}: '{}' has no passes.csv (observe.passes was false)", who, run_dir));
   run.passes = mapping::read_passes_csv_file((dir / "passes.csv").string());
-  if (fs::exists(dir / "events.jsonl")) {
-    pass_states_with_jams(run.passes, arches::read_events_file((dir / "events.jsonl").string()), state_window);
+  // Jams are in the events only when the run detected them (observe.events); events.jsonl is always written.
+  const bool detected = run.summary.at("scene").value("observe", nlohmann::json::object()).value("events", true);
+  if (with_states && detected && fs::exists(dir / "events.jsonl")) {
+    pass_states_from_events(run.passes, arches::read_events_file((dir / "events.jsonl").string()), state_window);
     run.jams_in_states = true;
   }
   return run;
@@ -436,7 +453,7 @@ CycleMixing mixing_per_cycle(const std::string& run_dir, int max_cycles) {
 
 MapComparison compare_map_with_dem(const MapComparisonDef& def) {
   def.validate();
-  const MultipassRun run = load_multipass_run(def.run_dir, "map learn", def.state_window);
+  const MultipassRun run = load_multipass_run(def.run_dir, "map learn", !def.kernel_only, def.state_window);
   const nlohmann::json& summary = run.summary;
   const dem::SiloGeometry& geometry = run.geometry;
   const double L = geometry.width();

@@ -84,7 +84,7 @@ int map_learn_command(const MapComparisonDef& def, std::ostream& out) {
       {"states",
        {{"states", r.states},
         {"samples", r.state_samples},
-        {"jams_included", r.jams_in_states},
+        {"jams_in_states", r.jams_in_states},
         {"window", def.state_window},
         {"replaced_columns", r.state_replaced_columns},
         {"notes", "state: bit k-1 set when orifice k was closed by a valve or jammed (events.jsonl) during the pass "
@@ -108,11 +108,12 @@ int map_learn_command(const MapComparisonDef& def, std::ostream& out) {
                   "<total*part>/<total^2>, band_change = fraction of buried passes whose colour band changed in that "
                   "part"}}},
       {"M_state", numbers_or_null(r.M_state)},
-      {"error_state",
-       {{"max_abs", est_state.max_abs}, {"max_z", number_or_null(est_state.max_z)}, {"cycles", est_state.cycles}}},
       {"warnings", r.warnings},
       {"notes", "cycles are passes: M after each grain's n-th pass; the map predicts from the DEM's positions after pass start_cycle; errors compare the cycles after it"},
   };
+  if (!r.M_state.empty())
+    j["error_state"] = {{"max_abs", est_state.max_abs}, {"max_z", number_or_null(est_state.max_z)},
+                        {"cycles", est_state.cycles}};
   if (bootstrap > 0) {
     // Against this error the map is judged with its own sampling error as well as the DEM's (docs/mapping.md).
     const MapError eb = map_error(r.M_kernel, r.M_dem, r.M_kernel_dem_err, r.start_cycle + 1);

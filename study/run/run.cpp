@@ -608,7 +608,7 @@ void Runner::restore_from(const dem::Checkpoint& c, const nlohmann::json& meta, 
   next_picture_k_ = r.at("next_picture_k");
   next_jam_check_k_ = r.at("next_jam_check_k");
   // Checkpoints from before the surface record: it starts at the next multiple.
-  next_surface_k_ = r.value("next_surface_k", static_cast<long>(std::ceil(last_sample_t_ / kSurfaceEvery)));
+  next_surface_k_ = r.value("next_surface_k", static_cast<long>(std::floor(last_sample_t_ / kSurfaceEvery)) + 1);
   jam_checks_ = r.at("jam_checks");
   arch_detections_ = r.at("arch_detections");
   jam_check_s_ = r.value("jam_check_s", 0.0);

@@ -114,6 +114,7 @@ TEST_F(MapAgainstDem, MapLearnedFromAllPassesPredictsTheDemWithinItsError) {
   EXPECT_LT(r.spectrum.lambda2_modulus, 1.0);
   // The mechanism split: an 8 d column buries a re-inserted grain 3 d deep before it can leave
   // again (seed 3: every one of 2547 passes), and the three parts make up each shift.
+  EXPECT_GT(r.mechanisms.passes, 1000u);
   EXPECT_GE(r.mechanisms.buried, 9 * r.mechanisms.passes / 10);
   EXPECT_NEAR(r.mechanisms.share_insert + r.mechanisms.share_surface + r.mechanisms.share_below, 1.0, 1e-9);
   // Costs are measured (how they compare is a benchmark's figure, never a test's:
@@ -264,9 +265,9 @@ TEST_F(MapAgainstRandomDem, PooledAndStateConditionedMapsPredictTheDemWithinThei
   EXPECT_FALSE(within_error(map_error(frozen_prediction(r), r.M_dem, r.M_state_dem_err, first)));
 }
 
-// Jams enter the pass states from the events, exactly: orifice k's bit when
-// a jam spell of k overlaps the pass (or its last window tau).
-TEST(PassStates, JamSpellsFromTheEventsSetTheirOrificesBits) {
+// The pass states from the events, exactly: orifice k's bit when a jam or
+// valve spell of k overlaps the pass (or its last window tau).
+TEST(PassStates, JamAndValveSpellsFromTheEventsSetTheirOrificesBits) {
   jamix::mapping::PassFile f;
   auto pass = [&](double t0, double t1, std::uint32_t valves) {
     jamix::mapping::PassRecord p;
@@ -276,26 +277,41 @@ TEST(PassStates, JamSpellsFromTheEventsSetTheirOrificesBits) {
   };
   pass(0.0, 9.0, 0);    // before the jam of orifice 2
   pass(5.0, 12.0, 0);   // overlaps it
-  pass(21.0, 30.0, 1);  // after its unjam, valve 1 was closed: that bit stays
+  pass(21.0, 30.0, 1);  // after its unjam; valve 1 was closed during it (passes.csv's bit)
   pass(25.0, 45.0, 0);  // overlaps orifice 3's jam, which never ends
   pass(10.0, 50.0, 0);  // both jams
+  pass(51.0, 53.0, 0);  // after orifice 4's jam, ended by its valve closing at 50, which reopened at 52
+  pass(56.0, 58.0, 0);  // orifice 4 open and flowing again
   std::vector<jamix::arches::Event> events;
   auto event = [&](double t, jamix::arches::EventKind kind, int orifice) { events.push_back({t, kind, orifice, {}}); };
-  event(40.0, jamix::arches::EventKind::Jam, 3);    // written out of time order: the detector dates jams back
-  event(10.0, jamix::arches::EventKind::Jam, 2);
+  // Written out of time order, as the detector dates jams back: orifice 2's unjam comes first.
   event(20.0, jamix::arches::EventKind::Unjam, 2);
+  event(10.0, jamix::arches::EventKind::Jam, 2);
+  event(40.0, jamix::arches::EventKind::Jam, 3);
+  event(22.0, jamix::arches::EventKind::ValveClose, 1);
+  event(28.0, jamix::arches::EventKind::ValveOpen, 1);
+  event(46.0, jamix::arches::EventKind::Jam, 4);
+  event(50.0, jamix::arches::EventKind::ValveClose, 4);
+  event(52.0, jamix::arches::EventKind::ValveOpen, 4);
   jamix::mapping::PassFile whole = f;
-  pass_states_with_jams(whole, events);
-  const std::vector<std::uint32_t> expected = {0u, 2u, 1u, 4u, 6u};
+  pass_states_from_events(whole, events);
+  // (valve 1, closed 22..28, also falls inside the fourth and fifth passes.)
+  const std::vector<std::uint32_t> expected = {0u, 2u, 1u, 4u | 1u, 1u | 2u | 4u | 8u, 4u | 8u, 4u};
   for (std::size_t k = 0; k < expected.size(); ++k) EXPECT_EQ(whole.passes[k].state, expected[k]) << "pass " << k;
-  // Only the last 8 tau of each pass: the fifth (42..50) no longer sees orifice 2's jam.
+  // Only the last 8 tau of each pass: the fifth (42..50) no longer sees orifice 2's jam (10..20), the
+  // second (5..12, all of it) still does, and the third (22..30) keeps valve 1, now from the events.
   jamix::mapping::PassFile last = f;
-  pass_states_with_jams(last, events, 8.0);
-  EXPECT_EQ(last.passes[4].state, 4u);
-  EXPECT_EQ(last.passes[1].state, 2u);  // 4..12 still overlaps 10..20
+  pass_states_from_events(last, events, 8.0);
+  EXPECT_EQ(last.passes[4].state, 4u | 8u);
+  EXPECT_EQ(last.passes[1].state, 2u);
+  EXPECT_EQ(last.passes[2].state, 1u);
+  // With a 1 tau window the third pass (29..30) saw neither: passes.csv's whole-pass valve bit is dropped.
+  jamix::mapping::PassFile short_window = f;
+  pass_states_from_events(short_window, events, 1.0);
+  EXPECT_EQ(short_window.passes[2].state, 0u);
   // Must fail: without the events no pass sees a jam.
   jamix::mapping::PassFile none = f;
-  pass_states_with_jams(none, {});
+  pass_states_from_events(none, {});
   EXPECT_NE(none.passes[1].state, whole.passes[1].state);
 }
 

@@ -463,7 +463,7 @@ TEST(Run, MultipassWritesOnePassPerExit) {
   std::string line;
   std::getline(passes, line);
   EXPECT_EQ(line, "id,color,t_entry,t_exit,x_entry,x_exit,state,first,x_buried,t_buried");
-  int rows = 0, closed_during = 0, buried = 0;
+  int rows = 0, closed_during = 0;
   while (std::getline(passes, line)) {
     long long id;
     int color, state, first;
@@ -479,7 +479,6 @@ TEST(Run, MultipassWritesOnePassPerExit) {
       EXPECT_LE(tb, t1) << line;
       EXPECT_GE(xb, 0.0) << line;
       EXPECT_LE(xb, 26.0) << line;  // L = 2 edge + 2 spacing = 26 d
-      ++buried;
     } else {
       EXPECT_TRUE(std::isnan(tb)) << line;
     }
@@ -493,7 +492,6 @@ TEST(Run, MultipassWritesOnePassPerExit) {
   for (const auto& e : summary["exits"]) exits += e.get<int>();
   EXPECT_EQ(rows, exits);
   EXPECT_GT(closed_during, 0);
-  (void)buried;  // in 8 tau hardly any re-inserted grain has gone 3 d under yet: MapAgainstDem counts them
   fs::remove_all(d);
 }
 
@@ -509,6 +507,24 @@ TEST(Run, MultipassSurfaceAndBurialsResume) {
   EXPECT_EQ(run_in_process(tiny_scene(12.0, 1e9, "multipass"), b, true), 0);
   for (const char* f : {"passes.csv", "surface.csv", "efflux.csv"})
     EXPECT_TRUE(slurp(a / f) == slurp(b / f)) << f << " differs after the resume";
+  // The resume carried burials: passes buried before the stop at 5 tau that ended after it
+  // (seeds 1, 2, 3: 7, 12, 12 of them).
+  int carried = 0;
+  {
+    std::ifstream passes(a / "passes.csv");
+    std::string row;
+    std::getline(passes, row);
+    while (std::getline(passes, row)) {
+      long long id;
+      int color, state, first;
+      double t0, t1, x0, x1, xb, tb;
+      if (std::sscanf(row.c_str(), "%lld,%d,%lf,%lf,%lf,%lf,%d,%d,%lf,%lf", &id, &color, &t0, &t1, &x0, &x1, &state,
+                      &first, &xb, &tb) == 10 &&
+          tb < 5.0 && t1 > 5.0)
+        ++carried;
+    }
+  }
+  EXPECT_GT(carried, 0);
   std::ifstream surface(a / "surface.csv");
   std::string line;
   std::getline(surface, line);

@@ -15,13 +15,15 @@ TWO_THREADS = 1.65  # [-] one run on 2 threads against 1 (docs/performance.md, R
 # dt at t_c/50 for each stiffness (`jamix plan`: 2.46e-5 tau at k_n = 2e6; dt ~ 1/sqrt(k_n)).
 DT50 = {2e6: 2.46e-5, 2e5: 2.46e-5 * 10 ** 0.5, 2e4: 2.46e-5 * 10.0}
 
-# Variants: grains (mobile + wall, `jamix plan`), mean drop [d], measured drop rate [d/tau].
+# Variants: grains (mobile + wall, `jamix plan`: scenes/controlled.toml at 160 d; scenes/multipass.toml with
+# --set silo.orifice_width=3 --set silo.spacing=15 --set silo.edge=22.5 at 80 d; scenes/random.toml and
+# scenes/multipass_random.toml), mean drop [d], measured drop rate [d/tau].
 VARIANTS = [
     # controlled geometry (D = 3 d, w = 15 d, L = 105 d): drop rate of docs/data/reproduction
     # T0 (all open) 0.130 and T38.4 (one of 2 and 4 closed) 0.103 d/tau (20 d column, k_n = 2e3)
     ("single pass, 160 d, controlled T = 0, 600 d of drop", 57207, 600.0, 0.130),
     ("single pass, 160 d, controlled T = 38.4, 600 d of drop", 57207, 600.0, 0.103),
-    ("multipass, 80 d, controlled (one orifice closed), 10 cycles = 800 d", 20756, 800.0, 0.103),
+    ("multipass, 80 d, controlled (one orifice closed), 10 cycles = 800 d", 28779, 800.0, 0.103),
     # random mechanism (gap 2.3 d, w = 14.875 d, L = 74.5 d): runs/random, 160 d, 18.1 d in 295 tau
     ("single pass, 160 d, random (2.3 d gap), 600 d of drop", 41248, 600.0, 0.0614),
     ("multipass, 80 d, random (2.3 d gap), 10 cycles = 800 d", 20756, 800.0, 0.0614),

@@ -1,6 +1,7 @@
 #pragma once
 // Reading the pass records a multipass run writes (passes.csv:
-// id,color,t_entry,t_exit,x_entry,x_exit,state,first).
+// id,color,t_entry,t_exit,x_entry,x_exit,state,first,x_buried,t_buried; runs
+// from before the burial columns have the first 8).
 #include <string>
 #include <vector>
 

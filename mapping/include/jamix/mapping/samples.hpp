@@ -24,7 +24,7 @@ struct PassRecord {
   double t_entry = 0.0;     ///< [tau] time of entry
   double t_exit = 0.0;      ///< [tau] time of exit
   /// Bit k-1 set when orifice k was closed by a valve at some time during the pass (passes.csv
-  /// as a run writes it), or jammed (once study::pass_states_with_jams has added the run's jams).
+  /// as a run writes it), or jammed (once study::pass_states_from_events has read the run's events).
   std::uint32_t state = 0;
   /// [d], [tau] Where and when the grain went under the surface layer
   /// (passes.csv's x_buried, t_buried: study's Recorder::observe_surface);

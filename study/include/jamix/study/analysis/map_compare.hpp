@@ -101,7 +101,7 @@ struct MapComparison {
   std::vector<double> M_smooth;  ///< [-] with the smooth map F plus its Gaussian spread (empty when it could not be fitted)
   /// [-] Conditioned on the orifice states: one kernel per state (a bitmask,
   /// bit k-1 for orifice k closed or jammed during the pass; see
-  /// pass_states_with_jams), and each tracer's n-th cycle moved by the kernel
+  /// pass_states_from_events), and each tracer's n-th cycle moved by the kernel
   /// of the state its grain's own n-th pass had in the DEM: the switching
   /// sequence the DEM produced, grain by grain (a grain that made fewer
   /// passes moves with the pooled kernel). Empty when the samples have one
@@ -121,15 +121,17 @@ struct MapComparison {
   double map_iterate_s = 0.0;     ///< [s] iterating both map forms for `cycles`
 };
 
-/// Adds the jams to each pass's state. passes.csv's state holds only the
+/// The pass states from the run's events. passes.csv's state holds only the
 /// valves (the recorder writes a pass when its grain leaves, before the jam
 /// detector, which needs jamming.jam_time of quiet, has decided about the
-/// time just before); the jams come from the run's events: an orifice is
-/// jammed from a jam event's t (the last exit before it) to its unjam event's
-/// t, or to the end. Bit k-1 of a pass's state is set when orifice k was
-/// jammed at some time during [t_exit - window, t_exit] (window = 0: the
-/// whole pass, [t_entry, t_exit]). Events out of time order are sorted.
-void pass_states_with_jams(mapping::PassFile& passes, std::vector<arches::Event> events, double window = 0.0);
+/// time just before); the events hold both: an orifice is jammed from a jam
+/// event's t (the last exit before it) to its unjam's t, a valve closing, or
+/// the end, and closed from valve_close to valve_open. Bit k-1 of a pass's
+/// state is set when orifice k was jammed or closed at some time during
+/// [t_exit - window, t_exit] (window = 0: the whole pass, [t_entry, t_exit],
+/// where passes.csv's valve bits are kept as well). Events out of time order
+/// are sorted.
+void pass_states_from_events(mapping::PassFile& passes, std::vector<arches::Event> events, double window = 0.0);
 
 /// M after each grain's n-th pass, n = 0..max_cycles, from a finished
 /// multipass run's pass records alone (the DEM side of compare_map_with_dem,

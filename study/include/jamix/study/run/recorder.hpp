@@ -1,8 +1,10 @@
 #pragma once
 // The run's recorder: what a silo publishes, written to efflux.csv,
-// passes.csv and events.jsonl. Shared by the DEM run (run/run.cpp) and the
+// passes.csv and events.jsonl, and in multipass the free surface
+// (surface.csv, observe_surface). Shared by the DEM run (run/run.cpp) and the
 // kinematic reduced model (models/kinematic.cpp), so both write the same
-// files with the same meaning.
+// files with the same meaning; the kinematic model has no surface, so it
+// writes no surface.csv and NaN burials.
 
 #include <fmt/format.h>
 
@@ -77,8 +79,9 @@ class Recorder : public dem::SiloObserver {
     auto it = entries.find(e.id);
     if (it == entries.end()) return;
     const Entry& en = it->second;
-    passes.write(fmt::format("{},{},{:.10g},{:.10g},{:.10g},{:.10g},{},{},{:.10g},{:.10g}\n", e.id, e.color, en.t, e.t,
-                             en.x, e.x_exit, state_during(en.t, e.t), en.first ? 1 : 0, en.x_buried, en.t_buried));
+    const std::string row = fmt::format("{},{},{:.10g},{:.10g},{:.10g},{:.10g},{},{}", e.id, e.color, en.t, e.t, en.x,
+                                        e.x_exit, state_during(en.t, e.t), en.first ? 1 : 0);
+    passes.write(passes_with_burial_ ? fmt::format("{},{:.10g},{:.10g}\n", row, en.x_buried, en.t_buried) : row + "\n");
     entries.erase(it);
   }
   void on_insert(const dem::InsertEvent& e) override {
@@ -105,8 +108,8 @@ class Recorder : public dem::SiloObserver {
         if (info.wall[i]) continue;
         const auto it = entries.find(info.id[i]);
         if (it == entries.end() || it->second.first || !std::isnan(it->second.x_buried)) continue;
-        const double z_top = top[bin_of(s.position[i][0])];
-        if (std::isfinite(z_top) && z_top - s.position[i][2] > kSurfaceLayer)
+        const double z_top = top[bin_of(s.position[i][0])];  // below the floor (z < 0) it is leaving, not buried
+        if (s.position[i][2] > 0.0 && std::isfinite(z_top) && z_top - s.position[i][2] > kSurfaceLayer)
           it->second.x_buried = s.position[i][0], it->second.t_buried = t;
       }
     if (!surface.is_open()) return;
@@ -151,16 +154,18 @@ class Recorder : public dem::SiloObserver {
     nlohmann::json e = nlohmann::json::array(), c = nlohmann::json::array();
     for (const auto& [id, en] : entries) e.push_back({id, en.x, en.t, en.first, en.x_buried, en.t_buried});
     for (const auto& cl : closures) c.push_back({cl.orifice, cl.from, cl.to});
-    return {{"entries", e},
-            {"closures", c},
-            {"open_since", open_since},
-            {"monitor", monitor.save()},
-            {"jams", jams},
-            {"files",
-             {{"efflux", efflux.flush()},
-              {"events", events.flush()},
-              {"passes", passes.is_open() ? passes.flush() : 0},
-             {"surface", surface.is_open() ? surface.flush() : 0}}}};
+    nlohmann::json saved = {{"entries", e},
+                            {"closures", c},
+                            {"open_since", open_since},
+                            {"monitor", monitor.save()},
+                            {"jams", jams},
+                            {"files",
+                             {{"efflux", efflux.flush()},
+                              {"events", events.flush()},
+                              {"passes", passes.is_open() ? passes.flush() : 0}}}};
+    // Only where it is written (the DEM's multipass runs), so a restore can insist that it is there.
+    if (surface.is_open()) saved["files"]["surface"] = surface.flush();
+    return saved;
   }
   /// Back to a saved state: the files reopened and cut to where the
   /// checkpoint left them, the exit times read back from efflux.csv.
@@ -190,9 +195,16 @@ class Recorder : public dem::SiloObserver {
     const auto& files = j.at("files");
     efflux.reopen(dir + "/efflux.csv", files.at("efflux"));
     events.reopen(dir + "/events.jsonl", files.at("events"));
-    if (multipass_) passes.reopen(dir + "/passes.csv", files.at("passes"));
-    if (files.contains("surface") && std::filesystem::exists(dir + "/surface.csv"))
-      surface.reopen(dir + "/surface.csv", files.at("surface"));
+    if (multipass_) {
+      passes.reopen(dir + "/passes.csv", files.at("passes"));
+      // A run begun before the burial columns goes on writing the 8 its header names.
+      std::ifstream header(dir + "/passes.csv");
+      std::string first_line;
+      std::getline(header, first_line);
+      passes_with_burial_ = first_line.find(",x_buried,t_buried") != std::string::npos;
+      // Checkpoints from before the surface record have no "surface" entry, and their runs no surface.csv.
+      if (files.contains("surface")) surface.reopen(dir + "/surface.csv", files.at("surface"));
+    }
     std::ifstream in(dir + "/efflux.csv");
     std::string line;
     std::getline(in, line);
@@ -227,6 +239,7 @@ class Recorder : public dem::SiloObserver {
 
  private:
   bool multipass_;
+  bool passes_with_burial_ = true;  // passes.csv has x_buried, t_buried (false: resumed from an older run)
 };
 
 }  // namespace jamix::study

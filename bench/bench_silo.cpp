@@ -219,7 +219,7 @@ int main(int argc, char** argv) try {
     jamix::study::Scene s = scene;
     s.duration = o.steps * dt;
     jamix::study::LammpsExportDef def;
-    def.dump_every = 0.0;
+    def.steps_only = true;
     def.open_orifices = false;
     jamix::study::export_lammps(s, silo, deck.string(), def);
   }

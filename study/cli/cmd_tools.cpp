@@ -14,6 +14,7 @@
 #include "jamix/study/analysis/flow.hpp"
 #include "jamix/study/cli/commands.hpp"
 #include "jamix/study/models/lammps_export.hpp"
+#include "jamix/study/models/lammps_ingest.hpp"
 #include "jamix/study/plot/plot.hpp"
 #include "jamix/study/run/folders.hpp"
 #include "jamix/study/run/run.hpp"
@@ -40,20 +41,40 @@ nlohmann::json read_run_summary(const std::string& p) {
 }  // namespace
 
 int export_lammps_command(const std::string& scene_path, const std::string& dir, const std::string& fill_cache,
-                          const std::vector<std::string>& overrides, std::ostream& log) {
+                          const std::vector<std::string>& overrides, std::ostream& log, double check_every,
+                          double frame_every) {
   if (scene_path.empty() && !overrides.empty()) throw InputError("export-lammps: --set needs a scene file");
   const Scene scene = scene_path.empty() ? quickstart_scene() : read_scene_file(scene_path, overrides);
   RunConfig config;
   config.out = dir;
   config.fill_cache = fill_cache;
+  LammpsExportDef def;
+  def.check_every = check_every;
+  def.frame_every = frame_every;
+  def.validate();  // before the fill, which may take hours
+  lammps_deck_plan(scene, def);
   require_writable_folder(dir, "export-lammps DIR");
-  export_lammps(scene, filled_silo(scene, config, log), dir);
-  log << fmt::format("jamix: wrote {0}/silo.data, {0}/in.silo, {0}/colors.csv; run: cd {0} && lmp -in in.silo\n", dir);
+  const LammpsDeckPlan plan = export_lammps(scene, filled_silo(scene, config, log), dir, def);
+  log << fmt::format("jamix: wrote {0}/silo.data, {0}/in.silo and its includes, {0}/README.txt (checks every {1} "
+                     "steps, a frame every {2} checks); run: cd {0} && lmp -in in.silo; back: jamix ingest-lammps {0} "
+                     "--scene SCENE --out RUN_DIR\n",
+                     dir, plan.check_steps, plan.frame_checks);
+  return 0;
+}
+
+int ingest_lammps_command(const std::string& deck_dir, const std::string& scene_path, const std::string& out,
+                          std::ostream& log, const std::vector<std::string>& overrides) {
+  if (out.empty()) throw InputError("ingest-lammps: --out RUN_DIR is required");
+  require_writable_folder(out, "ingest-lammps --out");
+  ingest_lammps(read_scene_file(scene_path, overrides), deck_dir, out, log);
   return 0;
 }
 
 int lammps_efflux_command(const std::string& dump, const std::string& scene_path, const std::string& colors,
                           const std::string& out, std::ostream& log) {
+  // A deck folder (jamix_deck.json in it) is ingested whole: the same command for old and new decks.
+  if (std::filesystem::is_directory(dump) && std::filesystem::exists(std::filesystem::path(dump) / "jamix_deck.json"))
+    return ingest_lammps_command(dump, scene_path, out, log);
   import_lammps_efflux(scene_or_default(scene_path), dump, colors, out, log);
   return 0;
 }

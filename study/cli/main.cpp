@@ -93,9 +93,28 @@ int main(int argc, char** argv) {
   export_cmd->add_option("--fill-cache", fill_cache, "Folder of saved fills");
   std::vector<std::string> export_set;
   export_cmd->add_option("--set", export_set, "Override a scene key, as for run (repeatable)");
+  double export_check_every = 0.0, export_frame_every = 0.0;
+  export_cmd->add_option("--check-every", export_check_every,
+                         "Interval of the deck's protocol, exit and feed checks [tau] (default: output.sample_every)")
+      ->check(CLI::NonNegativeNumber);
+  export_cmd->add_option("--frame-every", export_frame_every,
+                         "Interval of the deck's frames [tau] (default: the scene's mixing.every or "
+                         "jamming.check_every)")
+      ->check(CLI::NonNegativeNumber);
 
-  CLI::App* import_cmd = app.add_subcommand("lammps-efflux", "Turn the exported deck's efflux dump into efflux.csv and flow rates");
-  import_cmd->add_option("dump", dump, "efflux.dump written by the deck")->required();
+  CLI::App* ingest_cmd = app.add_subcommand(
+      "ingest-lammps", "Turn the LAMMPS run of an exported deck into a jamix run folder (summary, efflux, events, "
+                       "mixing, passes)");
+  std::string deck;
+  ingest_cmd->add_option("dir", deck, "The deck folder export-lammps wrote, after lmp ran in it")->required();
+  ingest_cmd->add_option("--scene", scene, "The scene that was exported")->required();
+  ingest_cmd->add_option("--out", out, "Run folder to write")->required();
+  std::vector<std::string> ingest_set;
+  ingest_cmd->add_option("--set", ingest_set, "Override a scene key, as given to export-lammps (repeatable)");
+
+  CLI::App* import_cmd = app.add_subcommand(
+      "lammps-efflux", "An older deck's efflux dump into efflux.csv and flow rates (a deck folder: as ingest-lammps)");
+  import_cmd->add_option("dump", dump, "efflux.dump written by an older deck, or a deck folder")->required();
   import_cmd->add_option("--scene", scene, "The scene that was exported")->required();
   import_cmd->add_option("--colors", colors, "colors.csv written by export-lammps");
   import_cmd->add_option("--out", out, "Output folder")->required();
@@ -231,7 +250,10 @@ int main(int argc, char** argv) {
         st::install_stop_on_signal();  // a simulation stops at a checkpoint on SIGINT/SIGTERM (exit 4, resumable)
       }
     if (*run_cmd) return st::run_command(run, std::cerr);
-    if (*export_cmd) return st::export_lammps_command(scene, dir, fill_cache, export_set, std::cerr);
+    if (*export_cmd)
+      return st::export_lammps_command(scene, dir, fill_cache, export_set, std::cerr, export_check_every,
+                                       export_frame_every);
+    if (*ingest_cmd) return st::ingest_lammps_command(deck, scene, out, std::cerr, ingest_set);
     if (*import_cmd) return st::lammps_efflux_command(dump, scene, colors, out, std::cerr);
     if (*compare_cmd) return st::compare_flow_command(a, b, max_relative, std::cout);
     if (*beverloo_cmd) return st::beverloo_command(run_dirs, png, std::cout);

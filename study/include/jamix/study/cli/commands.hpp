@@ -23,10 +23,16 @@ struct RunOptions {
 int run_command(const RunOptions& options, std::ostream& log);
 
 /// `jamix export-lammps SCENE DIR`: fill (or reuse a saved fill) and write the LAMMPS deck.
-/// `overrides` as `jamix run --set`.
+/// `overrides` as `jamix run --set`; check_every and frame_every [tau] as LammpsExportDef (0 = the scene's).
 int export_lammps_command(const std::string& scene, const std::string& dir, const std::string& fill_cache,
-                          const std::vector<std::string>& overrides, std::ostream& log);
-/// `jamix lammps-efflux DUMP --scene S --out DIR [--colors colors.csv]`.
+                          const std::vector<std::string>& overrides, std::ostream& log, double check_every = 0.0,
+                          double frame_every = 0.0);
+/// `jamix ingest-lammps DECK_DIR --scene S --out RUN_DIR`: the LAMMPS run of an
+/// exported deck as a jamix run folder (models/lammps_ingest.hpp).
+int ingest_lammps_command(const std::string& deck_dir, const std::string& scene, const std::string& out,
+                          std::ostream& log, const std::vector<std::string>& overrides = {});
+/// `jamix lammps-efflux DUMP --scene S --out DIR [--colors colors.csv]`: an
+/// older deck's efflux dump; given a deck folder instead, the same as ingest-lammps.
 int lammps_efflux_command(const std::string& dump, const std::string& scene, const std::string& colors,
                           const std::string& out, std::ostream& log);
 /// `jamix compare-flow A B`: flow rates per orifice of two runs (summary.json),

@@ -1,23 +1,36 @@
 #pragma once
 // The same scene for LAMMPS (the engine the paper used, MPI-parallel): a data
-// file of the filled silo and an input deck with the same grains, walls,
-// contact law, gravity, time step and skin, and back again: the deck dumps
-// the grains below the floor, and import_lammps_efflux turns that dump into
-// jamix's efflux.csv and flow rates, so the two engines are compared with
-// the same code.
+// file of the filled silo and an input deck that runs the scene's protocol and
+// feed in LAMMPS itself, with the same grains, walls, contact law, gravity,
+// time step and skin. Its dumps come back as an ordinary run folder through
+// ingest_lammps (lammps_ingest.hpp).
 //
-// Feed in LAMMPS: "none" lets leavers fall out of the box (lost atoms are
-// ignored); "multipass" and "single-pass" make z periodic, so a leaver falls
-// back in from the top of the box at the x and y where it left, keeping its
-// velocity. That is exactly jamix's multipass with silo.reinsert = "fall"
-// (the same period, dem::recirculation_period), the feed to compare the two
-// engines on. jamix's default, reinsert = "surface" (the paper), puts the
-// grain on the free surface at rest instead, which keeps the column taller
-// (no grains in flight) and changes the flow of a short column measurably.
-// Valves: a schedule with times becomes a sequence of runs between which
-// the grains in each valve region move from the integrated group to the
-// frozen one (and back). Drop-controlled protocols have no LAMMPS
-// equivalent here and are refused.
+// The deck is a loop of `run K` chunks (K steps = the check interval,
+// jamix's output.sample_every by default); after each chunk it does what
+// jamix's run loop does at a sample, in jamix's order:
+//   1. the grains poured at the last check get their colour (inserts.dump);
+//   2. the mean drop grows by <-v_z> (grains above the floor) times the
+//      interval, as study/run/run.cpp's sample();
+//   3. the protocol (Controller, study/run/protocol.hpp): controlled switches
+//      on floor(drop / T), schedule entries on their time or drop; a valve
+//      closes by moving the free grains in its region into the frozen group
+//      (`fix freeze`, which pair gran also reads as infinite mass) and opens
+//      by moving them back (valves.csv);
+//   4. exits (dem::Silo::stage_exits): grains whose centre is exit_depth
+//      below the floor top have left (exits.dump);
+//   5. the feed: single-pass deletes them and pours (`fix pour`, which never
+//      overlaps a grain) as many per colour on the free surface of that
+//      colour's band (or the band over the orifice, feed_color = "orifice");
+//      multipass with reinsert = "surface" pours as many per (orifice, colour)
+//      on the surface above where they left, within settle_search of their
+//      exit x; reinsert = "fall" makes z periodic and leaves them to fall back
+//      in from the top; none deletes them;
+//   6. protocol.csv (step, drop, grains, period) and, every frame interval,
+//      a frame of every grain (frames/silo.<step>.dump).
+// README.txt in the deck lists what this cannot express and how it is
+// approximated. Colour is the custom per-atom property i_color; types are
+// 1 mobile, 2 wall, 3 + c a grain of colour c just poured (or read from the
+// data file), turned into type 1 at the next check.
 
 #include <iosfwd>
 #include <string>
@@ -28,20 +41,50 @@
 namespace jamix::study {
 
 struct LammpsExportDef {
-  double dump_every = 0.05;  ///< [tau] interval of the efflux dump (a leaver is in the dump zone for ~0.5 tau); 0 = no dump
+  double check_every = 0.0;  ///< [tau] the deck's check interval (protocol, exits, feed); 0 = output.sample_every
+  double frame_every = 0.0;  ///< [tau] interval of the frames; 0 = the smallest of mixing.every and jamming.check_every that the scene observes (0.5 if neither)
+  double pour_height = 2.0;  ///< [d] height of the slab above the free surface that a replacement is poured into
   bool open_orifices = true; ///< remove the fill's plugs (false: the silo is exported as it is)
+  /// A timing deck (bench/bench_silo): one plain `run` of the scene's
+  /// duration, with no checks, protocol, feed or dumps (-var steps N overrides it).
+  bool steps_only = false;
+
+  /// Throws InputError naming the option, its value and what is allowed.
+  void validate() const;
 };
 
-/// Writes DIR/silo.data, DIR/in.silo, DIR/colors.csv (id,color) and DIR/README.txt
-/// (how to run it). `silo` is the filled silo with its plugs in; the export opens the orifices.
-void export_lammps(const Scene& scene, dem::Silo silo, const std::string& dir, const LammpsExportDef& def = {});
+/// The deck's own parameters, which ingest_lammps reads back (DIR/jamix_deck.json).
+struct LammpsDeckPlan {
+  double dt = 0.0;           ///< [tau]
+  long long check_steps = 0; ///< K
+  long long frame_checks = 0;///< a frame every this many checks
+  double period_z = 0.0;     ///< [d] reinsert = fall: the periodic height; 0 otherwise
+};
 
-/// Reads the efflux dump written by the deck (frames of the grains below the
-/// floor); a grain that appears in a frame and was not in the previous one has
-/// just left. Writes DIR/efflux.csv and DIR/summary.json (flow_rate,
-/// flow_rate_err, flow_window, exits, the same rule as jamix runs). `colors`
-/// is the colors.csv written by export_lammps (may be empty).
-void import_lammps_efflux(const Scene& scene, const std::string& efflux_dump, const std::string& colors_csv,
-                          const std::string& out_dir, std::ostream& log);
+/// Where the deck pours replacements: single pass, one cell per colour band
+/// (orifice 0); multipass with reinsert = "surface", one per (orifice, colour).
+/// A grain poured by a cell has the cell's atom type until the next check.
+struct LammpsPourCell {
+  std::string name;  ///< its fix and region: pour_<b> or pour_<k>_<b>
+  int color = 0;     ///< the colour its grains get
+  int orifice = 0;   ///< multipass: the orifice whose leavers it puts back; 0 in single pass
+  int type = 3;      ///< LAMMPS atom type of its grains until the next check
+  int surface = 0;   ///< index of its free-surface estimate (c_surf[surface + 1])
+};
+std::vector<LammpsPourCell> lammps_pour_cells(const Scene& scene);
+
+/// Writes DIR/silo.data, DIR/in.silo (and the files it includes), DIR/jamix_deck.json,
+/// DIR/colors.csv (id,color) and DIR/README.txt. `silo` is the filled silo with its plugs in.
+LammpsDeckPlan export_lammps(const Scene& scene, dem::Silo silo, const std::string& dir,
+                             const LammpsExportDef& def = {});
+
+/// The text of the deck's files, by name (in.silo and its includes), for a
+/// scene and a plan; export_lammps writes them. Exposed for tests.
+std::vector<std::pair<std::string, std::string>> lammps_deck_files(const Scene& scene, const LammpsDeckPlan& plan,
+                                                                   const LammpsExportDef& def, double top,
+                                                                   long long mobile_grains);
+
+/// The plan export_lammps uses for `scene` and `def` (check and frame intervals in steps).
+LammpsDeckPlan lammps_deck_plan(const Scene& scene, const LammpsExportDef& def);
 
 }  // namespace jamix::study

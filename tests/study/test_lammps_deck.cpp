@@ -1,0 +1,426 @@
+// The scene in LAMMPS and back (study/models/lammps_export.hpp, lammps_ingest.hpp).
+// Without LAMMPS: the deck's text for a controlled protocol and a schedule
+// holds the valve toggles; a hand-made LAMMPS run folder ingests into the
+// efflux and mixing worked out by hand; a dump without the colour column is
+// refused by name. With `lmp` on PATH (else skipped, saying so): a tiny
+// single-pass controlled scene and a tiny multipass one are exported, run in
+// LAMMPS for 4 tau and ingested, and the physics of the deck is checked.
+#include <fmt/format.h>
+#include <gtest/gtest.h>
+
+#include <algorithm>
+#include <cmath>
+#include <cstdlib>
+#include <filesystem>
+#include <fstream>
+#include <map>
+#include <nlohmann/json.hpp>
+#include <random>
+#include <set>
+#include <sstream>
+
+#include "jamix/arches/jamstats.hpp"
+#include "jamix/dem/errors.hpp"
+#include "jamix/dem/silo.hpp"
+#include "jamix/dem/silo_builder.hpp"
+#include "jamix/dem/snapshot.hpp"
+#include "jamix/study/analysis/steady_state.hpp"
+#include "jamix/study/models/lammps_export.hpp"
+#include "jamix/study/models/lammps_ingest.hpp"
+#include "jamix/study/run/run.hpp"
+#include "jamix/study/run/scene.hpp"
+#include "scratch.hpp"
+
+namespace {
+
+namespace fs = std::filesystem;
+using jamix::study::Scene;
+
+std::string data(const std::string& name) { return std::string(JAMIX_TEST_DATA_DIR) + "/lammps_deck/" + name; }
+
+std::string file_text(const std::vector<std::pair<std::string, std::string>>& files, const std::string& name) {
+  for (const auto& [n, text] : files)
+    if (n == name) return text;
+  ADD_FAILURE() << "the deck has no file " << name;
+  return "";
+}
+
+bool contains(const std::string& text, const std::string& what) { return text.find(what) != std::string::npos; }
+
+TEST(LammpsDeck, ControlledProtocolTogglesTheValvesOnTheMeanDrop) {
+  const Scene scene = jamix::study::read_scene_file(data("single_pass_controlled.toml"));
+  const jamix::study::LammpsExportDef def;
+  const auto plan = jamix::study::lammps_deck_plan(scene, def);
+  EXPECT_EQ(plan.check_steps, 100);  // output.sample_every 0.02 tau / dt 2e-4
+  const auto files = jamix::study::lammps_deck_files(scene, plan, def, 10.0, 600);
+  // Period 0 (Controller::start): the second switch orifice open, the first closed.
+  const std::string start = file_text(files, "protocol_start.in");
+  EXPECT_LT(start.find("include         open_2.in"), start.find("include         close_1.in")) << start;
+  // Each check: a switch once floor(drop / T) passes the period, at most one per check, never past `switches`.
+  EXPECT_TRUE(contains(file_text(files, "protocol.in"), "$(floor(v_drop/0.10000000000000001)) > ${period} && "
+                                                          "$(v_period+1) < 14"))
+      << file_text(files, "protocol.in");
+  const std::string sw = file_text(files, "switch.in");
+  EXPECT_TRUE(contains(sw, "variable        period equal $(v_period+1)")) << sw;
+  EXPECT_TRUE(contains(sw, "\"include open_2.in\" \"include close_1.in\" else \"include open_1.in\" \"include close_2.in\""))
+      << sw;
+  // Closing freezes the free grains of the valve region, at rest; opening releases them.
+  const std::string close1 = file_text(files, "close_1.in");
+  EXPECT_TRUE(contains(close1, "group           vpick region valve_1")) << close1;
+  EXPECT_TRUE(contains(close1, "group           v_1 intersect vpick free")) << close1;
+  EXPECT_TRUE(contains(close1, "velocity        v_1 set 0 0 0 units box")) << close1;
+  EXPECT_TRUE(contains(close1, "include         held.in")) << close1;
+  EXPECT_TRUE(contains(file_text(files, "open_1.in"), "group           v_1 clear"));
+  EXPECT_TRUE(contains(file_text(files, "held.in"), "group           held union held v_1"));
+  // The mean drop grows at every check by <-v_z> times the interval; the protocol follows it.
+  const std::string check = file_text(files, "check.in");
+  EXPECT_LT(check.find("variable        drop equal $(v_drop+v_vzmean*v_chunk_t)"), check.find("include         protocol.in"));
+  EXPECT_TRUE(contains(file_text(files, "in.silo"), "variable        chunk_t equal 0.02")) << file_text(files, "in.silo");
+}
+
+TEST(LammpsDeck, ScheduleEntriesActOnTheirTimeOrDrop) {
+  Scene scene = jamix::study::read_scene_file(data("single_pass_controlled.toml"));
+  scene.protocol = {};
+  scene.protocol.kind = jamix::study::ProtocolKind::Schedule;
+  jamix::study::ScheduleEntry close2, open2;
+  close2.time = 1.5;
+  close2.orifice = 2;
+  open2.drop = 0.8;
+  open2.orifice = 2;
+  open2.open = true;
+  scene.protocol.schedule = {close2, open2};
+  const jamix::study::LammpsExportDef def;
+  const auto files = jamix::study::lammps_deck_files(scene, jamix::study::lammps_deck_plan(scene, def), def, 10.0, 600);
+  const std::string p = file_text(files, "protocol.in");
+  EXPECT_TRUE(contains(p, "\"${sdone_0} == 0 && $(time) >= 1.4999999989999999\" then \"variable sdone_0 equal 1\" \"include close_2.in\""))
+      << p;
+  EXPECT_TRUE(contains(p, "\"${sdone_1} == 0 && ${drop} >= 0.80000000000000004\" then \"variable sdone_1 equal 1\" "
+                          "\"include open_2.in\""))
+      << p;
+}
+
+// A hand-made run of a deck: the walls and floor of the scene's silo, a few
+// grains placed by hand, two leavers and the frames around them.
+struct HandRun {
+  Scene scene;
+  fs::path dir;
+  jamix::dem::Snapshot walls;
+};
+
+jamix::dem::Snapshot frame(const jamix::dem::Snapshot& walls, long long step,
+                           const std::vector<std::tuple<std::int64_t, double, double, int>>& grains) {
+  jamix::dem::Snapshot s = walls;
+  s.timestep = step;
+  s.has_color = true;
+  s.has_velocity = true;
+  for (const auto& [id, x, z, color] : grains) {
+    s.id.push_back(id);
+    s.type.push_back(1);
+    s.position.emplace_back(x, 1.5, z);
+    s.radius.push_back(0.5);
+    s.velocity.emplace_back(0.0, 0.0, 0.0);
+    s.color.push_back(color);
+  }
+  return s;
+}
+
+// The deck's dump format: the colour is the custom property i_color.
+std::string as_deck_dump(const jamix::dem::Snapshot& s, bool with_color = true) {
+  std::ostringstream out;
+  jamix::dem::write_lammps_dump(out, s);
+  std::string text = out.str();
+  const std::string from = " vx vy vz color\n";
+  text.replace(text.find(from), from.size(), with_color ? " vx vy vz i_color\n" : " vx vy vz\n");
+  if (!with_color) {  // drop the last column of every atom row
+    std::istringstream in(text);
+    std::ostringstream cut;
+    bool atoms = false;
+    for (std::string line; std::getline(in, line);) {
+      if (atoms) line = line.substr(0, line.rfind(' '));
+      if (line.rfind("ITEM: ATOMS", 0) == 0) atoms = true;
+      cut << line << "\n";
+    }
+    text = cut.str();
+  }
+  return text;
+}
+
+HandRun hand_made_run(const std::string& name) {
+  HandRun h{jamix::study::read_scene_file(data("single_pass_controlled.toml")), jamix::test::scratch_dir(name), {}};
+  h.scene.protocol = {};  // open: no valves in this run
+  auto wd = jamix::dem::silo_world_def(h.scene.silo, h.scene.run);
+  wd.contact = h.scene.contact;
+  wd.dt = h.scene.time_step();
+  jamix::dem::World world(wd);
+  std::mt19937_64 rng(1);
+  const auto layout = jamix::dem::build_silo(world, h.scene.silo, rng);
+  const jamix::dem::Snapshot all = world.snapshot();
+  const std::set<std::int64_t> plugs(layout.plug_ids.begin(), layout.plug_ids.end());
+  h.walls = all;
+  h.walls.id.clear(), h.walls.type.clear(), h.walls.position.clear(), h.walls.radius.clear();
+  h.walls.velocity.clear(), h.walls.color.clear();
+  for (std::size_t i = 0; i < all.size(); ++i)
+    if (all.is_frozen(i) && !plugs.count(all.id[i])) {
+      h.walls.id.push_back(all.id[i]);
+      h.walls.type.push_back(2);
+      h.walls.position.push_back(all.position[i]);
+      h.walls.radius.push_back(all.radius[i]);
+      h.walls.velocity.emplace_back(0.0, 0.0, 0.0);
+      h.walls.color.push_back(-1);
+    }
+  const double dt = h.scene.time_step();
+  const nlohmann::json deck = {{"scene", h.scene.to_json()}, {"dt", dt}, {"check_steps", 100},
+                               {"frame_checks", 1}, {"period_z", 0.0}, {"grains", 8}};
+  std::ofstream(h.dir / "jamix_deck.json") << deck.dump(2);
+  std::ofstream(h.dir / "protocol.csv") << "step,drop,grains,period,owed\n0,0,8,0,0\n100,0.01,7,0,0\n200,0.03,7,0,0\n";
+  std::ofstream(h.dir / "valves.csv") << "step,orifice,action,grains\n";
+  fs::create_directories(h.dir / "frames");
+  // Mixing boxes (scene: height 3 d, box 4 d high, 8 d wide): over orifice 1 (x = 6) x in [2, 10), over
+  // orifice 2 (x = 16) x in [12, 20); z in [1, 5). Four grains of each colour in its own box at the start.
+  std::vector<std::tuple<std::int64_t, double, double, int>> g0 = {
+      {9001, 5.0, 2.0, 0}, {9002, 7.0, 2.0, 0}, {9003, 5.0, 4.0, 0}, {9004, 7.0, 4.0, 0},
+      {9011, 15.0, 2.0, 1}, {9012, 17.0, 2.0, 1}, {9013, 15.0, 4.0, 1}, {9014, 17.0, 4.0, 1}};
+  std::ofstream(h.dir / "frames/silo.0.dump") << as_deck_dump(frame(h.walls, 0, g0));
+  // Step 100: 9001 has left by orifice 1 (found at x = 6.3, z = -2.1) and is not replaced yet.
+  auto g1 = g0;
+  g1.erase(g1.begin());
+  std::ofstream(h.dir / "frames/silo.100.dump") << as_deck_dump(frame(h.walls, 100, g1));
+  // Step 200: its replacement 9100 (colour 0) has come at the top of band 0, above box 1; 9012
+  // (colour 1) has moved up out of box 2, to z = 6.
+  auto g2 = g1;
+  g2.push_back({9100, 4.0, 7.5, 0});
+  for (auto& gr : g2)
+    if (std::get<0>(gr) == 9012) std::get<2>(gr) = 6.0;
+  std::ofstream(h.dir / "frames/silo.200.dump") << as_deck_dump(frame(h.walls, 200, g2));
+  std::ofstream(h.dir / "exits.dump") << "\n" << as_deck_dump(frame({}, 100, {{9001, 6.3, -2.1, 0}}));
+  std::ofstream(h.dir / "inserts.dump") << "\n" << as_deck_dump(frame({}, 200, {{9100, 4.0, 7.5, 0}}));
+  return h;
+}
+
+std::vector<std::string> lines_of(const fs::path& p) {
+  std::ifstream in(p);
+  std::vector<std::string> out;
+  for (std::string line; std::getline(in, line);) out.push_back(line);
+  return out;
+}
+
+TEST(LammpsDeck, IngestOfAHandMadeRunGivesTheEffluxAndMixingWorkedOutByHand) {
+  const HandRun h = hand_made_run("ingest_hand");
+  const fs::path out = h.dir / "run";
+  std::ostringstream log;
+  const auto report = jamix::study::ingest_lammps(h.scene, h.dir.string(), out.string(), log);
+  EXPECT_EQ(report.frames, 3);
+  EXPECT_EQ(report.exits, 1);
+  EXPECT_EQ(report.inserts, 1);
+  EXPECT_EQ(report.feed_missing, 0);
+  // One exit, at step 100 = 0.02 tau (dt 2e-4), orifice 1 (nearest to x = 6.3), colour 0.
+  const auto efflux = lines_of(out / "efflux.csv");
+  ASSERT_EQ(efflux.size(), 2u);
+  EXPECT_EQ(efflux[0], "t,id,orifice,color,x_exit");
+  EXPECT_EQ(efflux[1], "0.02,9001,1,0,6.3");
+  // mixing.csv: rows at t = 0 (the grid, mixing.every = 0.25) and at the last frame (t = 0.04).
+  // t = 0: M = 0. t = 0.04: box 1 holds 3 of its 4 grains of colour 0 (9001 left; 9100 is above it),
+  // box 2 holds 3 of 4 (9012 moved above it): <phi> = 3/4, M = (1 - 3/4) / (1 - 1/2) = 0.5, exact.
+  const auto mixing = lines_of(out / "mixing.csv");
+  ASSERT_EQ(mixing.size(), 3u);
+  EXPECT_EQ(mixing[0], "t,drop,M,M_z3");
+  EXPECT_EQ(mixing[1], "0,0,0,0");
+  EXPECT_EQ(mixing[2], "0.04,0.03,0.5,0.5");
+  std::ifstream sin(out / "summary.json");
+  const auto summary = nlohmann::json::parse(sin);
+  EXPECT_EQ(summary["source"], "lammps");
+  EXPECT_EQ(summary["exits"][0], 1);
+  EXPECT_EQ(summary["exits"][1], 0);
+  EXPECT_DOUBLE_EQ(summary["drop"].get<double>(), 0.03);
+  EXPECT_DOUBLE_EQ(summary["t_end"].get<double>(), 0.04);
+  EXPECT_TRUE(fs::exists(out / "events.jsonl"));
+}
+
+TEST(LammpsDeck, ADumpWithoutTheColourColumnIsRefusedByName) {
+  const HandRun h = hand_made_run("ingest_no_color");
+  std::ofstream(h.dir / "exits.dump") << as_deck_dump(frame({}, 100, {{9001, 6.3, -2.1, 0}}), /*with_color=*/false);
+  std::ostringstream log;
+  try {
+    jamix::study::ingest_lammps(h.scene, h.dir.string(), (h.dir / "run").string(), log);
+    FAIL() << "a dump without i_color was ingested";
+  } catch (const jamix::InputError& e) {
+    const std::string what = e.what();
+    EXPECT_TRUE(contains(what, (h.dir / "exits.dump").string())) << what;
+    EXPECT_TRUE(contains(what, "no column 'i_color'")) << what;
+  }
+  // And a scene whose silo is not the deck's is refused, naming the key.
+  Scene other = h.scene;
+  other.silo.geometry.orifice_width = 5.0;
+  try {
+    jamix::study::ingest_lammps(other, h.dir.string(), (h.dir / "run2").string(), log);
+    FAIL() << "another silo's scene was accepted";
+  } catch (const jamix::InputError& e) {
+    EXPECT_TRUE(contains(e.what(), "silo.orifice_width = 5.0")) << e.what();
+  }
+}
+
+// ---- With LAMMPS ----
+
+std::string lammps_binary() {
+  if (const char* env = std::getenv("JAMIX_LMP"); env && *env) return env;
+  return std::system("command -v lmp > /dev/null 2>&1") == 0 ? "lmp" : "";
+}
+
+struct LammpsRun {
+  Scene scene;
+  fs::path deck, run;
+  long long grains = 0;  // mobile grains at the start
+  jamix::study::LammpsIngestReport report;
+};
+
+// Exports the scene (fill in this test run's cache), runs LAMMPS on one rank, ingests.
+LammpsRun export_run_ingest(const std::string& scene_file, const std::string& name) {
+  LammpsRun r;
+  r.scene = jamix::study::read_scene_file(data(scene_file));
+  const fs::path dir = jamix::test::scratch_dir(name);
+  r.deck = dir / "deck";
+  r.run = dir / "run";
+  jamix::study::RunConfig config;
+  config.out = dir.string();
+  config.fill_cache = jamix::test::fill_cache_dir();
+  config.quiet = true;
+  std::ostringstream log;
+  jamix::study::export_lammps(r.scene, jamix::study::filled_silo(r.scene, config, log), r.deck.string());
+  std::ifstream pin(r.deck / "jamix_deck.json");
+  r.grains = nlohmann::json::parse(pin)["grains"].get<long long>();
+  const std::string cmd = fmt::format("cd '{}' && timeout 900 nice -n 5 {} -in in.silo -log log.lammps -screen none",
+                                      r.deck.string(), lammps_binary());
+  const int status = std::system(cmd.c_str());
+  EXPECT_EQ(status, 0) << cmd << " failed; see " << (r.deck / "log.lammps").string();
+  if (status == 0) r.report = jamix::study::ingest_lammps(r.scene, r.deck.string(), r.run.string(), log);
+  return r;
+}
+
+// Grains in the silo are constant up to the grains in flight: at each check,
+// the grains in the box plus the leavers of that check (deleted, poured at
+// the next check's first step) plus those a pour could not place yet (owed,
+// asked for again at the next check) are the starting count, exactly.
+void expect_grains_conserved(const LammpsRun& r) {
+  const auto exits = jamix::study::read_lammps_frames((r.deck / "exits.dump").string(), true);
+  std::map<long long, long long> leavers;
+  for (const auto& s : exits) leavers[s.timestep] += static_cast<long long>(s.size());
+  const auto rows = lines_of(r.deck / "protocol.csv");
+  ASSERT_GT(rows.size(), 100u);
+  long checked = 0;
+  long long max_owed = 0;
+  for (std::size_t i = 1; i < rows.size(); ++i) {
+    long long step = 0, grains = 0, owed = 0;
+    double drop = 0, period = 0;
+    ASSERT_EQ(std::sscanf(rows[i].c_str(), "%lld,%lf,%lld,%lf,%lld", &step, &drop, &grains, &period, &owed), 5)
+        << rows[i];
+    EXPECT_EQ(grains + leavers[step] + owed, r.grains) << "check at step " << step;
+    max_owed = std::max(max_owed, owed);
+    ++checked;
+  }
+  EXPECT_GT(checked, 100);
+  // Pours that find no room are rare: a grain or two waits a check.
+  EXPECT_LE(max_owed, 3);
+}
+
+TEST(LammpsDeck, SinglePassControlledRunsInLammpsAndComesBack) {
+  if (lammps_binary().empty()) GTEST_SKIP() << "no `lmp` on PATH (nor JAMIX_LMP): the LAMMPS round trip needs LAMMPS";
+  const LammpsRun r = export_run_ingest("single_pass_controlled.toml", "lammps_single_pass");
+  ASSERT_TRUE(fs::exists(r.run / "summary.json"));
+  expect_grains_conserved(r);
+  // Every leaver but the last check's and those owed at the end was replaced.
+  EXPECT_EQ(r.report.feed_missing, r.report.owed_at_end);
+  // Each replacement has its leaver's colour: the colours poured at a check are those that left at the one before.
+  const auto exits = jamix::study::read_lammps_frames((r.deck / "exits.dump").string(), true);
+  const auto inserts = jamix::study::read_lammps_frames((r.deck / "inserts.dump").string(), true);
+  const long long K = 100;
+  std::map<long long, std::multiset<int>> left, poured;
+  for (const auto& s : exits) left[s.timestep].insert(s.color.begin(), s.color.end());
+  for (const auto& s : inserts) poured[s.timestep - K].insert(s.color.begin(), s.color.end());
+  ASSERT_GT(left.size(), 10u) << "hardly any grain left in 4 tau";
+  for (const auto& [step, colors] : left)
+    if (step < r.report.steps) {
+      EXPECT_EQ(poured[step], colors) << "leavers of the check at step " << step;
+    }
+  // Efflux rows are the grains that really left: one per leaver, below the exit depth, by the nearest orifice.
+  const auto efflux = lines_of(r.run / "efflux.csv");
+  long leavers = 0;
+  for (const auto& s : exits) {
+    leavers += static_cast<long>(s.size());
+    for (std::size_t i = 0; i < s.size(); ++i) {
+      EXPECT_LT(s.position[i][2], -r.scene.run.exit_depth);
+      EXPECT_EQ(s.type[i], 1);
+    }
+  }
+  EXPECT_EQ(static_cast<long>(efflux.size()) - 1, leavers);
+  EXPECT_EQ(r.report.exits, leavers);
+  // The controlled protocol switched on the mean drop (T = 0.1 d): several periods, valve events logged.
+  std::ifstream sin(r.run / "summary.json");
+  const auto summary = nlohmann::json::parse(sin);
+  EXPECT_EQ(summary["source"], "lammps");
+  EXPECT_GE(summary["periods"].get<int>(), 3) << "drop " << summary["drop"];
+  std::ifstream ev(r.run / "events.jsonl");
+  int closes = 0, opens = 0;
+  for (std::string line; std::getline(ev, line);) {
+    const auto e = nlohmann::json::parse(line);
+    closes += e["event"] == "valve_close";
+    opens += e["event"] == "valve_open";
+  }
+  EXPECT_GE(closes, 3);
+  EXPECT_GE(opens, 2);
+  // The jamix analyses read the folder unchanged.
+  std::ostringstream out;
+  EXPECT_EQ(jamix::arches::jamstats_command({r.run.string()}, (r.run / "jamstats").string(), out), 0) << out.str();
+  std::ostringstream steady;
+  const int st = jamix::study::steady_command((r.run / "mixing.csv").string(), steady);
+  EXPECT_TRUE(st == 0 || st == 1) << steady.str();  // 1: no steady window in 4 tau, said so; not a read error
+  EXPECT_TRUE(contains(steady.str(), "M_s")) << steady.str();
+}
+
+TEST(LammpsDeck, MultipassPutsEachLeaverBackAboveWhereItLeft) {
+  if (lammps_binary().empty()) GTEST_SKIP() << "no `lmp` on PATH (nor JAMIX_LMP): the LAMMPS round trip needs LAMMPS";
+  const LammpsRun r = export_run_ingest("multipass.toml", "lammps_multipass");
+  ASSERT_TRUE(fs::exists(r.run / "passes.csv"));
+  expect_grains_conserved(r);
+  EXPECT_EQ(r.report.feed_missing, r.report.owed_at_end);
+  // Every exit closes a pass of a grain that was in the silo (its entry known): one pass row per efflux row.
+  const auto passes = lines_of(r.run / "passes.csv");
+  const auto efflux = lines_of(r.run / "efflux.csv");
+  ASSERT_GT(efflux.size(), 20u);
+  EXPECT_EQ(passes.size(), efflux.size());
+  // Each grain re-enters within the pour cell of its exit: settle_search (1 d) beyond the x-range of that check's
+  // leavers of its orifice and colour, which spans at most the throat (clear gap + a largest diameter of 1.15 d).
+  const double tolerance = r.scene.run.settle_search + r.scene.silo.orifice_gap(1).clear_width() + 1.15;
+  // From the dumps themselves: every grain poured at a check has the colour of a leaver of the check before
+  // (or of an earlier one, when a pour was owed) and lies within the tolerance of that leaver's exit x.
+  const auto exits = jamix::study::read_lammps_frames((r.deck / "exits.dump").string(), true);
+  const auto inserts = jamix::study::read_lammps_frames((r.deck / "inserts.dump").string(), true);
+  std::vector<std::pair<long long, std::array<double, 2>>> waiting;  // (step, {colour, x_exit})
+  std::size_t e = 0;
+  long poured = 0;
+  for (const auto& ins : inserts) {
+    for (; e < exits.size() && exits[e].timestep < ins.timestep; ++e)
+      for (std::size_t i = 0; i < exits[e].size(); ++i)
+        waiting.push_back({exits[e].timestep, {double(exits[e].color[i]), exits[e].position[i][0]}});
+    for (std::size_t i = 0; i < ins.size(); ++i) {
+      const double x = ins.position[i][0];
+      auto best = waiting.end();
+      for (auto w = waiting.begin(); w != waiting.end(); ++w)
+        if (w->second[0] == ins.color[i] && (best == waiting.end() || std::fabs(w->second[1] - x) < std::fabs(best->second[1] - x)))
+          best = w;
+      ASSERT_NE(best, waiting.end()) << "a grain of colour " << ins.color[i] << " poured at step " << ins.timestep
+                                     << " with no leaver of its colour before it";
+      EXPECT_LE(std::fabs(best->second[1] - x), tolerance) << "poured at step " << ins.timestep;
+      waiting.erase(best);
+      ++poured;
+    }
+  }
+  ASSERT_GT(poured, 20) << "hardly any grain put back in 4 tau";
+  EXPECT_EQ(r.report.reinserts, poured);
+  EXPECT_LE(r.report.reinsert_dx_max, tolerance);
+  std::printf("multipass: %ld grains put back, mean |x_entry - x_exit| = %.3f d, largest %.3f d (tolerance %.2f d)\n",
+              r.report.reinserts, r.report.reinsert_dx_mean, r.report.reinsert_dx_max, tolerance);
+  std::ostringstream out;
+  EXPECT_EQ(jamix::arches::jamstats_command({r.run.string()}, (r.run / "jamstats").string(), out), 0) << out.str();
+}
+
+}  // namespace

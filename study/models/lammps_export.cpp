@@ -79,9 +79,13 @@ std::vector<LammpsPourCell> lammps_pour_cells(const Scene& scene) {
   return cells;
 }
 
+int lammps_falling_type(const Scene& scene) {
+  return 3 + static_cast<int>(std::max<std::size_t>(scene.silo.geometry.orifices, lammps_pour_cells(scene).size()));
+}
+
 std::vector<std::pair<std::string, std::string>> lammps_deck_files(const Scene& scene, const LammpsDeckPlan& plan,
-                                                                   const LammpsExportDef& def, double top,
-                                                                   long long mobile_grains) {
+                                                                   const LammpsExportDef& def) {
+  const int falling_type = lammps_falling_type(scene);
   const auto& g = scene.silo.geometry;
   const auto& run = scene.run;
   const auto& c = scene.contact;
@@ -89,11 +93,11 @@ std::vector<std::pair<std::string, std::string>> lammps_deck_files(const Scene& 
   const bool periodic_z = plan.period_z > 0.0;
   const double dmax = scene.silo.largest_diameter(), dmin = scene.silo.smallest_diameter();
   const double rho = 6.0 / std::numbers::pi;  // mass d^3 (m of a d = 1 grain): rho pi/6 d^3
-  // LAMMPS holds at most 32 groups (all included); the deck uses 13 of its own
+  // LAMMPS holds at most 32 groups (all included); the deck uses 12 of its own
   // plus one per colour and one per valve.
-  if (13 + 2 * n > 32)
-    throw InputError(fmt::format("export-lammps: silo.orifices = {}: the deck needs 13 + 2 x orifices LAMMPS groups "
-                                 "and LAMMPS has 32; at most 9 orifices",
+  if (12 + 2 * n > 32)
+    throw InputError(fmt::format("export-lammps: silo.orifices = {}: the deck needs 12 + 2 x orifices LAMMPS groups "
+                                 "and LAMMPS has 32; at most 10 orifices",
                                  n));
   std::vector<std::pair<std::string, std::string>> files;
   const double chunk_t = plan.check_steps * plan.dt;
@@ -165,7 +169,12 @@ std::vector<std::pair<std::string, std::string>> lammps_deck_files(const Scene& 
   // The mean drop's velocity and the surface heights: computes invoked by
   // thermo on each chunk's last step, so they are current at the check.
   in << "compute         nc all contact/atom\n";
-  in << "variable        mvz atom \"-vz*(z>0)*(type!=2)\"\nvariable        above atom \"(z>0)*(type!=2)\"\n";
+  // The mean drop as run.cpp's: <-v_z> over the grains above the floor, except that a
+  // replacement falling from its pour slab (type `falling` until it first touches something)
+  // adds no speed: jamix puts it at rest on the pile (counted, the pours' falls added 27 % to
+  // a small single-pass run's drop). It counts in the number of grains, as in jamix.
+  in << "variable        mvz atom \"-vz*(z>0)*(type==1)\"\nvariable        above atom \"(z>0)*(type!=2)\"\n";
+  in << fmt::format("variable        landed atom \"(type=={})*(c_nc>0)\"\n", falling_type);
   in << "compute         red all reduce sum v_mvz v_above\n";
   in << "variable        vzmean equal c_red[1]/(c_red[2]+(c_red[2]==0))\n";
   std::string thermo = "step time atoms v_vzmean";
@@ -314,8 +323,8 @@ std::vector<std::pair<std::string, std::string>> lammps_deck_files(const Scene& 
       f << fmt::format("variable        owe_{0} equal $(v_req_{0}-count(cell))\nvariable        req_{0} equal 0\n",
                        cell.name);
       f << fmt::format("if              \"$(count(cell)) > 0\" then \"set group cell i_color {0}\" "
-                       "\"set group cell type 1\" \"group col_{0} union col_{0} cell\" \"group fresh union fresh cell\"\n",
-                       cell.color);
+                       "\"set group cell type {1}\" \"group col_{0} union col_{0} cell\" \"group fresh union fresh cell\"\n",
+                       cell.color, falling_type);
     }
     f << "if              \"$(count(fresh)) > 0\" then "
          "\"write_dump fresh custom inserts.dump id type x y z radius i_color modify append yes\"\n";
@@ -382,6 +391,9 @@ std::vector<std::pair<std::string, std::string>> lammps_deck_files(const Scene& 
     f << "variable        check equal $(v_check+1)\n";
     f << "if              \"${pouring} == 1\" then \"include pour_end.in\"\n";
     f << "variable        drop equal $(v_drop+v_vzmean*v_chunk_t)\n";
+    // A replacement that has landed (touches something) is an ordinary grain from now on.
+    if (!cells.empty())
+      f << "group           cell clear\ngroup           cell variable landed\nset             group cell type 1\n";
     f << "include         protocol.in\n";
     f << "group           pick clear\ngroup           pick variable below\n";
     if (periodic_z) {
@@ -409,8 +421,6 @@ std::vector<std::pair<std::string, std::string>> lammps_deck_files(const Scene& 
     f << "if              \"$(time) >= ${max_time}\" then \"variable stop equal 1\"\n";
     files.push_back({"check.in", f.str()});
   }
-  (void)top;
-  (void)mobile_grains;
   return files;
 }
 
@@ -449,9 +459,8 @@ LammpsDeckPlan export_lammps(const Scene& scene, dem::Silo silo, const std::stri
     f << fmt::format("LAMMPS data file written by jamix export-lammps from scene '{}' (seed {})\n\n", scene.name,
                      scene.seed);
     // Types: 1 mobile without colour, 2 wall, 3 + b a grain of colour b (the deck makes it type 1,
-    // i_color b); the pour cells' types (lammps_pour_cells) follow.
-    f << fmt::format("{} atoms\n{} atom types\n\n", s.size(),
-                     2 + std::max<std::size_t>(n, lammps_pour_cells(scene).size()));
+    // i_color b); the pour cells' types (lammps_pour_cells) overlap those; the last is `falling`.
+    f << fmt::format("{} atoms\n{} atom types\n\n", s.size(), lammps_falling_type(scene));
     f << fmt::format("{} {} xlo xhi\n0 {} ylo yhi\n{} {} zlo zhi\n\n", num(xlo), num(xhi), num(g.thickness), num(zlo),
                      num(zhi));
     f << "Atoms # sphere\n\n";
@@ -480,7 +489,7 @@ LammpsDeckPlan export_lammps(const Scene& scene, dem::Silo silo, const std::stri
     for (std::size_t i = 0; i < s.size(); ++i)
       if (!w.info().wall[i]) f << w.info().id[i] << "," << w.info().color[i] << "\n";
   }
-  for (const auto& [name, text] : lammps_deck_files(scene, plan, def, top, mobile))
+  for (const auto& [name, text] : lammps_deck_files(scene, plan, def))
     std::ofstream(fs::path(dir) / name) << text;
   {
     const nlohmann::json j = {{"written_by", "jamix export-lammps"},
@@ -510,7 +519,9 @@ LammpsDeckPlan export_lammps(const Scene& scene, dem::Silo silo, const std::stri
       << "What it does as jamix does: contact law, walls, time step, skin, gravity, valves (the\n"
       << "free grains in the valve region frozen at rest, released on opening), the mean drop\n"
       << "(<-v_z> over grains above the floor, sampled at each check and multiplied by the\n"
-      << "interval, as jamix samples every output.sample_every), the controlled switch rule\n"
+      << "interval, as jamix samples every output.sample_every; a replacement falling from its\n"
+      << "pour slab, until it first touches something, adds no speed: jamix puts it at rest on\n"
+      << "the pile), the controlled switch rule\n"
       << "(floor(drop / T), at most one switch per check), schedule entries, the run's end.\n\n"
       << "What it cannot express, and how it approximates it:\n"
       << "- Check interval: protocol, exits and feed act every " << plan.check_steps << " steps (" << chunk_t

@@ -52,7 +52,7 @@ TEST(LammpsDeck, ControlledProtocolTogglesTheValvesOnTheMeanDrop) {
   const jamix::study::LammpsExportDef def;
   const auto plan = jamix::study::lammps_deck_plan(scene, def);
   EXPECT_EQ(plan.check_steps, 100);  // output.sample_every 0.02 tau / dt 2e-4
-  const auto files = jamix::study::lammps_deck_files(scene, plan, def, 10.0, 600);
+  const auto files = jamix::study::lammps_deck_files(scene, plan, def);
   // Period 0 (Controller::start): the second switch orifice open, the first closed.
   const std::string start = file_text(files, "protocol_start.in");
   EXPECT_LT(start.find("include         open_2.in"), start.find("include         close_1.in")) << start;
@@ -90,13 +90,25 @@ TEST(LammpsDeck, ScheduleEntriesActOnTheirTimeOrDrop) {
   open2.open = true;
   scene.protocol.schedule = {close2, open2};
   const jamix::study::LammpsExportDef def;
-  const auto files = jamix::study::lammps_deck_files(scene, jamix::study::lammps_deck_plan(scene, def), def, 10.0, 600);
+  const auto files = jamix::study::lammps_deck_files(scene, jamix::study::lammps_deck_plan(scene, def), def);
   const std::string p = file_text(files, "protocol.in");
   EXPECT_TRUE(contains(p, "\"${sdone_0} == 0 && $(time) >= 1.4999999989999999\" then \"variable sdone_0 equal 1\" \"include close_2.in\""))
       << p;
   EXPECT_TRUE(contains(p, "\"${sdone_1} == 0 && ${drop} >= 0.80000000000000004\" then \"variable sdone_1 equal 1\" "
                           "\"include open_2.in\""))
       << p;
+}
+
+TEST(LammpsDeck, ACheckIntervalLongEnoughToLoseLeaversIsRefused) {
+  const Scene scene = jamix::study::read_scene_file(data("single_pass_controlled.toml"));
+  jamix::study::LammpsExportDef def;
+  def.check_every = 0.5;  // a leaver falls through the 3 d fall zone in less (it leaves at ~2 d/tau and accelerates)
+  try {
+    jamix::study::lammps_deck_plan(scene, def);
+    FAIL() << "a 0.5 tau check interval was accepted";
+  } catch (const jamix::InputError& e) {
+    EXPECT_TRUE(contains(e.what(), "the check interval is 0.5 tau: at most 0.25 tau")) << e.what();
+  }
 }
 
 // A hand-made run of a deck: the walls and floor of the scene's silo, a few

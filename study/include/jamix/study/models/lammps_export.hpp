@@ -10,7 +10,8 @@
 // jamix's run loop does at a sample, in jamix's order:
 //   1. the grains poured at the last check get their colour (inserts.dump);
 //   2. the mean drop grows by <-v_z> (grains above the floor) times the
-//      interval, as study/run/run.cpp's sample();
+//      interval, as study/run/run.cpp's sample() (a replacement still
+//      falling from its pour onto the pile adds no speed);
 //   3. the protocol (Controller, study/run/protocol.hpp): controlled switches
 //      on floor(drop / T), schedule entries on their time or drop; a valve
 //      closes by moving the free grains in its region into the frozen group
@@ -29,8 +30,9 @@
 //      a frame of every grain (frames/silo.<step>.dump).
 // README.txt in the deck lists what this cannot express and how it is
 // approximated. Colour is the custom per-atom property i_color; types are
-// 1 mobile, 2 wall, 3 + c a grain of colour c just poured (or read from the
-// data file), turned into type 1 at the next check.
+// 1 mobile, 2 wall, 3 + c a grain of colour c in the data file (type 1 once
+// read), 3 + cell a grain just poured by a pour cell, and the highest type
+// one poured that has not yet touched anything.
 
 #include <iosfwd>
 #include <string>
@@ -72,6 +74,9 @@ struct LammpsPourCell {
   int surface = 0;   ///< index of its free-surface estimate (c_surf[surface + 1])
 };
 std::vector<LammpsPourCell> lammps_pour_cells(const Scene& scene);
+/// The atom type of a poured grain (its colour set) until it first touches something: it
+/// adds no speed to the mean drop meanwhile. The highest type of the deck.
+int lammps_falling_type(const Scene& scene);
 
 /// Writes DIR/silo.data, DIR/in.silo (and the files it includes), DIR/jamix_deck.json,
 /// DIR/colors.csv (id,color) and DIR/README.txt. `silo` is the filled silo with its plugs in.
@@ -81,8 +86,7 @@ LammpsDeckPlan export_lammps(const Scene& scene, dem::Silo silo, const std::stri
 /// The text of the deck's files, by name (in.silo and its includes), for a
 /// scene and a plan; export_lammps writes them. Exposed for tests.
 std::vector<std::pair<std::string, std::string>> lammps_deck_files(const Scene& scene, const LammpsDeckPlan& plan,
-                                                                   const LammpsExportDef& def, double top,
-                                                                   long long mobile_grains);
+                                                                   const LammpsExportDef& def);
 
 /// The plan export_lammps uses for `scene` and `def` (check and frame intervals in steps).
 LammpsDeckPlan lammps_deck_plan(const Scene& scene, const LammpsExportDef& def);

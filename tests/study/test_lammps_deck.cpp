@@ -288,7 +288,8 @@ struct LammpsRun {
 // Exports the scene (fill in this test run's cache), runs LAMMPS on one rank, ingests.
 LammpsRun export_run_ingest(const std::string& scene_file, const std::string& name) {
   LammpsRun r;
-  r.scene = jamix::study::read_scene_file(data(scene_file));
+  // A chaotic run: every assertion below holds for any realization (JAMIX_TEST_SEED picks another).
+  r.scene = jamix::study::read_scene_file(data(scene_file), {"seed=" + std::to_string(jamix::test::chaotic_seed(5))});
   const fs::path dir = jamix::test::scratch_dir(name);
   r.deck = dir / "deck";
   r.run = dir / "run";

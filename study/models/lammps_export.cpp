@@ -190,6 +190,7 @@ std::vector<std::pair<std::string, std::string>> lammps_deck_files(const Scene& 
     thermo += " c_surf[*]";
   }
   in << fmt::format("variable        below atom \"(type!=2)*(z<{})\"\n", exit_z);
+  in << "variable        under atom \"(type!=2)*(z<=0)\"\n";
   in << fmt::format("thermo_style    custom {}\nthermo          {}\nthermo_modify   lost {}\n", thermo,
                     plan.check_steps, def.steps_only ? "ignore" : "error");
   in << fmt::format("variable        chunk_t equal {}\nvariable        frame_checks equal {}\n", num(chunk_t),
@@ -221,6 +222,7 @@ std::vector<std::pair<std::string, std::string>> lammps_deck_files(const Scene& 
   }
   in << "shell           mkdir frames\n";
   in << "print           \"\" file exits.dump screen no\nprint           \"\" file inserts.dump screen no\n";
+  in << "print           \"\" file valve_below.dump screen no\n";
   in << "print           \"step,orifice,action,grains\" file valves.csv screen no\n";
   in << "print           \"step,drop,grains,period,owed\" file protocol.csv screen no\n";
   in << "include         protocol_start.in\n";
@@ -260,6 +262,12 @@ std::vector<std::pair<std::string, std::string>> lammps_deck_files(const Scene& 
     cl << "include         held.in\n";
     cl << fmt::format("variable        closed_{} equal 1\n", k);
     cl << fmt::format("print           \"$(step),{0},close,$(count(v_{0}))\" append valves.csv screen no\n", k);
+    // The free grains already below the floor in this orifice's throat: they may still leave
+    // (dem::ValveEvent::below); one frame per close, in valves.csv's order.
+    cl << fmt::format("group           ez clear\ngroup           ez region exit_{}\n", k);
+    cl << "group           vpick clear\ngroup           vpick variable under\n";
+    cl << "group           cell clear\ngroup           cell intersect vpick ez free\n";
+    cl << "write_dump      cell custom valve_below.dump id type x y z radius i_color modify append yes\n";
     cl << "label           end\n";
     files.push_back({fmt::format("close_{}.in", k), cl.str()});
     op << fmt::format("# Open orifice {}: release the grains valve {} froze (jamix: Silo::open_orifice).\n", k, k);
@@ -512,7 +520,8 @@ LammpsDeckPlan export_lammps(const Scene& scene, dem::Silo silo, const std::stri
       << "Options: -var skin 0.2   -var newton off   -var seed 1234 (the pours' random numbers)\n"
       << "         -var max_time T (stop after T tau whatever the scene says)\n"
       << "Back:    jamix ingest-lammps . --scene SCENE.toml --out RUN_DIR\n\n"
-      << "Files it writes: protocol.csv (step,drop,grains,period,owed at every check), valves.csv,\n"
+      << "Files it writes: protocol.csv (step,drop,grains,period,owed at every check), valves.csv\n"
+      << "(and valve_below.dump: at each close, the free grains already below the floor there),\n"
       << "exits.dump (each leaver once, at the check that found it), inserts.dump (each poured\n"
       << "grain at the check after its pour, with its colour), frames/silo.<step>.dump (every\n"
       << "grain, every " << plan.frame_checks << " checks = " << plan.frame_checks * chunk_t << " tau), log.lammps.\n\n"
@@ -551,8 +560,7 @@ LammpsDeckPlan export_lammps(const Scene& scene, dem::Silo silo, const std::stri
       << "  colour, nearest x), so passes.csv follows one grain. reinsert = \"fall\" is exact:\n"
       << "  z is periodic as in jamix.\n"
       << "- A valve's grains keep the contact history they had among themselves (jamix drops\n"
-      << "  frozen-frozen pairs from its list); valves.csv does not list the grains below a\n"
-      << "  closing valve (events.jsonl's \"below\" is empty).\n"
+      << "  frozen-frozen pairs from its list).\n"
       << "- Frames: ingest-lammps looks for jams and measures M at the frames, so at the scene's\n"
       << "  jamming.check_every and mixing.every rounded to whole frames (jamix: at its samples).\n"
       << "- A poured grain keeps a type of its own (the deck's highest) until it first touches\n"

@@ -196,6 +196,11 @@ LammpsIngestReport ingest_lammps(const Scene& scene, const std::string& deck_dir
   const auto valves = read_valves_csv((deck / "valves.csv").string(), n);
   const auto exits = read_lammps_frames((deck / "exits.dump").string(), true);
   const auto inserts = read_lammps_frames((deck / "inserts.dump").string(), true);
+  // One frame per valve close, in valves.csv's order: the grains below the floor there.
+  const auto valve_below = fs::exists(deck / "valve_below.dump")
+                               ? read_lammps_frames((deck / "valve_below.dump").string(), false)
+                               : std::vector<dem::Snapshot>{};
+  std::size_t next_below = 0;
   const auto frames = frame_files(deck / "frames");
   if (frames.empty() || frames.begin()->first != 0)
     throw InputError(fmt::format("{}/frames: no frame at step 0 (silo.0.dump): the run's start is needed for the "
@@ -286,8 +291,18 @@ LammpsIngestReport ingest_lammps(const Scene& scene, const std::string& deck_dir
         grain_of[s->id[i]] = id;
         recorder.on_insert(dem::InsertEvent{t, id, c, s->position[i], multipass});
       }
-    for (const ValveRow& v : valves_at[step])
-      recorder.on_valve(dem::ValveEvent{t, v.orifice, v.open, v.grains, {}});
+    for (const ValveRow& v : valves_at[step]) {
+      std::vector<std::int64_t> below;
+      if (!v.open && next_below < valve_below.size()) {
+        const dem::Snapshot& b = valve_below[next_below++];
+        if (b.timestep != step)
+          throw InputError(fmt::format("{}/valve_below.dump: frame {} is at step {} but valves.csv's close of orifice "
+                                       "{} is at step {}: the two files are of different runs",
+                                       deck_dir, next_below, b.timestep, v.orifice, step));
+        for (const std::int64_t id : b.id) below.push_back(grain(id));
+      }
+      recorder.on_valve(dem::ValveEvent{t, v.orifice, v.open, v.grains, std::move(below)});
+    }
     for (const dem::Snapshot* s : exits_at[step])
       for (std::size_t i = 0; i < s->size(); ++i) {
         ++report.exits;
@@ -376,7 +391,7 @@ LammpsIngestReport ingest_lammps(const Scene& scene, const std::string& deck_dir
                     {"flow_rate", "grains per tau per orifice over flow_window (first 10 % left out); error from "
                                   "10 block means"},
                     {"events", "jams and unjams found in the frames (every frame_checks checks) by jamix's arch "
-                               "detector; valve events from valves.csv, without the ids below a closing valve"}}}});
+                               "detector; valve events from valves.csv and valve_below.dump"}}}});
   if (surface) {
     summary["reinserts"] = report.reinserts;
     summary["reinsert_dx_max"] = report.reinsert_dx_max;

@@ -373,13 +373,42 @@ TEST(LammpsDeck, SinglePassControlledRunsInLammpsAndComesBack) {
   EXPECT_GE(summary["periods"].get<int>(), 3) << "drop " << summary["drop"];
   std::ifstream ev(r.run / "events.jsonl");
   int closes = 0, opens = 0;
+  struct Closed {
+    double from, to;
+    std::set<long long> below;
+  };
+  std::map<int, std::vector<Closed>> closed;  // per orifice
   for (std::string line; std::getline(ev, line);) {
     const auto e = nlohmann::json::parse(line);
-    closes += e["event"] == "valve_close";
-    opens += e["event"] == "valve_open";
+    const int k = e["orifice"].get<int>();
+    if (e["event"] == "valve_close") {
+      ++closes;
+      closed[k].push_back({e["t"].get<double>(), 1e300, {}});
+      for (const auto& id : e["below"]) closed[k].back().below.insert(id.get<long long>());
+    }
+    if (e["event"] == "valve_open") {
+      ++opens;
+      ASSERT_FALSE(closed[k].empty());
+      closed[k].back().to = e["t"].get<double>();
+    }
   }
   EXPECT_GE(closes, 3);
   EXPECT_GE(opens, 2);
+  // While a valve is closed only the grains already below it (the close's "below") leave through it.
+  long through_closed = 0;
+  for (std::size_t i = 1; i < efflux.size(); ++i) {
+    double t = 0, x = 0;
+    long long id = 0;
+    int k = 0, color = 0;
+    ASSERT_EQ(std::sscanf(efflux[i].c_str(), "%lf,%lld,%d,%d,%lf", &t, &id, &k, &color, &x), 5) << efflux[i];
+    for (const Closed& c : closed[k])
+      if (t >= c.from && t < c.to) {
+        EXPECT_TRUE(c.below.count(id)) << "grain " << id << " left by closed orifice " << k << " at t = " << t;
+        ++through_closed;
+      }
+  }
+  std::printf("single pass: %ld exits, %d valve closes, %ld exits by a closed orifice (each of a grain below it)\n",
+              leavers, closes, through_closed);
   // The jamix analyses read the folder unchanged.
   std::ostringstream out;
   EXPECT_EQ(jamix::arches::jamstats_command({r.run.string()}, (r.run / "jamstats").string(), out), 0) << out.str();

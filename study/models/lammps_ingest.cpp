@@ -215,7 +215,8 @@ LammpsIngestReport ingest_lammps(const Scene& scene, const std::string& deck_dir
   Recorder recorder(n, passes, {scene.jamming.jam_time, scene.jamming.settled_kinetic_energy});
   recorder.efflux.create(path("efflux.csv"), "t,id,orifice,color,x_exit\n");
   recorder.events.create(path("events.jsonl"), "");
-  if (passes) recorder.passes.create(path("passes.csv"), "id,color,t_entry,t_exit,x_entry,x_exit,state,first\n");
+  // No World to look at the surface: burials stay NaN, and no surface.csv.
+  if (passes) recorder.passes.create(path("passes.csv"), Recorder::kPassesHeader);
 
   // The start: the mixing reference and every grain's first pass.
   // One frame per file; the deck's frames carry i_color (read_lammps_frames refuses them without).

@@ -31,14 +31,18 @@ using namespace jamix::study;
 // scenes/tiny_multipass.toml: 2D, three orifices of 5 d, ~210 grains, 8 d
 // column, every grain put back on the surface where it left; 120 tau is
 // about 13 passes per grain (about 6 s here). docs/mapping.md runs the same.
-class MapAgainstDem : public ::testing::Test {
+// One DEM run of scenes/<scene>.toml per test suite, in a scratch folder
+// removed after the suite. A chaotic run: any seed must pass
+// (JAMIX_TEST_SEED); by default the scene's own.
+template <const char* Scene_, const char* Scratch>
+class OneDemRun : public ::testing::Test {
  protected:
   static void SetUpTestSuite() {
-    dir_ = new fs::path(jamix::test::scratch_dir("map_compare"));
-    // A chaotic run: any seed must pass (JAMIX_TEST_SEED); by default the scene's own.
+    dir_ = new fs::path(jamix::test::scratch_dir(Scratch));
     std::vector<std::string> set;
     if (jamix::test::seed_overridden()) set.push_back("seed=" + std::to_string(jamix::test::chaotic_seed(0)));
-    const Scene scene = read_scene_file(std::string(JAMIX_SOURCE_DIR) + "/scenes/tiny_multipass.toml", set);
+    const Scene scene =
+        read_scene_file(std::string(JAMIX_SOURCE_DIR) + "/scenes/" + Scene_ + ".toml", set);
     RunConfig c;
     c.out = dir_->string();
     c.quiet = true;
@@ -49,9 +53,11 @@ class MapAgainstDem : public ::testing::Test {
     fs::remove_all(*dir_);
     delete dir_;
   }
-  static fs::path* dir_;
+  static inline fs::path* dir_ = nullptr;
 };
-fs::path* MapAgainstDem::dir_ = nullptr;
+
+constexpr char kOpenScene[] = "tiny_multipass", kOpenScratch[] = "map_compare";
+using MapAgainstDem = OneDemRun<kOpenScene, kOpenScratch>;
 
 // Within its error, over all compared cycles. The z-scores of consecutive
 // cycles are strongly correlated (they share grains), and their errors are
@@ -206,27 +212,8 @@ TEST(MapCompare, BootstrapOptionIsChecked) {
 // conditioned rms z 0.56 - 1.51, max z 0.95 - 2.58; 3 to 7 states each;
 // the frozen map rms z 5.07 - 5.91. (At 300 tau, one of six seeds had no
 // jam during any pass, so one state and no conditioned map.)
-class MapAgainstRandomDem : public ::testing::Test {
- protected:
-  static void SetUpTestSuite() {
-    dir_ = new fs::path(jamix::test::scratch_dir("map_compare_random"));
-    std::vector<std::string> set;
-    if (jamix::test::seed_overridden()) set.push_back("seed=" + std::to_string(jamix::test::chaotic_seed(0)));
-    const Scene scene =
-        read_scene_file(std::string(JAMIX_SOURCE_DIR) + "/scenes/tiny_multipass_random.toml", set);
-    RunConfig c;
-    c.out = dir_->string();
-    c.quiet = true;
-    std::ostringstream log;
-    ASSERT_EQ(run_scene(scene, c, log), 0);
-  }
-  static void TearDownTestSuite() {
-    fs::remove_all(*dir_);
-    delete dir_;
-  }
-  static fs::path* dir_;
-};
-fs::path* MapAgainstRandomDem::dir_ = nullptr;
+constexpr char kRandomScene[] = "tiny_multipass_random", kRandomScratch[] = "map_compare_random";
+using MapAgainstRandomDem = OneDemRun<kRandomScene, kRandomScratch>;
 
 TEST_F(MapAgainstRandomDem, PooledAndStateConditionedMapsPredictTheDemWithinTheirErrors) {
   MapComparisonDef def;

@@ -29,7 +29,7 @@ def mean_se(xs):
     return statistics.mean(xs), statistics.stdev(xs) / math.sqrt(len(xs))
 
 
-for scene in ("single_pass_controlled", "multipass", "multipass_fall"):
+for scene in ("single_pass_controlled", "multipass", "multipass_fall", "multipass_fall150"):
     seeds = sorted(int(re.search(r"_s(\d+)\.json$", f).group(1))
                    for f in glob.glob(os.path.join(here, f"compare_{scene}_s*.json")))
     print(f"### {scene}: seeds {', '.join(map(str, seeds))}\n")

@@ -211,43 +211,37 @@ void dem_mixing_per_pass(const mapping::PassFile& f, const std::vector<GrainPass
   }
 }
 
-// The map's prediction from the DEM's own state after pass K: every grain's
-// x_K, repeated `replicas` times (so the map's own sampling noise is small
-// against the DEM's), moved by the stepper one cycle at a time. M(n) for
-// n = K..max_n uses the DEM's starting counts, so M(K) equals the DEM's.
-std::vector<double> predict_from_dem(const mapping::TracerStepper& stepper, const mapping::PassFile& f,
-                                     const std::vector<GrainPasses>& grains, const mapping::MixingSetup& setup, int K,
-                                     int max_n, std::size_t tracers, std::uint64_t seed) {
-  std::vector<double> M(max_n + 1, std::numeric_limits<double>::quiet_NaN());
-  const auto start = positions_after(f, grains, K);
-  if (start.empty()) return M;
-  const std::size_t replicas = std::max<std::size_t>(1, tracers / start.size());
-  std::vector<double> n0 = box_counts(start, setup, true);  // the same grains where they started
-  for (double& v : n0) v *= static_cast<double>(replicas);
-  std::vector<GrainAt> moved;
-  for (std::size_t rep = 0; rep < replicas; ++rep)
-    for (const GrainAt& g : start) moved.push_back({std::clamp(g.x, 0.0, stepper.width()), g.x_start, g.color});
-  std::vector<double> x(moved.size());
-  for (std::size_t k = 0; k < x.size(); ++k) x[k] = moved[k].x;
-  std::mt19937_64 rng(seed);
-  for (int n = K; n <= max_n; ++n) {
-    if (n > K) stepper.advance(x, static_cast<std::size_t>(n - 1), rng);
-    for (std::size_t k = 0; k < x.size(); ++k) moved[k].x = x[k];
-    M[n] = mixing_from_counts(box_counts(moved, setup), n0).first;
-  }
-  return M;
+// The state kernels' steppers (steppers[a] for statistics.states[a]), with
+// the pooled kernel's columns where a state saw too few samples; learned
+// only when the samples have more than one state (else steppers is empty).
+struct StateSteppers {
+  mapping::StateStatistics statistics;
+  std::vector<mapping::KernelStepper> steppers;
+  std::size_t replaced_columns = 0;
+};
+StateSteppers state_steppers(const std::vector<mapping::MapSample>& samples, const mapping::TransferKernel& pooled,
+                             const MapComparisonDef& def) {
+  StateSteppers s;
+  s.statistics = mapping::state_statistics(samples);
+  if (s.statistics.states.size() < 2) return s;
+  for (const mapping::TransferKernel& k : mapping::learn_state_kernels_with_fallback(
+           samples, {pooled.cells, pooled.width}, pooled, def.min_state_column_samples, &s.replaced_columns))
+    s.steppers.emplace_back(k);
+  return s;
 }
 
-// The state-conditioned prediction: as predict_from_dem, but each tracer's
-// n-th cycle moves with the kernel of the state its grain's own n-th pass
-// had in the DEM (steppers[a] for states[a]); a grain that has not made n
-// passes, or whose pass has a state no kernel was learned for, moves with
-// the pooled kernel.
-std::vector<double> predict_by_state(const std::vector<mapping::KernelStepper>& steppers,
-                                     const std::vector<std::uint32_t>& states, const mapping::KernelStepper& pooled,
-                                     const mapping::PassFile& f, const std::vector<GrainPasses>& grains,
-                                     const mapping::MixingSetup& setup, int K, int max_n, std::size_t tracers,
-                                     std::uint64_t seed) {
+// The map's prediction from the DEM's own state after pass K: every grain's
+// x_K, repeated `replicas` times (so the map's own sampling noise is small
+// against the DEM's), moved by `pooled` one cycle at a time. M(n) for
+// n = K..max_n uses the DEM's starting counts, so M(K) equals the DEM's.
+// With by_state (state kernels learned), each tracer's n-th cycle moves
+// with the kernel of the state its grain's own n-th pass had in the DEM; a
+// grain that has not made n passes, or whose pass has a state no kernel was
+// learned for, moves with `pooled`.
+std::vector<double> predict_from_dem(const mapping::TracerStepper& pooled, const mapping::PassFile& f,
+                                     const std::vector<GrainPasses>& grains, const mapping::MixingSetup& setup, int K,
+                                     int max_n, std::size_t tracers, std::uint64_t seed,
+                                     const StateSteppers* by_state = nullptr) {
   std::vector<double> M(max_n + 1, std::numeric_limits<double>::quiet_NaN());
   std::vector<const GrainPasses*> started;  // the grains positions_after(K) keeps, in its order
   for (const GrainPasses& g : grains)
@@ -255,7 +249,7 @@ std::vector<double> predict_by_state(const std::vector<mapping::KernelStepper>& 
   const auto start = positions_after(f, grains, K);
   if (start.empty()) return M;
   const std::size_t replicas = std::max<std::size_t>(1, tracers / start.size());
-  std::vector<double> n0 = box_counts(start, setup, true);
+  std::vector<double> n0 = box_counts(start, setup, true);  // the same grains where they started
   for (double& v : n0) v *= static_cast<double>(replicas);
   std::vector<GrainAt> moved;
   std::vector<const GrainPasses*> grain_of;
@@ -264,8 +258,9 @@ std::vector<double> predict_by_state(const std::vector<mapping::KernelStepper>& 
       moved.push_back({std::clamp(start[k].x, 0.0, pooled.width()), start[k].x_start, start[k].color});
       grain_of.push_back(started[k]);
     }
+  const std::size_t kernels = by_state ? by_state->steppers.size() : 0;
   std::mt19937_64 rng(seed);
-  std::vector<std::vector<std::size_t>> group(steppers.size() + 1);  // tracers per kernel; the last: pooled
+  std::vector<std::vector<std::size_t>> group(kernels + 1);  // tracers per state kernel; the last: pooled
   std::vector<double> x;
   for (int n = K; n <= max_n; ++n) {
     if (n > K) {
@@ -273,42 +268,22 @@ std::vector<double> predict_by_state(const std::vector<mapping::KernelStepper>& 
       for (std::size_t t = 0; t < moved.size(); ++t) {
         const GrainPasses& g = *grain_of[t];
         int a = -1;
-        if (static_cast<int>(g.passes.size()) >= n) {  // its n-th pass: index n - 1
-          const auto it = std::lower_bound(states.begin(), states.end(), f.passes[g.passes[n - 1]].state);
-          if (it != states.end() && *it == f.passes[g.passes[n - 1]].state) a = static_cast<int>(it - states.begin());
-        }
-        group[a >= 0 ? a : steppers.size()].push_back(t);
+        if (kernels > 0 && static_cast<int>(g.passes.size()) >= n)  // its n-th pass: index n - 1
+          a = by_state->statistics.index_of(f.passes[g.passes[n - 1]].state);
+        group[a >= 0 ? static_cast<std::size_t>(a) : kernels].push_back(t);
       }
-      for (std::size_t a = 0; a < group.size(); ++a) {
+      for (std::size_t a = 0; a <= kernels; ++a) {
         if (group[a].empty()) continue;
         x.resize(group[a].size());
         for (std::size_t i = 0; i < x.size(); ++i) x[i] = moved[group[a][i]].x;
-        (a < steppers.size() ? steppers[a] : pooled).advance(x, static_cast<std::size_t>(n - 1), rng);
+        const mapping::TracerStepper& stepper = a < kernels ? by_state->steppers[a] : pooled;
+        stepper.advance(x, static_cast<std::size_t>(n - 1), rng);
         for (std::size_t i = 0; i < x.size(); ++i) moved[group[a][i]].x = x[i];
       }
     }
     M[n] = mixing_from_counts(box_counts(moved, setup), n0).first;
   }
   return M;
-}
-
-// The state kernels' steppers, with the pooled kernel's columns where a state saw too few samples.
-struct StateSteppers {
-  std::vector<std::uint32_t> states;
-  std::vector<std::size_t> samples;
-  std::vector<mapping::KernelStepper> steppers;
-  std::size_t replaced_columns = 0;
-};
-StateSteppers state_steppers(const std::vector<mapping::MapSample>& samples, const mapping::TransferKernel& pooled,
-                             const MapComparisonDef& def) {
-  StateSteppers s;
-  const mapping::StateStatistics st = mapping::state_statistics(samples);
-  s.states = st.states;
-  s.samples = st.counts;
-  for (const mapping::TransferKernel& k : mapping::learn_state_kernels_with_fallback(
-           samples, {pooled.cells, pooled.width}, pooled, def.min_state_column_samples, &s.replaced_columns))
-    s.steppers.emplace_back(k);
-  return s;
 }
 
 // One sample per complete pass that began at the free surface (a first
@@ -382,9 +357,8 @@ BootstrapErrors bootstrap_difference_error(const MapComparisonDef& def, const ma
     }
     if (!by_state) continue;
     const StateSteppers st = state_steppers(samples, kernel, def);
-    const std::vector<double> Ms =
-        predict_by_state(st.steppers, st.states, mapping::KernelStepper(kernel), passes, grains, setup, K, def.cycles,
-                         tracers, def.seed + 7919 + static_cast<std::uint64_t>(b));
+    const std::vector<double> Ms = predict_from_dem(mapping::KernelStepper(kernel), passes, grains, setup, K, def.cycles,
+                                                    tracers, def.seed + 7919 + static_cast<std::uint64_t>(b), &st);
     for (std::size_t n = 0; n < std::min(cycles, dem.M_dem.size()); ++n) {
       if (!std::isfinite(Ms[n])) continue;
       const double d = Ms[n] - dem.M_dem[n];
@@ -521,13 +495,13 @@ MapComparison compare_map_with_dem(const MapComparisonDef& def) {
   r.jams_in_states = run.jams_in_states;
   r.mechanisms = pass_mechanisms(passes, setup.band_edges);
   const StateSteppers st = state_steppers(samples, r.kernel, def);
-  r.states = st.states;
-  r.state_samples = st.samples;
-  const bool by_state = st.states.size() > 1;
+  r.states = st.statistics.states;
+  r.state_samples = st.statistics.counts;
+  const bool by_state = !st.steppers.empty();
   if (by_state) {
     r.state_replaced_columns = st.replaced_columns;
-    r.M_state = predict_by_state(st.steppers, st.states, mapping::KernelStepper(r.kernel), passes, grains_list, setup,
-                                 r.start_cycle, def.cycles, def.tracers, def.seed);
+    r.M_state = predict_from_dem(mapping::KernelStepper(r.kernel), passes, grains_list, setup, r.start_cycle,
+                                 def.cycles, def.tracers, def.seed, &st);
   }
   if (def.bootstrap > 0) {  // after the timing: the cost of the map is that of one
     BootstrapErrors e = bootstrap_difference_error(def, passes, by_grain, setup, L, r.start_cycle, by_state);

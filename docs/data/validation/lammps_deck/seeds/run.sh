@@ -1,21 +1,33 @@
 #!/bin/bash
-# Issue 24's validation, several seeds: the two tiny scenes of tests/data/lammps_deck, 40 tau, jamix (one
-# thread) against the exported deck on mpirun -np 2, from the same fill. Binary: runs/bin/jamix-9dcd785.
-cd /work/main
-J=runs/bin/jamix-9dcd785
+# Issue 24's several-seed check (docs/validation.md, section 4): the two tiny scenes of tests/data/lammps_deck,
+# jamix (one thread) against the exported deck on mpirun -np 2, from the same fill, seeds 5-8.
+#   run.sh                 both scenes, the scenes' own feed (multipass: reinsert = "surface"), 40 tau
+#   run.sh fall [TAU]      the multipass scene with reinsert = "fall" in both engines, 40 tau or TAU
+# Folders: runs/lammps_validation/<scene>[_fall[TAU]]_s<seed>; a folder with its compare.json is skipped.
+# Binary: runs/bin/jamix-9dcd785, the build that made the committed files (JAMIX=... for another).
+cd "$(git -C "$(dirname "$0")" rev-parse --show-toplevel)"
+J=${JAMIX:-runs/bin/jamix-9dcd785}
 O=runs/lammps_validation
-for seed in 6 7 8 5; do
-  for sc in single_pass_controlled multipass; do
+MODE=${1:-surface}
+TAU=${2:-40}
+case $MODE in
+  surface) SCENES="single_pass_controlled multipass"; SET=(); SUFFIX="" ;;
+  fall) SCENES="multipass"; SET=(--set 'silo.reinsert="fall"'); SUFFIX="_fall$([ "$TAU" = 40 ] || echo "$TAU")" ;;
+  *) echo "run.sh: mode '$MODE': must be surface or fall"; exit 2 ;;
+esac
+for seed in 5 6 7 8; do
+  for sc in $SCENES; do
     S=tests/data/lammps_deck/$sc.toml
-    T=$O/${sc}_s$seed
+    T=$O/${sc}${SUFFIX}_s$seed
     [ -f $T/compare.json ] && continue
     mkdir -p $T
-    nice -n 5 $J run $S --out $T/jamix --fill-cache runs/fills --set integration.duration=40 --set seed=$seed --quiet --overwrite > $T/jamix.log 2>&1 || { echo "$T jamix failed"; continue; }
-    nice -n 5 $J export-lammps $S $T/deck --fill-cache runs/fills --set integration.duration=40 --set seed=$seed > $T/export.log 2>&1 || { echo "$T export failed"; continue; }
+    KEYS=(--set integration.duration=$TAU --set seed=$seed "${SET[@]}")
+    nice -n 5 $J run $S --out $T/jamix --fill-cache runs/fills "${KEYS[@]}" --quiet --overwrite > $T/jamix.log 2>&1 || { echo "$T jamix failed"; continue; }
+    nice -n 5 $J export-lammps $S $T/deck --fill-cache runs/fills "${KEYS[@]}" > $T/export.log 2>&1 || { echo "$T export failed"; continue; }
     start=$(date +%s)
     (cd $T/deck && nice -n 5 mpirun --allow-run-as-root -np 2 lmp -in in.silo -log log.lammps -screen none) > $T/lmp.log 2>&1 || { echo "$T lmp failed"; continue; }
     echo "lammps_wall_s $(( $(date +%s) - start ))" >> $T/lmp.log
-    nice -n 5 $J ingest-lammps $T/deck --scene $S --set integration.duration=40 --set seed=$seed --out $T/lammps > $T/ingest.log 2>&1 || { echo "$T ingest failed"; continue; }
+    nice -n 5 $J ingest-lammps $T/deck --scene $S "${KEYS[@]}" --out $T/lammps > $T/ingest.log 2>&1 || { echo "$T ingest failed"; continue; }
     $J compare-flow $T/jamix $T/lammps > $T/compare.json 2>&1
     echo "$(date +%T) done $T"
   done

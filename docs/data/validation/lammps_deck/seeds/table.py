@@ -1,6 +1,6 @@
 #!/usr/bin/env python3
 """Issue 24's several-seed check: jamix against its exported LAMMPS deck on the two tiny scenes
-(runs/lammps_validation/run.sh). Reads each seed's compare-flow report (compare_<scene>_s<seed>.json)
+(run.sh beside this file). Reads each seed's compare-flow report (compare_<scene>_s<seed>.json)
 and both mixing.csv files (mixing_<engine>_<scene>_s<seed>.csv) beside this file, prints Markdown.
 
 M per run: the mean of M over the last third of the drop range both engines reached (the rows of

@@ -18,19 +18,22 @@ void FillDef::validate() const {
   if (!(check_every > 0.0)) throw InputError(fmt::format("fill.check_every = {} tau: must be positive", check_every));
 }
 
-double free_surface_height(const dem::World& world, double x_lo, double x_hi, double bin) {
-  const int nb = std::max(1, static_cast<int>(std::floor((x_hi - x_lo) / bin)));
+std::vector<double> free_surface_profile(const dem::World& world, double width, double bin) {
+  const int nb = std::max(1, static_cast<int>(std::floor(width / bin)));
   std::vector<double> top(nb, -INFINITY);
   const auto& s = world.state();
   for (std::size_t i = 0; i < s.size(); ++i) {
-    if (world.info().wall[i]) continue;
-    const int b = static_cast<int>(std::floor((s.position[i][0] - x_lo) / (x_hi - x_lo) * nb));
-    if (b < 0 || b >= nb) continue;
+    if (world.info().wall[i] || s.position[i][2] <= 0.0 || s.velocity[i][2] < -1.0) continue;
+    const int b = free_surface_bin(s.position[i][0], width, nb);
     top[b] = std::max(top[b], s.position[i][2] + s.radius[i]);
   }
+  return top;
+}
+
+double free_surface_height(const dem::World& world, double width, double bin) {
   double sum = 0.0;
   int used = 0;
-  for (double t : top)
+  for (double t : free_surface_profile(world, width, bin))
     if (std::isfinite(t)) sum += t, ++used;
   return used ? sum / used : 0.0;
 }

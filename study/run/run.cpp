@@ -225,7 +225,7 @@ void Runner::fill_phase() {
   fill_result_.steps = world.step_count();
   fill_wall_s_ += seconds_since(t0);
   fill_result_.wall_s = fill_wall_s_;
-  fill_result_.surface_height = free_surface_height(world, 0.0, scene_.silo.geometry.width());
+  fill_result_.surface_height = free_surface_height(world, scene_.silo.geometry.width());
   if (!fill_result_.settled)
     log_ << fmt::format("jamix: warning: the fill did not settle within fill.max_time = {} tau (KE per grain {:.2e} > "
                         "{:.1e}); continuing\n",

@@ -3,8 +3,11 @@
 // dilute lattice made by dem::build_silo falls under gravity until the kinetic
 // energy per grain drops below a threshold (paper: 1e-8 m g d).
 
+#include <algorithm>
+#include <cmath>
 #include <cstdint>
 #include <functional>
+#include <vector>
 
 #include "jamix/dem/world.hpp"
 #include "jamix/study/run/progress.hpp"
@@ -37,8 +40,19 @@ struct FillResult {
 FillResult settle(dem::World& world, const FillDef& def, Progress* progress = nullptr,
                   const std::function<void(const FillResult&)>& after_check = {}, double t_start = -1.0);
 
-/// [d] Mean over x-bins of width `bin` of the top of the highest mobile grain
-/// in the bin: the free-surface height of a packing.
-double free_surface_height(const dem::World& world, double x_lo, double x_hi, double bin = 2.0);
+/// [d] The free surface as a profile: the top (z + r) of the highest mobile
+/// grain in each of floor(width / bin) equal x-bins over [0, width], -inf in a
+/// bin that holds none. Grains below the floor (z <= 0: leaving) and grains
+/// in free fall (v_z < -1 sqrt(g d): silo.reinsert = "fall" drops them from
+/// the top) are not the surface.
+std::vector<double> free_surface_profile(const dem::World& world, double width, double bin = 2.0);
+/// The bin of free_surface_profile that holds x, for a profile of `bins` bins over [0, width].
+inline int free_surface_bin(double x, double width, int bins) {
+  return std::clamp(static_cast<int>(std::floor(x / width * bins)), 0, bins - 1);
+}
+
+/// [d] Mean of free_surface_profile over its bins that hold a grain: the
+/// free-surface height of a packing (0 when none does).
+double free_surface_height(const dem::World& world, double width, double bin = 2.0);
 
 }  // namespace jamix::study

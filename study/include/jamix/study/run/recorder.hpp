@@ -26,6 +26,7 @@
 #include "jamix/arches/jam_monitor.hpp"
 #include "jamix/dem/errors.hpp"
 #include "jamix/dem/silo.hpp"
+#include "jamix/study/run/fill.hpp"
 #include "jamix/study/run/record_file.hpp"
 
 namespace jamix::study {
@@ -88,27 +89,23 @@ class Recorder : public dem::SiloObserver {
     if (multipass_) entries[e.id] = {e.position[0], e.t, false};
   }
 
-  /// The free surface now: the top of the grains (z + r) in x-bins of
-  /// kSurfaceBin over [0, width]; a re-inserted grain not yet buried that
-  /// lies more than kSurfaceLayer below its bin's top is buried here, now.
-  /// Writes a row of surface.csv (when open): t, the mean, lowest and
-  /// highest bin top, and the rms slope between neighbouring bins.
+  /// The free surface now (free_surface_profile, kSurfaceBin wide bins); a
+  /// re-inserted grain not yet buried that lies more than kSurfaceLayer
+  /// below its bin's top is buried here, now. Writes a row of surface.csv
+  /// (when open): t, the mean, lowest and highest bin top, and the rms slope
+  /// between neighbouring bins.
   void observe_surface(const dem::World& world, double t, double width) {
+    const std::vector<double> top = free_surface_profile(world, width, kSurfaceBin);
+    const int bins = static_cast<int>(top.size());
     const auto& s = world.state();
     const auto& info = world.info();
-    const int bins = std::max(1, static_cast<int>(std::floor(width / kSurfaceBin)));
-    std::vector<double> top(bins, -INFINITY);
-    auto bin_of = [&](double x) { return std::clamp(static_cast<int>(std::floor(x / width * bins)), 0, bins - 1); };
-    // Grains in free fall (silo.reinsert = "fall" drops them from the top) are not the surface.
-    for (std::size_t i = 0; i < s.size(); ++i)
-      if (!info.wall[i] && s.position[i][2] > 0.0 && s.velocity[i][2] > -1.0)
-        top[bin_of(s.position[i][0])] = std::max(top[bin_of(s.position[i][0])], s.position[i][2] + s.radius[i]);
     if (multipass_)
       for (std::size_t i = 0; i < s.size(); ++i) {
         if (info.wall[i]) continue;
         const auto it = entries.find(info.id[i]);
         if (it == entries.end() || it->second.first || !std::isnan(it->second.x_buried)) continue;
-        const double z_top = top[bin_of(s.position[i][0])];  // below the floor (z < 0) it is leaving, not buried
+        // Below the floor (z < 0) a grain is leaving, not buried.
+        const double z_top = top[free_surface_bin(s.position[i][0], width, bins)];
         if (s.position[i][2] > 0.0 && std::isfinite(z_top) && z_top - s.position[i][2] > kSurfaceLayer)
           it->second.x_buried = s.position[i][0], it->second.t_buried = t;
       }

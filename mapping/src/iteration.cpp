@@ -313,13 +313,15 @@ MixingHistory iterate_tracers(const TracerStepper& stepper, const MixingSetup& s
   return h;
 }
 
-MixingHistory concentration_mixing(const TransferKernel& kernel, const MixingSetup& setup, int cycles) {
-  setup.validate();
-  check_column_stochastic(kernel.P);
-  check_width(kernel.width, setup, "concentration_mixing");
-  if (cycles < 0) throw InputError(fmt::format("concentration_mixing: cycles = {}; need >= 0", cycles));
-  const int n_o = setup.geometry.orifices, n = kernel.cells;
-  const double dx = kernel.cell_width();
+namespace {
+
+// M(n) of colour amounts that start in the bands, uniform, and move by
+// step_matrix(n) at step n = 1..steps (n x n column-stochastic on [0, width]).
+template <typename StepMatrix>
+MixingHistory concentration_history(int n, double width, const MixingSetup& setup, int steps,
+                                    StepMatrix&& step_matrix) {
+  const int n_o = setup.geometry.orifices;
+  const double dx = width / n;
   const auto edges = setup.edges();
   const Boxes boxes = make_boxes(setup);
   MixingHistory h;
@@ -340,8 +342,8 @@ MixingHistory concentration_mixing(const TransferKernel& kernel, const MixingSet
   for (int i = 0; i < n_o; ++i)
     if (!(h.initial_box_amount[i] > 0.0))
       throw InputError(fmt::format("concentration_mixing: box {} holds none of its colour at cycle 0", i + 1));
-  for (int step = 0; step <= cycles; ++step) {
-    if (step > 0) m = kernel.P * m;
+  for (int step = 0; step <= steps; ++step) {
+    if (step > 0) m = step_matrix(step) * m;
     const auto a = amounts();
     std::vector<double> phi(n_o);
     for (int i = 0; i < n_o; ++i) phi[i] = a[i] / h.initial_box_amount[i];
@@ -349,6 +351,33 @@ MixingHistory concentration_mixing(const TransferKernel& kernel, const MixingSet
     h.phi.push_back(std::move(phi));
   }
   return h;
+}
+
+}  // namespace
+
+MixingHistory concentration_mixing(const TransferKernel& kernel, const MixingSetup& setup, int cycles) {
+  setup.validate();
+  check_column_stochastic(kernel.P);
+  check_width(kernel.width, setup, "concentration_mixing");
+  if (cycles < 0) throw InputError(fmt::format("concentration_mixing: cycles = {}; need >= 0", cycles));
+  return concentration_history(kernel.cells, kernel.width, setup, cycles,
+                               [&](int) -> const Eigen::MatrixXd& { return kernel.P; });
+}
+
+MixingHistory concentration_mixing(const std::vector<Eigen::MatrixXd>& per_cycle, double width,
+                                   const MixingSetup& setup) {
+  setup.validate();
+  check_width(width, setup, "concentration_mixing");
+  if (per_cycle.empty()) throw InputError("concentration_mixing: no cycle matrices; need at least one");
+  const auto n = per_cycle.front().rows();
+  for (std::size_t k = 0; k < per_cycle.size(); ++k) {
+    if (per_cycle[k].rows() != n || per_cycle[k].cols() != n)
+      throw InputError(fmt::format("concentration_mixing: cycle {} matrix is {} x {}; every cycle needs {} x {}", k,
+                                   per_cycle[k].rows(), per_cycle[k].cols(), n, n));
+    check_column_stochastic(per_cycle[k]);
+  }
+  return concentration_history(static_cast<int>(n), width, setup, static_cast<int>(per_cycle.size()),
+                               [&](int step) -> const Eigen::MatrixXd& { return per_cycle[step - 1]; });
 }
 
 }  // namespace jamix::mapping

@@ -1,4 +1,5 @@
 #include "jamix/study/analysis/map_compare.hpp"
+#include "jamix/study/analysis/steady_state.hpp"
 
 #include <fmt/format.h>
 
@@ -373,20 +374,9 @@ BootstrapErrors bootstrap_difference_error(const MapComparisonDef& def, const ma
 
 }  // namespace
 
-namespace {
-
-// A finished multipass run folder: its summary, geometry, box width and pass records.
-struct MultipassRun {
-  nlohmann::json summary;
-  dem::SiloGeometry geometry;
-  double box_width = 0.0;
-  mapping::PassFile passes;
-  bool jams_in_states = false;  // events.jsonl was read into the pass states
-};
-
 // with_states: the pass states get the run's jams (and, with a window, its valves) from events.jsonl.
-MultipassRun load_multipass_run(const std::string& run_dir, const std::string& who, bool with_states = false,
-                                double state_window = 0.0) {
+MultipassRun load_multipass_run(const std::string& run_dir, const std::string& who, bool with_states,
+                                double state_window) {
   const fs::path dir(run_dir);
   std::ifstream sin(dir / "summary.json");
   if (!sin) throw InputError(fmt::format("{}: no summary.json in '{}' (is it a finished run?)", who, run_dir));
@@ -413,8 +403,6 @@ MultipassRun load_multipass_run(const std::string& run_dir, const std::string& w
   }
   return run;
 }
-
-}  // namespace
 
 CycleMixing mixing_per_cycle(const std::string& run_dir, int max_cycles) {
   const MultipassRun run = load_multipass_run(run_dir, "mixing per cycle");
@@ -527,6 +515,62 @@ MapError map_error(const std::vector<double>& M_map, const std::vector<double>& 
   }
   if (e.cycles > 0) e.rms_z = std::sqrt(z2 / e.cycles);
   return e;
+}
+
+double DropClock::at(double time) const {
+    const auto it = std::upper_bound(t.begin(), t.end(), time);
+    if (it == t.begin()) return drop.front();
+    if (it == t.end()) return drop.back();
+    const std::size_t k = static_cast<std::size_t>(it - t.begin());
+    const double f = (time - t[k - 1]) / (t[k] - t[k - 1]);
+    return drop[k - 1] + f * (drop[k] - drop[k - 1]);
+}
+
+DropClock read_drop_clock(const std::string& run_dir) {
+  const CurveData c = read_curve_csv((fs::path(run_dir) / "mixing.csv").string(), "t");
+  DropClock clock;
+  for (std::size_t k = 0; k < c.value.size(); ++k) {
+    // The run's last sample may be written twice (the end of the discharge repeats it).
+    if (!clock.t.empty() && c.value[k] == clock.t.back() && c.drop[k] == clock.drop.back()) continue;
+    clock.t.push_back(c.value[k]);
+    clock.drop.push_back(c.drop[k]);
+  }
+  if (clock.t.size() < 2)
+    throw InputError(fmt::format("'{}' mixing.csv has {} rows; need the discharge's (t, drop) rows",
+                                 run_dir, clock.t.size()));
+  for (std::size_t k = 1; k < clock.t.size(); ++k)
+    if (!(clock.t[k] > clock.t[k - 1]))
+      throw InputError(fmt::format("'{}' mixing.csv: t does not increase at data row {}", run_dir, k + 1));
+  return clock;
+}
+
+CycleMixing mixing_per_drop(const std::string& run_dir, double drop_per_cycle, int max_cycles) {
+  if (!(drop_per_cycle > 0.0) || !std::isfinite(drop_per_cycle))
+    throw InputError(fmt::format("mixing per drop: drop_per_cycle = {} d; need a finite drop > 0", drop_per_cycle));
+  const MultipassRun run = load_multipass_run(run_dir, "mixing per drop");
+  const DropClock clock = read_drop_clock(run_dir);
+  const mapping::MixingSetup setup{run.geometry, mapping::bands_between_orifices(run.geometry), run.box_width};
+  const auto grains = grains_with_start(run.passes, mapping::passes_by_grain(run.passes.passes));
+  std::vector<std::vector<double>> exit_drops(grains.size());
+  for (std::size_t g = 0; g < grains.size(); ++g)
+    for (std::size_t k : grains[g].passes) exit_drops[g].push_back(clock.at(run.passes.passes[k].t_exit));
+  CycleMixing out;
+  for (int n = 0; n <= max_cycles && n * drop_per_cycle <= clock.drop.back() + 1e-9; ++n) {
+    std::vector<GrainAt> xs;
+    for (std::size_t g = 0; g < grains.size(); ++g) {
+      const auto& ks = grains[g].passes;
+      const double x0 = run.passes.passes[ks.front()].x_entry;
+      double x = x0;
+      for (std::size_t o = 0; o < ks.size() && exit_drops[g][o] <= n * drop_per_cycle; ++o)
+        x = run.passes.passes[ks[o]].x_exit;
+      xs.push_back({x, x0, grains[g].color});
+    }
+    const auto [M, err] = mixing_from_counts(box_counts(xs, setup), box_counts(xs, setup, true));
+    out.M.push_back(M);
+    out.M_err.push_back(err);
+    out.grains.push_back(xs.size());
+  }
+  return out;
 }
 
 }  // namespace jamix::study

@@ -20,6 +20,7 @@
 #include "jamix/study/run/scene.hpp"
 #include "jamix/study/run/size_estimate.hpp"
 #include "jamix/study/run/stop_request.hpp"
+#include "jamix/study/sweeps/design.hpp"
 #include "jamix/study/sweeps/single_pass_study.hpp"
 #include "jamix/study/sweeps/sweep.hpp"
 
@@ -192,6 +193,50 @@ int main(int argc, char** argv) {
   sweep_cmd->add_option("--reference", sweep.reference,
                         "CSV observable,x,y,label: reference points drawn on the plots (e.g. a paper's statements)");
 
+  jamix::study::DesignDef design;
+  std::string design_objective = "M", design_verify_seeds;
+  double design_target = 0.5;
+  CLI::App* design_cmd = app.add_subcommand(
+      "design", "The valve schedule that mixes a multipass silo best: searched on learned maps, checked in the DEM");
+  design_cmd->add_option("scene", design.scene, "Multipass scene file (TOML)")->required();
+  design_cmd->add_option("--out", design.out, "Design folder (train/, verify/, design.json, .csv, .md, .png)")->required();
+  design_cmd->add_option("--set", design.set, "Override a scene key in every run (repeatable)");
+  design_cmd->add_option("--closed", design.closed,
+                         "The family's valve states: open, or closed orifices joined by + (e.g. open,2,1+3)")
+      ->delimiter(',')->required();
+  design_cmd->add_option("--phase-drop", design.phase_drops, "How long a phase may last [d of mean drop], e.g. 2,4,8")
+      ->delimiter(',')->required();
+  design_cmd->add_option("--phases", design.max_phases, "Phases per period, 1..8 (default 2)")->check(CLI::Range(1, 8));
+  design_cmd->add_option("--max-schedules", design.max_schedules,
+                         "Search the whole family up to this many schedules, a random sample of it beyond (default 100000)");
+  design_cmd->add_option("--cycles", design.objective.cycles, "Cycles predicted (default 10)")->check(CLI::Range(1, 100000));
+  design_cmd->add_option("--objective", design_objective,
+                         "M (M after the cycles; default), rate (-ln|lambda_2| per cycle), cycles-to (first cycle with "
+                         "M >= --target)")
+      ->check(CLI::IsMember({"M", "rate", "cycles-to"}));
+  design_cmd->add_option("--target", design_target, "cycles-to: the M to reach (default 0.5)");
+  design_cmd->add_option("--throughput-penalty", design.objective.throughput_penalty,
+                         "Score = objective - penalty x (1 - throughput), throughput relative to the fastest state "
+                         "(default 0)");
+  design_cmd->add_option("--train-cycles", design.train_cycles,
+                         "Each state's training run: this many column heights of drop after its warm-up (default 10)");
+  design_cmd->add_option("--cells", design.cells, "Kernel cells over the width (default 40)")->check(CLI::Range(4, 2000));
+  design_cmd->add_option("--bootstrap", design.bootstrap, "Resamples of the model for the errors (default 30; 0 = none)");
+  design_cmd->add_option("--top", design.top, "Schedules reported (default 5)")->check(CLI::Range(1, 100));
+  design_cmd->add_option("--controlled-T", design.controlled_T,
+                         "The controlled baseline's period [d] (default: the scene's protocol.T, else 0.24 x the fill "
+                         "height, the paper's 38.4 d at 160 d)");
+  design_cmd->add_option("--switch", design.switch_orifices, "The controlled baseline's two orifices (default: the "
+                                                             "scene's, else the outer two)")
+      ->delimiter(',')->expected(2);
+  design_cmd->add_option("--verify-seeds", design_verify_seeds,
+                         "Run the best schedule and the baselines in the DEM with these seeds: 1,2,5 or 1:4");
+  design_cmd->add_option("--random-scene", design.random_scene,
+                         "With --verify-seeds: the random mechanism's own multipass scene, measured beside");
+  design_cmd->add_option("--threads", design.run.threads, "Engine threads per run")->check(CLI::Range(1, 256));
+  design_cmd->add_option("--fill-cache", design.run.fill_cache, "Folder of saved fills (default: DIR/fills)");
+  design_cmd->add_flag("--quiet", design.run.quiet, "No progress lines from the runs");
+
   CLI::App* map_cmd = app.add_subcommand("map", "Learned per-cycle mixing maps");
   map_cmd->require_subcommand(1);
   CLI::App* map_learn = map_cmd->add_subcommand("learn", "Learn the map of a multipass run (RUN_DIR/passes.csv)");
@@ -246,7 +291,8 @@ int main(int argc, char** argv) {
   try {
     namespace st = jamix::study;
     for (const auto& [cmd, threads] : {std::pair{run_cmd, run.threads}, std::pair{single_cmd, study.run.threads},
-                                       std::pair{sweep_cmd, sweep.run.threads}, std::pair{fidelity_cmd, fidelity.run.threads}})
+                                       std::pair{sweep_cmd, sweep.run.threads}, std::pair{fidelity_cmd, fidelity.run.threads},
+                                       std::pair{design_cmd, design.run.threads}})
       if (*cmd) {
         st::warn_if_more_threads_than_cores(threads, std::cerr);
         st::install_stop_on_signal();  // a simulation stops at a checkpoint on SIGINT/SIGTERM (exit 4, resumable)
@@ -281,6 +327,14 @@ int main(int argc, char** argv) {
       for (const std::string& g : sweep_grids) sweep.grids.push_back(jamix::study::parse_sweep_grid(g));
       sweep.seeds = jamix::study::parse_sweep_seeds(sweep_seeds);
       return jamix::study::sweep(sweep, std::cerr);
+    }
+    if (*design_cmd) {
+      design.objective.kind = design_objective == "rate"        ? jamix::mapping::DesignObjectiveKind::MixingRate
+                              : design_objective == "cycles-to" ? jamix::mapping::DesignObjectiveKind::CyclesToTarget
+                                                                : jamix::mapping::DesignObjectiveKind::MixingAfter;
+      design.objective.target = design_target;
+      if (!design_verify_seeds.empty()) design.verify_seeds = jamix::study::parse_sweep_seeds(design_verify_seeds);
+      return st::design(design, std::cerr);
     }
     if (*regime_cmd) return st::regime_command(regime_dirs, regime, std::cout);
     if (*jamstats_cmd) {

@@ -146,5 +146,11 @@ MixingHistory iterate_tracers(const TracerStepper& stepper, const MixingSetup& s
 /// m_c[j] = |cell j ∩ band c| evolves as m^{n+1} = P m^n; the amount of colour
 /// i in box i is sum_j m_i[j] |cell j ∩ box i| / dx (uniform within a cell).
 MixingHistory concentration_mixing(const TransferKernel& kernel, const MixingSetup& setup, int cycles);
+/// The same with a matrix per cycle: cycle n (1-based) moves the amounts by
+/// per_cycle[n-1] (each n x n column-stochastic on [0, width]), so M has
+/// per_cycle.size() + 1 entries; a varying schedule's prediction
+/// (mapping/schedule.hpp).
+MixingHistory concentration_mixing(const std::vector<Eigen::MatrixXd>& per_cycle, double width,
+                                   const MixingSetup& setup);
 
 }  // namespace jamix::mapping

@@ -8,7 +8,10 @@
 #include <string>
 #include <vector>
 
+#include <nlohmann/json.hpp>
+
 #include "jamix/arches/events.hpp"
+#include "jamix/dem/silo_geometry.hpp"
 #include "jamix/mapping/iteration.hpp"
 #include "jamix/mapping/kernel.hpp"
 #include "jamix/mapping/lyapunov.hpp"
@@ -121,6 +124,22 @@ struct MapComparison {
   double map_iterate_s = 0.0;     ///< [s] iterating both map forms for `cycles`
 };
 
+/// A finished multipass run folder, read: its summary, geometry, box width
+/// and pass records.
+struct MultipassRun {
+  nlohmann::json summary;
+  dem::SiloGeometry geometry;
+  double box_width = 0.0;       ///< [d] mixing.box_width
+  mapping::PassFile passes;
+  bool jams_in_states = false;  ///< events.jsonl was read into the pass states
+};
+/// Throws InputError (starting with `who`) for a folder without summary.json
+/// or passes.csv, or a run that is not multipass. with_states: the pass
+/// states get the run's jams (and, with a window, its valves) from
+/// events.jsonl (pass_states_from_events).
+MultipassRun load_multipass_run(const std::string& run_dir, const std::string& who, bool with_states = false,
+                                double state_window = 0.0);
+
 /// The pass states from the run's events. passes.csv's state holds only the
 /// valves (the recorder writes a pass when its grain leaves, before the jam
 /// detector, which needs jamming.jam_time of quiet, has decided about the
@@ -142,6 +161,26 @@ struct CycleMixing {
   std::vector<std::size_t> grains;  ///< [-] grains that have made n passes
 };
 CycleMixing mixing_per_cycle(const std::string& run_dir, int max_cycles);
+
+/// M after each cycle of discharge rather than of each grain's own passes:
+/// cycle n ends at a mean drop of n drop_per_cycle, and each grain is where
+/// its last exit before then put it (where it started in the fill if it has
+/// not left yet); n = 0..max_cycles as far as the run's drop reaches. The
+/// grains, boxes and errors of mixing_per_cycle. What the valve-schedule
+/// model predicts (mapping/schedule.hpp): a valve that holds some grains
+/// back makes them cycle later, which a count of each grain's passes hides.
+CycleMixing mixing_per_drop(const std::string& run_dir, double drop_per_cycle, int max_cycles);
+
+/// The mean drop against time of a run, from its mixing.csv (t, drop), for
+/// the drop at a pass's entry or exit.
+struct DropClock {
+  std::vector<double> t, drop;  ///< [tau], [d]: increasing t (a repeated last row is dropped)
+  /// [d] Linear between rows; before the first row its drop, after the last its drop.
+  double at(double time) const;
+};
+/// Throws InputError naming the run for a missing or malformed mixing.csv,
+/// fewer than 2 rows, or t that does not increase.
+DropClock read_drop_clock(const std::string& run_dir);
 
 /// Learns, iterates and compares. Throws InputError for a run that is not
 /// multipass, lacks its files, or has fewer than 100 complete passes.

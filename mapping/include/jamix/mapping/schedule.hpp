@@ -1,0 +1,164 @@
+#pragma once
+// Valve schedules on learned maps: what a schedule of valve states does to
+// the mixing, predicted from one learned model per state, and the search
+// for the schedule that mixes best (`jamix design`, docs/design.md).
+//
+// The model. A schedule is a periodic list of phases, each a valve state (a
+// bitmask: bit k-1 set when orifice k is closed) held for a mean drop. The
+// clock is the mean drop D, as the controlled protocol's. Each state s was
+// learned from a multipass DEM run held in s: its kernel P_s (where a pass
+// that starts in cell j ends), its first-pass kernel (from the fill to the
+// first exit), and its pass rate c_s(j): passes that start in cell j and end
+// per unit drop. A grain's n-th pass (cycle n-1) ends in the drop window
+// [(n-1) H_c, n H_c), H_c the mean drop of a pass. The model assumes that a
+// pass is moved by the state it ends in, and that each state's flow sets in
+// at once when its phase begins. Then the fraction of cell j's passes in
+// window k that end in state s is
+//     w_s(k, j) = f_s(k) c_s(j) / sum_r f_r(k) c_r(j),
+// f_s(k) the share of window k the schedule spends in s. Not every grain
+// leaves in every window: one whose pass lasts D_s(j) of drop in state s (a
+// grain held over a closed orifice: long) leaves with probability
+//     p(k, j) = min(1, sum_s f_s(k) H_c / D_s(j))
+// and otherwise stays where it is. Window k's transfer matrix has column
+//     (1 - p(k, j)) e_j + p(k, j) sum_s w_s(k, j) P_s(:, j).
+// In window 0 the first-pass kernels, their rates, and p = sum_s f_s(0)
+// e_s(j), e_s(j) the share of cell j's fill grains that left in [0, H_c) in
+// s. Fast switching (phases much shorter than H_c) gives every window the
+// same mixture; slow switching (phases of whole cycles) the switched
+// sequence of kernels. A column no state has samples for stays the identity
+// (nothing is known there; the grain stays). M after window n is then what
+// study::mixing_per_drop measures in the DEM (each grain where its last exit
+// before a drop of n H_c put it), not M after each grain's own n-th pass.
+#include <Eigen/Dense>
+#include <cstdint>
+#include <string>
+#include <vector>
+
+#include "jamix/mapping/iteration.hpp"
+#include "jamix/mapping/kernel.hpp"
+
+namespace jamix::mapping {
+
+/// What one valve state does, learned from a run held in it.
+struct StateModel {
+  std::uint32_t state = 0;        ///< bit k-1 set when orifice k is closed
+  TransferKernel kernel;          ///< passes from the surface: start cell -> end cell
+  TransferKernel first_pass;      ///< first passes: the fill position -> the first exit
+  std::vector<double> pass_rate;  ///< [1/d] c_s(j): surface passes from cell j ending per unit of mean drop
+  std::vector<double> first_pass_rate;  ///< [1/d] the same for first passes, over the first window [0, H_c)
+  /// [d] D_s(j): mean drop a surface pass from cell j lasts (infinity where none was seen).
+  std::vector<double> pass_drop;
+  /// [-] e_s(j): share of the fill's grains in cell j whose first pass ends in [0, H_c).
+  std::vector<double> first_exit_share;
+  double drop_rate = 0.0;         ///< [d/tau] mean drop per tau while in this state (the throughput)
+};
+
+/// One phase of a schedule.
+struct SchedulePhase {
+  int state = 0;      ///< index into ScheduleModel::states
+  double drop = 0.0;  ///< [d] mean drop the phase lasts, > 0
+};
+
+/// A periodic valve schedule: the phases, repeated from drop 0.
+struct ValveSchedule {
+  std::vector<SchedulePhase> phases;
+  double period() const;  ///< [d] sum of the phases' drops
+};
+
+struct ScheduleModel {
+  std::vector<StateModel> states;  ///< distinct states, all on one grid
+  double cycle_drop = 0.0;         ///< [d] H_c, the mean drop of a pass
+
+  /// Throws InputError: at least one state, distinct states, one grid
+  /// (cells and width) for every kernel and rate, rates >= 0 and finite,
+  /// drop_rate > 0, cycle_drop > 0.
+  void validate() const;
+  /// Index of `state` in states, or -1.
+  int index_of(std::uint32_t state) const;
+};
+
+/// Throws InputError for an empty schedule, a phase drop that is not > 0 and
+/// finite, or a state index outside [0, n_states).
+void check_schedule(const ValveSchedule& schedule, std::size_t n_states);
+
+/// f_s: the share of the drop window [a, b) (a < b) the schedule spends in
+/// each of n_states states; they sum to 1.
+std::vector<double> state_fractions(const ValveSchedule& schedule, std::size_t n_states, double a, double b);
+
+/// The transfer matrix of each window k = 0..cycles-1 (window 0 with the
+/// first-pass kernels), as the header says.
+std::vector<Eigen::MatrixXd> schedule_cycle_kernels(const ScheduleModel& model, const ValveSchedule& schedule,
+                                                    int cycles);
+
+/// [-] The schedule's mean drop rate over one period, as a fraction of the
+/// fastest state's: sum of drops / sum of (drop / drop_rate), over max drop_rate.
+double schedule_throughput(const ScheduleModel& model, const ValveSchedule& schedule);
+
+/// What a schedule is judged by.
+enum class DesignObjectiveKind {
+  MixingAfter,     ///< M after `cycles` cycles
+  MixingRate,      ///< -ln|lambda_2| per cycle of the product of the `cycles` windows' matrices
+  CyclesToTarget,  ///< the first cycle with M >= target (fewer is better)
+};
+
+struct DesignObjective {
+  DesignObjectiveKind kind = DesignObjectiveKind::MixingAfter;
+  int cycles = 10;                  ///< [-] cycles predicted, >= 1
+  double target = 0.5;              ///< [-] CyclesToTarget: the M to reach, in (0, 1]
+  /// [-] score = value - penalty (1 - throughput): what a lost share of
+  /// throughput is worth in M (MixingAfter), in 1/cycle (MixingRate) or in
+  /// cycles (CyclesToTarget, where value is -cycles); 0 = throughput free.
+  double throughput_penalty = 0.0;
+
+  /// Throws InputError naming the field.
+  void validate() const;
+  /// "M(10)", "rate(10)", "cycles to M >= 0.5".
+  std::string describe() const;
+};
+
+struct ScheduleScore {
+  ValveSchedule schedule;
+  std::vector<double> M;        ///< [-] predicted M(n), n = 0..cycles
+  double mixing_rate = 0.0;     ///< [1/cycle] -ln|lambda_2(P_{N-1} ... P_0)| / N
+  double throughput = 1.0;      ///< [-] schedule_throughput
+  int cycles_to_target = -1;    ///< [-] first n with M(n) >= target; -1 when not within `cycles`
+  double value = 0.0;           ///< the objective before the penalty (CyclesToTarget: -cycles, -(cycles+1) when not reached)
+  double score = 0.0;           ///< value - penalty (1 - throughput): higher is better
+};
+
+ScheduleScore score_schedule(const ScheduleModel& model, const ValveSchedule& schedule, const MixingSetup& setup,
+                             const DesignObjective& objective);
+
+/// The schedules a search looks at: every periodic list of 1..max_phases
+/// phases, each a state of `states` held for one of `phase_drops`, as long as
+/// there are at most max_schedules of them; otherwise max_schedules drawn at
+/// random (seeded) from that set. Schedules equal after merging neighbouring
+/// phases of the same state (cyclically) are kept once: the first found.
+struct ScheduleFamily {
+  std::vector<int> states;           ///< indices into the model's states, at least one
+  std::vector<double> phase_drops;   ///< [d] each > 0, at least one
+  int max_phases = 2;                ///< [-] in [1, 8]
+  std::size_t max_schedules = 100000;  ///< [-] exhaustive up to this many, random search beyond
+  std::uint64_t seed = 1;            ///< random search's draws
+
+  void validate(std::size_t n_states) const;
+};
+
+struct ScheduleSearch {
+  std::vector<ValveSchedule> schedules;
+  bool exhaustive = true;  ///< false: a random sample of the family
+  std::size_t family_size = 0;  ///< [-] schedules in the family before merging duplicates (may be a saturated count)
+};
+ScheduleSearch family_schedules(const ScheduleFamily& family, std::size_t n_states);
+
+/// Scores each schedule; returns them best first (ties keep the input order).
+std::vector<ScheduleScore> rank_schedules(const ScheduleModel& model, const std::vector<ValveSchedule>& schedules,
+                                          const MixingSetup& setup, const DesignObjective& objective);
+
+/// "closed 2 for 4 d, closed 1+3 for 2 d" style text; state names from the
+/// model ("open" for state 0).
+std::string describe_schedule(const ScheduleModel& model, const ValveSchedule& schedule);
+/// "open", "1", "1+3": the closed orifices of a state.
+std::string state_name(std::uint32_t state);
+
+}  // namespace jamix::mapping

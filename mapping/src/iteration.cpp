@@ -313,71 +313,58 @@ MixingHistory iterate_tracers(const TracerStepper& stepper, const MixingSetup& s
   return h;
 }
 
-namespace {
-
-// M(n) of colour amounts that start in the bands, uniform, and move by
-// step_matrix(n) at step n = 1..steps (n x n column-stochastic on [0, width]).
-template <typename StepMatrix>
-MixingHistory concentration_history(int n, double width, const MixingSetup& setup, int steps,
-                                    StepMatrix&& step_matrix) {
-  const int n_o = setup.geometry.orifices;
-  const double dx = width / n;
-  const auto edges = setup.edges();
-  const Boxes boxes = make_boxes(setup);
-  MixingHistory h;
-  h.warnings = band_warnings(setup, edges);
-  // m.col(c) = amount [d] of colour c per cell; box_weight.col(i) = |cell j ∩ box i| / dx.
-  Eigen::MatrixXd m(n, n_o), box_weight(n, n_o);
-  for (int j = 0; j < n; ++j)
-    for (int c = 0; c < n_o; ++c) {
-      m(j, c) = overlap(j * dx, (j + 1) * dx, edges[c], edges[c + 1]);
-      box_weight(j, c) = overlap(j * dx, (j + 1) * dx, boxes.lo[c], boxes.hi[c]) / dx;
-    }
-  auto amounts = [&]() {
-    std::vector<double> a(n_o);
-    for (int i = 0; i < n_o; ++i) a[i] = m.col(i).dot(box_weight.col(i));
-    return a;
-  };
-  h.initial_box_amount = amounts();
-  for (int i = 0; i < n_o; ++i)
-    if (!(h.initial_box_amount[i] > 0.0))
-      throw InputError(fmt::format("concentration_mixing: box {} holds none of its colour at cycle 0", i + 1));
-  for (int step = 0; step <= steps; ++step) {
-    if (step > 0) m = step_matrix(step) * m;
-    const auto a = amounts();
-    std::vector<double> phi(n_o);
-    for (int i = 0; i < n_o; ++i) phi[i] = a[i] / h.initial_box_amount[i];
-    h.M.push_back(mixing_index(phi));
-    h.phi.push_back(std::move(phi));
-  }
-  return h;
-}
-
-}  // namespace
-
-MixingHistory concentration_mixing(const TransferKernel& kernel, const MixingSetup& setup, int cycles) {
-  setup.validate();
-  check_column_stochastic(kernel.P);
-  check_width(kernel.width, setup, "concentration_mixing");
-  if (cycles < 0) throw InputError(fmt::format("concentration_mixing: cycles = {}; need >= 0", cycles));
-  return concentration_history(kernel.cells, kernel.width, setup, cycles,
-                               [&](int) -> const Eigen::MatrixXd& { return kernel.P; });
-}
-
-MixingHistory concentration_mixing(const std::vector<Eigen::MatrixXd>& per_cycle, double width,
-                                   const MixingSetup& setup) {
+CellColours cell_colours(const MixingSetup& setup, int cells, double width) {
   setup.validate();
   check_width(width, setup, "concentration_mixing");
-  if (per_cycle.empty()) throw InputError("concentration_mixing: no cycle matrices; need at least one");
-  const auto n = per_cycle.front().rows();
-  for (std::size_t k = 0; k < per_cycle.size(); ++k) {
-    if (per_cycle[k].rows() != n || per_cycle[k].cols() != n)
-      throw InputError(fmt::format("concentration_mixing: cycle {} matrix is {} x {}; every cycle needs {} x {}", k,
-                                   per_cycle[k].rows(), per_cycle[k].cols(), n, n));
-    check_column_stochastic(per_cycle[k]);
+  if (cells < 1) throw InputError(fmt::format("concentration_mixing: {} cells; need at least 1", cells));
+  const int n_o = setup.geometry.orifices;
+  const double dx = width / cells;
+  const auto edges = setup.edges();
+  const Boxes boxes = make_boxes(setup);
+  CellColours c;
+  c.warnings = band_warnings(setup, edges);
+  c.amounts.resize(cells, n_o);
+  c.box_weight.resize(cells, n_o);
+  for (int j = 0; j < cells; ++j)
+    for (int k = 0; k < n_o; ++k) {
+      c.amounts(j, k) = overlap(j * dx, (j + 1) * dx, edges[k], edges[k + 1]);
+      c.box_weight(j, k) = overlap(j * dx, (j + 1) * dx, boxes.lo[k], boxes.hi[k]) / dx;
+    }
+  return c;
+}
+
+std::vector<double> own_colour_in_boxes(const CellColours& grid, const Eigen::MatrixXd& amounts) {
+  std::vector<double> a(grid.box_weight.cols());
+  for (Eigen::Index i = 0; i < grid.box_weight.cols(); ++i) a[i] = amounts.col(i).dot(grid.box_weight.col(i));
+  return a;
+}
+
+void MixingHistory::record(const std::vector<double>& box_amounts) {
+  if (initial_box_amount.empty()) {
+    initial_box_amount = box_amounts;
+    for (std::size_t i = 0; i < box_amounts.size(); ++i)
+      if (!(box_amounts[i] > 0.0))
+        throw InputError(fmt::format("concentration_mixing: box {} holds none of its colour at cycle 0", i + 1));
   }
-  return concentration_history(static_cast<int>(n), width, setup, static_cast<int>(per_cycle.size()),
-                               [&](int step) -> const Eigen::MatrixXd& { return per_cycle[step - 1]; });
+  std::vector<double> p(box_amounts.size());
+  for (std::size_t i = 0; i < p.size(); ++i) p[i] = box_amounts[i] / initial_box_amount[i];
+  M.push_back(mixing_index(p));
+  phi.push_back(std::move(p));
+}
+
+MixingHistory concentration_mixing(const TransferKernel& kernel, const MixingSetup& setup, int cycles) {
+  check_column_stochastic(kernel.P);
+  if (cycles < 0) throw InputError(fmt::format("concentration_mixing: cycles = {}; need >= 0", cycles));
+  const CellColours grid = cell_colours(setup, kernel.cells, kernel.width);
+  MixingHistory h;
+  h.warnings = grid.warnings;
+  // m.col(c) = amount [d] of colour c per cell.
+  Eigen::MatrixXd m = grid.amounts;
+  for (int step = 0; step <= cycles; ++step) {
+    if (step > 0) m = kernel.P * m;
+    h.record(own_colour_in_boxes(grid, m));
+  }
+  return h;
 }
 
 }  // namespace jamix::mapping

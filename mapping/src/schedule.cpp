@@ -29,13 +29,14 @@ void check_grid(const TransferKernel& k, int cells, double width, std::uint32_t 
                                  state_name(state), what, k.cells, k.width, cells, width));
 }
 
-void check_rates(const std::vector<double>& r, int cells, std::uint32_t state, const char* what) {
-  if (static_cast<int>(r.size()) != cells)
+void check_drops(const std::vector<double>& d, int cells, std::uint32_t state, const char* what) {
+  if (static_cast<int>(d.size()) != cells)
     throw InputError(fmt::format("schedule model: state {}'s {} has {} values; need one per cell ({})",
-                                 state_name(state), what, r.size(), cells));
-  for (double v : r)
-    if (!(v >= 0.0) || !std::isfinite(v))
-      throw InputError(fmt::format("schedule model: state {}'s {} holds {}; need finite rates >= 0",
+                                 state_name(state), what, d.size(), cells));
+  for (double v : d)
+    if (!(v > 0.0))
+      throw InputError(fmt::format("schedule model: state {}'s {} holds {} d; need drops > 0 (infinity where no "
+                                   "grain left)",
                                    state_name(state), what, v));
 }
 
@@ -100,21 +101,8 @@ void ScheduleModel::validate() const {
     check_grid(s.first_pass, cells, width, s.state, "first-pass");
     check_column_stochastic(s.kernel.P);
     check_column_stochastic(s.first_pass.P);
-    check_rates(s.pass_rate, cells, s.state, "pass_rate");
-    check_rates(s.first_pass_rate, cells, s.state, "first_pass_rate");
-    check_rates(s.first_exit_share, cells, s.state, "first_exit_share");
-    if (static_cast<int>(s.pass_drop.size()) != cells)
-      throw InputError(fmt::format("schedule model: state {}'s pass_drop has {} values; need one per cell ({})",
-                                   state_name(s.state), s.pass_drop.size(), cells));
-    for (double d : s.pass_drop)
-      if (!(d > 0.0))
-        throw InputError(fmt::format("schedule model: state {}'s pass_drop holds {} d; need drops > 0 (infinity "
-                                     "where no pass was seen)",
-                                     state_name(s.state), d));
-    for (double e : s.first_exit_share)
-      if (e > 1.0)
-        throw InputError(fmt::format("schedule model: state {}'s first_exit_share holds {}; a share is at most 1",
-                                     state_name(s.state), e));
+    check_drops(s.pass_drop, cells, s.state, "pass_drop");
+    check_drops(s.first_pass_drop, cells, s.state, "first_pass_drop");
     if (!(s.drop_rate > 0.0) || !std::isfinite(s.drop_rate))
       throw InputError(fmt::format("schedule model: state {}'s drop_rate = {} d/tau; need a finite rate > 0",
                                    state_name(s.state), s.drop_rate));
@@ -152,35 +140,60 @@ std::vector<double> state_fractions(const ValveSchedule& schedule, std::size_t n
   return f;
 }
 
-std::vector<Eigen::MatrixXd> schedule_cycle_kernels(const ScheduleModel& model, const ValveSchedule& schedule,
-                                                    int cycles) {
+std::vector<WindowTransfer> schedule_windows(const ScheduleModel& model, const ValveSchedule& schedule, int cycles) {
   model.validate();
   check_schedule(schedule, model.states.size());
   if (cycles < 1) throw InputError(fmt::format("schedule: cycles = {}; need >= 1", cycles));
   const int n = model.states.front().kernel.cells;
   const std::size_t S = model.states.size();
-  std::vector<Eigen::MatrixXd> out;
+  // Column j of a population's window matrix: leave with p = min(1, sum_s f_s H_c / D_s(j)) by the states'
+  // kernels weighted by f_s / D_s(j); the rest stay (`stay_on_diagonal`) or are returned apart.
+  auto population = [&](const std::vector<double>& f, bool fill, bool stay_on_diagonal, Eigen::VectorXd* stays) {
+    Eigen::MatrixXd P = Eigen::MatrixXd::Zero(n, n);
+    for (int j = 0; j < n; ++j) {
+      double rate = 0.0;
+      for (std::size_t s = 0; s < S; ++s) {
+        const StateModel& m = model.states[s];
+        const double w = f[s] / (fill ? m.first_pass_drop[j] : m.pass_drop[j]);  // 0 where D is infinite
+        if (!(w > 0.0)) continue;
+        P.col(j) += w * (fill ? m.first_pass.P.col(j) : m.kernel.P.col(j));
+        rate += w;
+      }
+      const double p = std::min(1.0, rate * model.cycle_drop);
+      if (rate > 0.0) P.col(j) *= p / rate;
+      if (stay_on_diagonal) P(j, j) += 1.0 - p;
+      if (stays) (*stays)(j) = 1.0 - p;
+    }
+    return P;
+  };
+  std::vector<WindowTransfer> out;
   out.reserve(cycles);
   for (int k = 0; k < cycles; ++k) {
     const auto f = state_fractions(schedule, S, k * model.cycle_drop, (k + 1) * model.cycle_drop);
-    Eigen::MatrixXd P = Eigen::MatrixXd::Zero(n, n);
-    for (int j = 0; j < n; ++j) {
-      double total = 0.0, leave = 0.0;
-      for (std::size_t s = 0; s < S; ++s) {
-        const StateModel& m = model.states[s];
-        leave += f[s] * (k == 0 ? m.first_exit_share[j] : model.cycle_drop / m.pass_drop[j]);
-        const double w = f[s] * (k == 0 ? m.first_pass_rate[j] : m.pass_rate[j]);
-        if (w <= 0.0) continue;
-        P.col(j) += w * (k == 0 ? m.first_pass.P.col(j) : m.kernel.P.col(j));
-        total += w;
-      }
-      const double p = total > 0.0 ? std::min(1.0, leave) : 0.0;
-      if (total > 0.0) P.col(j) *= p / total;
-      P(j, j) += 1.0 - p;  // the grains of this cell that do not leave in this window stay
-    }
-    out.push_back(std::move(P));
+    WindowTransfer w;
+    w.fill_stays.resize(n);
+    w.cycling = population(f, false, true, nullptr);
+    w.from_fill = population(f, true, false, &w.fill_stays);
+    out.push_back(std::move(w));
   }
   return out;
+}
+
+MixingHistory schedule_mixing(const ScheduleModel& model, const ValveSchedule& schedule, const MixingSetup& setup,
+                              int cycles) {
+  const auto windows = schedule_windows(model, schedule, cycles);
+  const double width = model.states.front().kernel.width;
+  const CellColours grid = cell_colours(setup, model.states.front().kernel.cells, width);
+  MixingHistory h;
+  h.warnings = grid.warnings;
+  Eigen::MatrixXd fill = grid.amounts, cycling = Eigen::MatrixXd::Zero(fill.rows(), fill.cols());
+  h.record(own_colour_in_boxes(grid, fill));
+  for (const WindowTransfer& w : windows) {
+    cycling = w.cycling * cycling + w.from_fill * fill;
+    fill = w.fill_stays.asDiagonal() * fill;
+    h.record(own_colour_in_boxes(grid, cycling + fill));
+  }
+  return h;
 }
 
 double schedule_throughput(const ScheduleModel& model, const ValveSchedule& schedule) {
@@ -220,9 +233,8 @@ ScheduleScore score(const ScheduleModel& model, const ValveSchedule& schedule, c
                     const DesignObjective& objective, bool with_rate) {
   ScheduleScore r;
   r.schedule = schedule;
-  const auto P = schedule_cycle_kernels(model, schedule, objective.cycles);
+  r.M = schedule_mixing(model, schedule, setup, objective.cycles).M;
   const double width = model.states.front().kernel.width;
-  r.M = concentration_mixing(P, width, setup).M;
   r.throughput = schedule_throughput(model, schedule);
   for (std::size_t n = 0; n < r.M.size(); ++n)
     if (r.M[n] >= objective.target) {
@@ -233,10 +245,10 @@ ScheduleScore score(const ScheduleModel& model, const ValveSchedule& schedule, c
     // The spectrum of the product, on the cells some state has samples for (the
     // others are identity columns, whose eigenvalues 1 say nothing).
     TransferKernel product;
-    product.cells = P.front().rows();
+    product.cells = model.states.front().kernel.cells;
     product.width = width;
     product.P = Eigen::MatrixXd::Identity(product.cells, product.cells);
-    for (const auto& Pk : P) product.P = Pk * product.P;
+    for (const auto& w : schedule_windows(model, schedule, objective.cycles)) product.P = w.cycling * product.P;
     product.empty_column.assign(product.cells, true);
     for (const auto& s : model.states)
       for (int j = 0; j < product.cells; ++j)

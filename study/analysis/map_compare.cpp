@@ -1,4 +1,6 @@
 #include "jamix/study/analysis/map_compare.hpp"
+
+#include "jamix/dem/snapshot.hpp"
 #include "jamix/study/analysis/steady_state.hpp"
 
 #include <fmt/format.h>
@@ -7,6 +9,7 @@
 #include <chrono>
 #include <cmath>
 #include <filesystem>
+#include <set>
 #include <fstream>
 #include <nlohmann/json.hpp>
 #include <limits>
@@ -554,9 +557,27 @@ CycleMixing mixing_per_drop(const std::string& run_dir, double drop_per_cycle, i
   std::vector<std::vector<double>> exit_drops(grains.size());
   for (std::size_t g = 0; g < grains.size(); ++g)
     for (std::size_t k : grains[g].passes) exit_drops[g].push_back(clock.at(run.passes.passes[k].t_exit));
+  // The fill's grains that never left have no pass: they count where they started
+  // (snapshots/silo_initial.dump), or a valve that holds grains back would hide them.
+  std::vector<GrainAt> never_left;
+  {
+    const fs::path initial = fs::path(run_dir) / "snapshots" / "silo_initial.dump";
+    if (!fs::exists(initial))
+      throw InputError(fmt::format("mixing per drop: '{}' has no snapshots/silo_initial.dump; the grains that never "
+                                   "left are counted from it",
+                                   run_dir));
+    const dem::Snapshot start = dem::read_lammps_dump_file(initial.string());
+    if (!start.has_color)
+      throw InputError(fmt::format("mixing per drop: '{}' snapshots/silo_initial.dump has no color column", run_dir));
+    std::set<std::int64_t> left;
+    for (const auto& p : run.passes.passes) left.insert(p.id);
+    for (std::size_t i = 0; i < start.id.size(); ++i)
+      if (start.type[i] == 1 && !left.count(start.id[i]))
+        never_left.push_back({start.position[i][0], start.position[i][0], start.color[i]});
+  }
   CycleMixing out;
   for (int n = 0; n <= max_cycles && n * drop_per_cycle <= clock.drop.back() + 1e-9; ++n) {
-    std::vector<GrainAt> xs;
+    std::vector<GrainAt> xs = never_left;
     for (std::size_t g = 0; g < grains.size(); ++g) {
       const auto& ks = grains[g].passes;
       const double x0 = run.passes.passes[ks.front()].x_entry;

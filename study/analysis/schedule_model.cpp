@@ -7,6 +7,9 @@
 #include <filesystem>
 #include <limits>
 #include <random>
+#include <set>
+
+#include "jamix/dem/snapshot.hpp"
 
 #include "jamix/dem/errors.hpp"
 #include "jamix/study/analysis/map_compare.hpp"
@@ -43,6 +46,7 @@ LearnedScheduleModel learn_schedule_model(const ScheduleModelDef& def) {
   LearnedScheduleModel out;
   struct RunPasses {
     std::vector<std::vector<TimedPass>> by_grain;  // after resampling
+    std::vector<double> never_left_x;              // [d] fill grains with no pass (after resampling)
     double drop_end = 0.0, t_end = 0.0;
   };
   std::vector<RunPasses> data;
@@ -72,6 +76,26 @@ LearnedScheduleModel learn_schedule_model(const ScheduleModelDef& def) {
       std::mt19937_64 rng(def.resample_seed * 1000003ULL + r);
       std::uniform_int_distribution<std::size_t> draw(0, groups.size() - 1);
       for (auto& p : pick) p = draw(rng);
+    }
+    // The fill's mobile grains at the start (snapshots/silo_initial.dump); those without a pass never left.
+    const fs::path initial = fs::path(dir) / "snapshots" / "silo_initial.dump";
+    if (!fs::exists(initial))
+      throw InputError(fmt::format("schedule model: '{}' has no snapshots/silo_initial.dump; the fill grains that "
+                                   "never left are counted from it",
+                                   dir));
+    const dem::Snapshot start = dem::read_lammps_dump_file(initial.string());
+    std::set<std::int64_t> left;
+    for (const auto& p : run.passes.passes) left.insert(p.id);
+    std::vector<double> stayed;
+    for (std::size_t i = 0; i < start.id.size(); ++i)
+      if (start.type[i] == 1 && !left.count(start.id[i])) stayed.push_back(start.position[i][0]);
+    // Resampled with the grains: as many of them, drawn with replacement.
+    if (def.resample_seed != 0 && !stayed.empty()) {
+      std::mt19937_64 rng(def.resample_seed * 1000003ULL + r + 500);
+      std::uniform_int_distribution<std::size_t> draw(0, stayed.size() - 1);
+      for (std::size_t k = 0; k < stayed.size(); ++k) rp.never_left_x.push_back(stayed[draw(rng)]);
+    } else {
+      rp.never_left_x = stayed;
     }
     for (std::size_t g : pick) {
       std::vector<TimedPass> ps;
@@ -116,33 +140,39 @@ LearnedScheduleModel learn_schedule_model(const ScheduleModelDef& def) {
                                    "drops of {:.3g} d) and one pass more need {:.3g} d: run it longer",
                                    dir, data[r].drop_end, def.warmup_cycles, Hc, warm + Hc));
     std::vector<mapping::MapSample> surface, first;
-    std::vector<double> drop_sum(def.cells, 0.0), fill_grains(def.cells, 0.0);
+    std::vector<double> drop_sum(def.cells, 0.0), first_drop_sum(def.cells, 0.0), still_in(def.cells, 0.0);
+    auto cell_of = [&](double x) {
+      return std::clamp(static_cast<int>(std::floor(x / L * def.cells)), 0, def.cells - 1);
+    };
     for (const auto& g : data[r].by_grain)
       for (const auto& p : g) {
         const mapping::MapSample s{std::clamp(p.x_from, 0.0, L), std::clamp(p.x_exit, 0.0, L), def.runs[r].state};
-        const int j = std::clamp(static_cast<int>(std::floor(s.x / L * def.cells)), 0, def.cells - 1);
         if (p.first) {
-          fill_grains[j] += 1.0;
-          if (p.drop_exit < Hc) first.push_back(s);
+          first.push_back(s);
+          first_drop_sum[cell_of(s.x)] += p.drop_exit;
         } else if (p.drop_exit >= warm) {
           surface.push_back(s);
-          drop_sum[j] += p.drop_exit - p.drop_entry;
+          drop_sum[cell_of(s.x)] += p.drop_exit - p.drop_entry;
         }
       }
+    // The fill's grains that never left: censored first passes, each in at least the run's whole drop.
+    for (double x : data[r].never_left_x) still_in[cell_of(x)] += 1.0;
     if (surface.empty() || first.empty())
-      throw InputError(fmt::format("schedule model: '{}' has {} surface passes after the warm-up and {} first passes "
-                                   "in the first {:.3g} d of drop; need some of both",
-                                   dir, surface.size(), first.size(), Hc));
+      throw InputError(fmt::format("schedule model: '{}' has {} surface passes after the warm-up and {} first "
+                                   "passes; need some of both",
+                                   dir, surface.size(), first.size()));
     mapping::StateModel m;
     m.state = def.runs[r].state;
     m.kernel = mapping::learn_kernel(surface, grid);
     m.first_pass = mapping::learn_kernel(first, grid);
+    constexpr double kNever = std::numeric_limits<double>::infinity();
     for (int j = 0; j < def.cells; ++j) {
-      m.pass_rate.push_back(static_cast<double>(m.kernel.column_samples[j]) / span);
-      m.first_pass_rate.push_back(static_cast<double>(m.first_pass.column_samples[j]) / Hc);
       const double nj = static_cast<double>(m.kernel.column_samples[j]);
-      m.pass_drop.push_back(nj > 0 ? std::max(drop_sum[j] / nj, 1e-9) : std::numeric_limits<double>::infinity());
-      m.first_exit_share.push_back(fill_grains[j] > 0 ? m.first_pass.column_samples[j] / fill_grains[j] : 0.0);
+      m.pass_drop.push_back(nj > 0 ? std::max(drop_sum[j] / nj, 1e-9) : kNever);
+      // Exponential rate with censoring: (exit drops + the run's drop for each grain still in) / exits.
+      const double fj = static_cast<double>(m.first_pass.column_samples[j]);
+      m.first_pass_drop.push_back(fj > 0 ? std::max((first_drop_sum[j] + still_in[j] * data[r].drop_end) / fj, 1e-9)
+                                         : kNever);
     }
     m.drop_rate = data[r].drop_end / data[r].t_end;
     out.model.states.push_back(std::move(m));

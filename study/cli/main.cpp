@@ -231,6 +231,7 @@ int main(int argc, char** argv) {
       ->delimiter(',')->expected(2);
   design_cmd->add_option("--verify-seeds", design_verify_seeds,
                          "Run the best schedule and the baselines in the DEM with these seeds: 1,2,5 or 1:4");
+  design_cmd->add_option("--verify-top", design.verify_top, "How many of the best schedules the DEM checks (default 1)");
   design_cmd->add_option("--random-scene", design.random_scene,
                          "With --verify-seeds: the random mechanism's own multipass scene, measured beside");
   design_cmd->add_option("--threads", design.run.threads, "Engine threads per run")->check(CLI::Range(1, 256));

@@ -91,6 +91,8 @@ void DesignDef::validate() const {
   if (bootstrap != 0 && (bootstrap < 2 || bootstrap > 10000))
     throw InputError(fmt::format("design: --bootstrap {}: need 0 or 2..10000", bootstrap));
   if (top < 1 || top > 100) throw InputError(fmt::format("design: --top {}: need 1..100", top));
+  if (verify_top < 1 || verify_top > top)
+    throw InputError(fmt::format("design: --verify-top {}: need 1..--top ({})", verify_top, top));
   if (!(controlled_T >= 0.0) || !std::isfinite(controlled_T))
     throw InputError(fmt::format("design: --controlled-T {}: need a finite period >= 0 [d]", controlled_T));
   if (!switch_orifices.empty() && (switch_orifices.size() != 2 || switch_orifices[0] == switch_orifices[1]))
@@ -304,8 +306,10 @@ int design(const DesignDef& def, std::ostream& log) {
       std::vector<std::string> set;
     };
     std::vector<Check> checks;
-    for (const auto& c : cands) {
-      if (c.name != "best" && c.name != "open" && c.name != "controlled") continue;
+    for (std::size_t ci = 0; ci < cands.size(); ++ci) {
+      const Candidate& c = cands[ci];
+      const bool ranked_check = ci < n_top && static_cast<int>(ci) < def.verify_top;
+      if (!ranked_check && c.name != "open" && c.name != "controlled") continue;
       std::vector<std::string> set{fmt::format("integration.drop={}", drop)};
       if (c.name == "controlled") {
         set.push_back("protocol.kind=\"controlled\"");
@@ -437,10 +441,11 @@ int design(const DesignDef& def, std::ostream& log) {
   plot.title = fmt::format("Valve schedules on learned maps: predicted M per cycle ({})", def.objective.describe());
   plot.x_axis.label = "cycle n";
   plot.y_axis.label = std::string(1, 'M');
-  plot.legend_corner = LegendCorner::BottomRight;
+  plot.legend_corner = LegendCorner::TopLeft;
   int color = 0;
   for (const auto& c : cands) {
-    if (c.name != "best" && c.name != "open" && c.name != "controlled" && c.name != "rank2") continue;
+    if (c.name != "best" && c.name != "open" && c.name != "controlled" && c.name != "rank2" && !measured.count(c.name))
+      continue;
     Series s{fmt::format("{}: {}", c.name, c.what), cycles_axis(c.score.M.size()), c.score.M, colors[color++ % 6]};
     s.dashed = true;
     const Rgb col = s.color;

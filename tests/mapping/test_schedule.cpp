@@ -4,6 +4,7 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <limits>
 #include <random>
 
 #include "jamix/dem/errors.hpp"
@@ -57,10 +58,8 @@ StateModel state_of(std::uint32_t state, const Eigen::MatrixXd& P, double drop_r
   m.state = state;
   m.kernel = kernel_of(P);
   m.first_pass = kernel_of(P);
-  m.pass_rate.assign(kCells, 1.0);
-  m.first_pass_rate.assign(kCells, 1.0);
   m.pass_drop.assign(kCells, pass_drop);
-  m.first_exit_share.assign(kCells, 1.0);
+  m.first_pass_drop.assign(kCells, pass_drop);
   m.drop_rate = drop_rate;
   return m;
 }
@@ -143,18 +142,31 @@ TEST(Schedule, SearchFindsTheAlternationAndThePenaltyUndoesIt) {
 
 TEST(Schedule, FastSwitchingMixesTheKernelsAndHeldGrainsStay) {
   ScheduleModel m = a_and_b();
-  // Phases of 0.1 d in windows of 1 d: every window is half A and half B, equal pass rates: (A + B) / 2.
-  const auto P = schedule_cycle_kernels(m, {{{0, 0.1}, {1, 0.1}}}, 3);
+  // Phases of 0.1 d in windows of 1 d: every window is half A and half B, equal pass drops: (A + B) / 2,
+  // and the fill, whose first passes last one window, leaves in window 0 the same way.
+  const auto P = schedule_windows(m, {{{0, 0.1}, {1, 0.1}}}, 3);
   const Eigen::MatrixXd half = 0.5 * (m.states[0].kernel.P + m.states[1].kernel.P);
-  EXPECT_LT((P[1] - half).cwiseAbs().maxCoeff(), 1e-12);
+  EXPECT_LT((P[1].cycling - half).cwiseAbs().maxCoeff(), 1e-12);
+  EXPECT_LT((P[0].from_fill - half).cwiseAbs().maxCoeff(), 1e-12);
+  EXPECT_LT(P[0].fill_stays.cwiseAbs().maxCoeff(), 1e-12);
   // A state whose passes last 4 windows of drop: a quarter of each cell's grains leave per window, the rest stay.
   m.states[1].pass_drop.assign(kCells, 4.0);
-  const auto Q = schedule_cycle_kernels(m, {{{1, 1.0}}}, 2);
+  m.states[1].first_pass_drop.assign(kCells, 4.0);
+  const auto Q = schedule_windows(m, {{{1, 1.0}}}, 2);
   const Eigen::MatrixXd quarter =
       0.75 * Eigen::MatrixXd::Identity(kCells, kCells) + 0.25 * m.states[1].kernel.P;
-  EXPECT_LT((Q[1] - quarter).cwiseAbs().maxCoeff(), 1e-12);
-  // Each window's matrix stays column-stochastic.
-  for (const auto& Pk : Q) EXPECT_NO_THROW(check_column_stochastic(Pk, 1e-12));
+  EXPECT_LT((Q[1].cycling - quarter).cwiseAbs().maxCoeff(), 1e-12);
+  EXPECT_LT((Q[0].fill_stays.array() - 0.75).abs().maxCoeff(), 1e-12);
+  // The cycling matrix stays column-stochastic; what leaves the fill and what stays in it add up to 1.
+  for (const auto& w : Q) {
+    EXPECT_NO_THROW(check_column_stochastic(w.cycling, 1e-12));
+    EXPECT_LT(((w.from_fill.colwise().sum().transpose() + w.fill_stays).array() - 1.0).abs().maxCoeff(), 1e-12);
+  }
+  // Grains that never leave (no pass seen: D infinite) stay in the fill: M stays 0.
+  m.states[1].first_pass_drop.assign(kCells, std::numeric_limits<double>::infinity());
+  DesignObjective obj;
+  obj.cycles = 3;
+  for (double M : score_schedule(m, {{{1, 1.0}}}, two_boxes(), obj).M) EXPECT_NEAR(M, 0.0, 1e-12);
 }
 
 TEST(Schedule, LearnedKernelsFindTheSameBest) {
@@ -196,8 +208,8 @@ TEST(Schedule, LearnedKernelsFindTheSameBest) {
 TEST(Schedule, BadInputIsRefused) {
   const ScheduleModel m = a_and_b();
   // A phase naming a state the model lacks must fail, as must a phase of no drop.
-  EXPECT_THROW(schedule_cycle_kernels(m, {{{2, 1.0}}}, 2), jamix::InputError);
-  EXPECT_THROW(schedule_cycle_kernels(m, {{{0, 0.0}}}, 2), jamix::InputError);
+  EXPECT_THROW(schedule_windows(m, {{{2, 1.0}}}, 2), jamix::InputError);
+  EXPECT_THROW(schedule_windows(m, {{{0, 0.0}}}, 2), jamix::InputError);
   ScheduleModel bad = m;
   bad.states[1].kernel.cells = 10;
   EXPECT_THROW(bad.validate(), jamix::InputError);

@@ -3,12 +3,16 @@
 // multipass silo: training runs held in their state, the model, the search.
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <filesystem>
+#include <set>
 #include <fstream>
 #include <nlohmann/json.hpp>
 #include <sstream>
 
 #include "jamix/dem/errors.hpp"
+#include "jamix/dem/snapshot.hpp"
+#include "jamix/study/analysis/map_compare.hpp"
 #include "jamix/study/run/scene.hpp"
 #include "jamix/study/sweeps/design.hpp"
 #include "scratch.hpp"
@@ -108,6 +112,15 @@ TEST(Design, TinySiloEndToEnd) {
   }
   EXPECT_TRUE(names.count("best") && names.count("open") && names.count("controlled"));
   EXPECT_TRUE(fs::exists(dir / "design.csv") && fs::exists(dir / "design.md") && fs::exists(dir / "design_M.png"));
+  // M per window of drop counts every grain of the fill, those that never left included (without them a valve
+  // that holds grains back reads as mixing): as many grains at every window as mobile grains at the start.
+  const CycleMixing held = mixing_per_drop((dir / "train" / "closed=2").string(), Hc, 3);
+  const jamix::dem::Snapshot start =
+      jamix::dem::read_lammps_dump_file((dir / "train" / "closed=2" / "snapshots" / "silo_initial.dump").string());
+  const auto mobile = static_cast<std::size_t>(std::count(start.type.begin(), start.type.end(), 1));
+  ASSERT_EQ(held.M.size(), 4u);
+  EXPECT_DOUBLE_EQ(held.M[0], 0.0);
+  for (std::size_t g : held.grains) EXPECT_EQ(g, mobile);
   // A second call reuses the training runs.
   std::ostringstream again;
   ASSERT_EQ(design(def, again), 0);

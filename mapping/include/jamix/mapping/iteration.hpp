@@ -136,21 +136,31 @@ struct MixingHistory {
   std::vector<std::size_t> in_domain;           ///< [-] tracers inside [0, L] after each cycle (tracers only)
   std::vector<double> final_positions;          ///< [d] tracer x after the last cycle (tracers only)
   std::vector<std::string> warnings;            ///< e.g. an orifice outside its own band
+
+  /// Appends cycle n from the amount of each colour i in box i (the first
+  /// call sets initial_box_amount; InputError when a box holds none of its colour then).
+  void record(const std::vector<double>& box_amounts);
 };
 
 /// Iterates tracers with `stepper` (whose width must equal the silo width).
 /// Throws InputError when a box holds no tracer of its colour at cycle 0.
 MixingHistory iterate_tracers(const TracerStepper& stepper, const MixingSetup& setup, const TracerOptions& options);
 
+/// Colour amounts on n equal cells of [0, width] (width must be the silo's):
+/// amounts(j, c) = |cell j ∩ band c| [d], the colours uniform in their bands
+/// at the start; box_weight(j, i) = |cell j ∩ box i| / |cell j|.
+struct CellColours {
+  Eigen::MatrixXd amounts, box_weight;
+  std::vector<std::string> warnings;  ///< as MixingHistory::warnings
+};
+CellColours cell_colours(const MixingSetup& setup, int cells, double width);
+/// The amount of colour i in box i, for amounts(j, c) on the grid's cells.
+std::vector<double> own_colour_in_boxes(const CellColours& grid, const Eigen::MatrixXd& amounts);
+
 /// The infinite-tracer limit for a kernel: per colour c the amount vector
 /// m_c[j] = |cell j ∩ band c| evolves as m^{n+1} = P m^n; the amount of colour
 /// i in box i is sum_j m_i[j] |cell j ∩ box i| / dx (uniform within a cell).
 MixingHistory concentration_mixing(const TransferKernel& kernel, const MixingSetup& setup, int cycles);
-/// The same with a matrix per cycle: cycle n (1-based) moves the amounts by
-/// per_cycle[n-1] (each n x n column-stochastic on [0, width]), so M has
-/// per_cycle.size() + 1 entries; a varying schedule's prediction
-/// (mapping/schedule.hpp).
-MixingHistory concentration_mixing(const std::vector<Eigen::MatrixXd>& per_cycle, double width,
-                                   const MixingSetup& setup);
+
 
 }  // namespace jamix::mapping

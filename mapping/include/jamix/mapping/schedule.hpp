@@ -5,30 +5,29 @@
 //
 // The model. A schedule is a periodic list of phases, each a valve state (a
 // bitmask: bit k-1 set when orifice k is closed) held for a mean drop. The
-// clock is the mean drop D, as the controlled protocol's. Each state s was
-// learned from a multipass DEM run held in s: its kernel P_s (where a pass
-// that starts in cell j ends), its first-pass kernel (from the fill to the
-// first exit), and its pass rate c_s(j): passes that start in cell j and end
-// per unit drop. A grain's n-th pass (cycle n-1) ends in the drop window
-// [(n-1) H_c, n H_c), H_c the mean drop of a pass. The model assumes that a
-// pass is moved by the state it ends in, and that each state's flow sets in
-// at once when its phase begins. Then the fraction of cell j's passes in
-// window k that end in state s is
-//     w_s(k, j) = f_s(k) c_s(j) / sum_r f_r(k) c_r(j),
-// f_s(k) the share of window k the schedule spends in s. Not every grain
-// leaves in every window: one whose pass lasts D_s(j) of drop in state s (a
-// grain held over a closed orifice: long) leaves with probability
-//     p(k, j) = min(1, sum_s f_s(k) H_c / D_s(j))
-// and otherwise stays where it is. Window k's transfer matrix has column
-//     (1 - p(k, j)) e_j + p(k, j) sum_s w_s(k, j) P_s(:, j).
-// In window 0 the first-pass kernels, their rates, and p = sum_s f_s(0)
-// e_s(j), e_s(j) the share of cell j's fill grains that left in [0, H_c) in
-// s. Fast switching (phases much shorter than H_c) gives every window the
-// same mixture; slow switching (phases of whole cycles) the switched
-// sequence of kernels. A column no state has samples for stays the identity
-// (nothing is known there; the grain stays). M after window n is then what
-// study::mixing_per_drop measures in the DEM (each grain where its last exit
-// before a drop of n H_c put it), not M after each grain's own n-th pass.
+// clock is the mean drop, as the controlled protocol's; window k is the drop
+// [k H_c, (k+1) H_c), H_c the mean drop of a pass, and M after window n is
+// what study::mixing_per_drop measures in the DEM (each grain where its last
+// exit before a drop of n H_c put it, or in the fill if it has not left).
+// Each state s was learned from a multipass DEM run held in s: its kernel
+// P_s (where a pass from the surface that starts in cell j ends), its
+// first-pass kernel P1_s (from the fill position to the first exit), and per
+// cell the mean drop a pass lasts, D_s(j), and a grain's first pass from the
+// fill, D1_s(j). The grains are two populations: those still on their first
+// pass (in the fill) and those cycling. The model assumes a pass is moved by
+// the state it ends in, each state's flow sets in at once when its phase
+// begins, and a grain leaves at the rate 1/D of the state it is in. In
+// window k, f_s(k) the share of the window in state s, a cycling grain of
+// cell j leaves with probability
+//     p(k, j) = min(1, sum_s f_s(k) H_c / D_s(j)),
+// then by the mixture of the states' kernels weighted by their rates,
+//     w_s(k, j) = (f_s(k) / D_s(j)) / sum_r f_r(k) / D_r(j),
+// and otherwise stays; a fill grain the same with D1 and P1 (and then
+// cycles). Fast switching (phases much shorter than H_c) gives every window
+// the same mixture; slow switching the switched sequence of kernels. What it
+// leaves out: the transient of the flow after a valve switches (piles
+// collapsing into a newly opened orifice), and a second pass within one
+// window (D < H_c counts as one).
 #include <Eigen/Dense>
 #include <cstdint>
 #include <string>
@@ -42,14 +41,13 @@ namespace jamix::mapping {
 /// What one valve state does, learned from a run held in it.
 struct StateModel {
   std::uint32_t state = 0;        ///< bit k-1 set when orifice k is closed
-  TransferKernel kernel;          ///< passes from the surface: start cell -> end cell
-  TransferKernel first_pass;      ///< first passes: the fill position -> the first exit
-  std::vector<double> pass_rate;  ///< [1/d] c_s(j): surface passes from cell j ending per unit of mean drop
-  std::vector<double> first_pass_rate;  ///< [1/d] the same for first passes, over the first window [0, H_c)
-  /// [d] D_s(j): mean drop a surface pass from cell j lasts (infinity where none was seen).
+  TransferKernel kernel;          ///< P_s: passes from the surface, start cell -> end cell
+  TransferKernel first_pass;      ///< P1_s: first passes, the fill position -> the first exit
+  /// [d] D_s(j): mean drop a surface pass from cell j lasts; infinity where none was seen (no grain leaves).
   std::vector<double> pass_drop;
-  /// [-] e_s(j): share of the fill's grains in cell j whose first pass ends in [0, H_c).
-  std::vector<double> first_exit_share;
+  /// [d] D1_s(j): mean drop to the first exit of the fill's grains in cell j (grains still
+  /// in at the run's end count as censored: the exponential rate's estimate); infinity where none left.
+  std::vector<double> first_pass_drop;
   double drop_rate = 0.0;         ///< [d/tau] mean drop per tau while in this state (the throughput)
 };
 
@@ -85,10 +83,19 @@ void check_schedule(const ValveSchedule& schedule, std::size_t n_states);
 /// each of n_states states; they sum to 1.
 std::vector<double> state_fractions(const ValveSchedule& schedule, std::size_t n_states, double a, double b);
 
-/// The transfer matrix of each window k = 0..cycles-1 (window 0 with the
-/// first-pass kernels), as the header says.
-std::vector<Eigen::MatrixXd> schedule_cycle_kernels(const ScheduleModel& model, const ValveSchedule& schedule,
-                                                    int cycles);
+/// What window k does to each population.
+struct WindowTransfer {
+  Eigen::MatrixXd cycling;    ///< column j: where the cycling grains of cell j are after the window (column-stochastic)
+  Eigen::MatrixXd from_fill;  ///< column j: where the fill grains of cell j that leave in the window go (column sum p1(k, j))
+  Eigen::VectorXd fill_stays; ///< 1 - p1(k, j): the fill grains of cell j still in after it
+};
+/// The windows k = 0..cycles-1, as the header says.
+std::vector<WindowTransfer> schedule_windows(const ScheduleModel& model, const ValveSchedule& schedule, int cycles);
+
+/// M(n), n = 0..cycles: every grain starts in the fill, the colours uniform
+/// in their bands, and the windows move both populations.
+MixingHistory schedule_mixing(const ScheduleModel& model, const ValveSchedule& schedule, const MixingSetup& setup,
+                              int cycles);
 
 /// [-] The schedule's mean drop rate over one period, as a fraction of the
 /// fastest state's: sum of drops / sum of (drop / drop_rate), over max drop_rate.
@@ -97,7 +104,7 @@ double schedule_throughput(const ScheduleModel& model, const ValveSchedule& sche
 /// What a schedule is judged by.
 enum class DesignObjectiveKind {
   MixingAfter,     ///< M after `cycles` cycles
-  MixingRate,      ///< -ln|lambda_2| per cycle of the product of the `cycles` windows' matrices
+  MixingRate,      ///< -ln|lambda_2| per cycle of the product of the `cycles` windows' cycling matrices (the fill drained)
   CyclesToTarget,  ///< the first cycle with M >= target (fewer is better)
 };
 
@@ -119,7 +126,7 @@ struct DesignObjective {
 struct ScheduleScore {
   ValveSchedule schedule;
   std::vector<double> M;        ///< [-] predicted M(n), n = 0..cycles
-  double mixing_rate = 0.0;     ///< [1/cycle] -ln|lambda_2(P_{N-1} ... P_0)| / N
+  double mixing_rate = 0.0;     ///< [1/cycle] -ln|lambda_2| / N of the product of the N windows' cycling matrices
   double throughput = 1.0;      ///< [-] schedule_throughput
   int cycles_to_target = -1;    ///< [-] first n with M(n) >= target; -1 when not within `cycles`
   double value = 0.0;           ///< the objective before the penalty (CyclesToTarget: -cycles, -(cycles+1) when not reached)

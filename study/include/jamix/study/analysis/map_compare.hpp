@@ -165,7 +165,8 @@ CycleMixing mixing_per_cycle(const std::string& run_dir, int max_cycles);
 /// M after each cycle of discharge rather than of each grain's own passes:
 /// cycle n ends at a mean drop of n drop_per_cycle, and each grain is where
 /// its last exit before then put it (where it started in the fill if it has
-/// not left yet); n = 0..max_cycles as far as the run's drop reaches. The
+/// not left yet: the grains that never left are read from
+/// snapshots/silo_initial.dump); n = 0..max_cycles as far as the run's drop reaches. The
 /// grains, boxes and errors of mixing_per_cycle. What the valve-schedule
 /// model predicts (mapping/schedule.hpp): a valve that holds some grains
 /// back makes them cycle later, which a count of each grain's passes hides.

@@ -37,13 +37,14 @@ struct LearnedScheduleModel {
   mapping::ScheduleModel model;      ///< states in the order of def.runs
   mapping::MixingSetup setup;        ///< the runs' silo, bands between orifices, their box width
   std::vector<std::size_t> samples;  ///< [-] surface passes learned from, per state
-  std::vector<std::size_t> first_samples;  ///< [-] first passes ending in the first window, per state
+  std::vector<std::size_t> first_samples;  ///< [-] first passes (from the fill), per state
   std::vector<double> mean_pass_drop;      ///< [d] mean drop of a surface pass, per state (H_c pools them)
   std::vector<double> drop_span;           ///< [d] drop over which each state's surface passes were counted
 };
 
 /// Reads each run (summary.json, passes.csv, mixing.csv for the drop at each
-/// time) and learns the model. Throws InputError naming the run for a run
+/// time, snapshots/silo_initial.dump for the fill's grains that never left)
+/// and learns the model. Throws InputError naming the run for a run
 /// that is not multipass, a different silo, no passes after the warm-up, or
 /// a drop that never reaches warmup_cycles + 1 pass drops.
 LearnedScheduleModel learn_schedule_model(const ScheduleModelDef& def);

@@ -15,7 +15,7 @@
 //    ranked by the objective; the best `top` and the baselines (all open, the
 //    paper's controlled protocol) with their predicted M per cycle and its
 //    bootstrap error, and how often each of the top stays best over the resamples.
-// 4. With verify seeds: the best schedule and the baselines (and, with
+// 4. With verify seeds: the best verify_top schedules and the baselines (and, with
 //    random_scene, the random mechanism on its own scene) run in the DEM, in
 //    DIR/verify/<name>__seed=<s>/, for the same cycles; prediction beside
 //    measurement.
@@ -57,7 +57,8 @@ struct DesignDef {
   int top = 5;                    ///< [-] schedules reported (and resampled)
   double controlled_T = 0.0;      ///< [d] the controlled baseline's period; 0: the scene's protocol.T, else 0.24 x fill height (the paper's 38.4 d at 160 d)
   std::vector<int> switch_orifices;  ///< the controlled baseline's two orifices; empty: the scene's if it has them, else 1 and the last
-  std::vector<int> verify_seeds;  ///< DEM checks of the best schedule and the baselines; empty: none
+  std::vector<int> verify_seeds;  ///< DEM checks of the best schedules and the baselines; empty: none
+  int verify_top = 1;             ///< [-] how many of the best schedules the DEM checks (1..top)
   std::string random_scene;       ///< with verify seeds: the random mechanism's own multipass scene, measured beside
   std::string out;                ///< design folder
   RunConfig run{};                ///< threads, fill cache, quiet

@@ -248,12 +248,28 @@ ScheduleScore score(const ScheduleModel& model, const ValveSchedule& schedule, c
     product.cells = model.states.front().kernel.cells;
     product.width = width;
     product.P = Eigen::MatrixXd::Identity(product.cells, product.cells);
-    for (const auto& w : schedule_windows(model, schedule, objective.cycles)) product.P = w.cycling * product.P;
+    const auto windows = schedule_windows(model, schedule, objective.cycles);
+    Eigen::VectorXd fill_left = Eigen::VectorXd::Ones(product.cells);
+    for (const auto& w : windows) {
+      product.P = w.cycling * product.P;
+      fill_left = fill_left.cwiseProduct(w.fill_stays);
+    }
+    // Kept: the cells some state of this schedule has passes from (a pass starts where the last one
+    // left, so only cells over orifices have any); the rest never move and would each add an eigenvalue 1.
     product.empty_column.assign(product.cells, true);
-    for (const auto& s : model.states)
+    for (const auto& ph : schedule.phases)
       for (int j = 0; j < product.cells; ++j)
-        if (s.kernel.column_samples[j] > 0) product.empty_column[j] = false;
-    const double l2 = transfer_spectrum(product).lambda2_modulus;
+        if (model.states[ph.state].kernel.column_samples[j] > 0) product.empty_column[j] = false;
+    // The slowest mode: the cycling grains' |lambda_2|, or the fill grains that are still in after the N
+    // windows (a schedule that holds grains back for good never mixes them), over the cells the fill has
+    // grains in (a first pass from them was seen in some state).
+    double l2 = transfer_spectrum(product).lambda2_modulus;
+    for (int j = 0; j < product.cells; ++j)
+      for (const auto& st : model.states)
+        if (st.first_pass.column_samples[j] > 0) {
+          l2 = std::max(l2, fill_left(j));
+          break;
+        }
     r.mixing_rate = l2 > 0.0 ? -std::log(l2) / objective.cycles : std::numeric_limits<double>::infinity();
   } else {
     r.mixing_rate = std::numeric_limits<double>::quiet_NaN();

@@ -129,6 +129,17 @@ TEST(Schedule, SearchFindsTheAlternationAndThePenaltyUndoesIt) {
   EXPECT_NEAR(ranked[2].M.back(), 0.5, 1e-12);  // then B alone, then A alone
   EXPECT_NEAR(ranked[3].M.back(), 0.0, 1e-12);
 
+  // The rate objective: A or B alone leave a block unmixed for ever (|lambda_2| = 1, rate 0, exact); the
+  // alternation mixes at a finite rate.
+  DesignObjective rate;
+  rate.kind = DesignObjectiveKind::MixingRate;
+  rate.cycles = 8;
+  const auto by_rate = rank_schedules(a_and_b(), search.schedules, setup, rate);
+  ASSERT_EQ(by_rate.front().schedule.phases.size(), 2u);
+  EXPECT_GT(by_rate.front().mixing_rate, 0.1);
+  EXPECT_NEAR(by_rate[2].mixing_rate, 0.0, 1e-9);
+  EXPECT_NEAR(by_rate[3].mixing_rate, 0.0, 1e-9);
+
   // B discharges at half the rate: alternation keeps 1 / (1/2 (1 + 2)) = 2/3 of the throughput (exact).
   const ScheduleModel slow_b = a_and_b(0.5);
   EXPECT_NEAR(schedule_throughput(slow_b, {{{0, 1.0}, {1, 1.0}}}), 2.0 / 3.0, 1e-12);

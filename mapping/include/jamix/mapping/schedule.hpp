@@ -104,7 +104,10 @@ double schedule_throughput(const ScheduleModel& model, const ValveSchedule& sche
 /// What a schedule is judged by.
 enum class DesignObjectiveKind {
   MixingAfter,     ///< M after `cycles` cycles
-  MixingRate,      ///< -ln|lambda_2| per cycle of the product of the `cycles` windows' cycling matrices (the fill drained)
+  /// -ln(slowest mode) per cycle over the `cycles` windows: the larger of |lambda_2| of the product of the
+  /// windows' cycling matrices (on the cells the schedule's states have passes from) and the share of a cell's
+  /// fill grains still in after them (grains held back for good: rate 0).
+  MixingRate,
   CyclesToTarget,  ///< the first cycle with M >= target (fewer is better)
 };
 
@@ -126,7 +129,7 @@ struct DesignObjective {
 struct ScheduleScore {
   ValveSchedule schedule;
   std::vector<double> M;        ///< [-] predicted M(n), n = 0..cycles
-  double mixing_rate = 0.0;     ///< [1/cycle] -ln|lambda_2| / N of the product of the N windows' cycling matrices
+  double mixing_rate = 0.0;     ///< [1/cycle] -ln(slowest mode) / N (DesignObjectiveKind::MixingRate)
   double throughput = 1.0;      ///< [-] schedule_throughput
   int cycles_to_target = -1;    ///< [-] first n with M(n) >= target; -1 when not within `cycles`
   double value = 0.0;           ///< the objective before the penalty (CyclesToTarget: -cycles, -(cycles+1) when not reached)

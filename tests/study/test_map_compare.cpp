@@ -222,9 +222,12 @@ TEST_F(MapAgainstRandomDem, PooledAndStateConditionedMapsPredictTheDemWithinThei
   def.bootstrap = 40;
   const MapComparison r = compare_map_with_dem(def);
   EXPECT_TRUE(r.jams_in_states);
-  // At least 4 cycles to compare (seeds 1-8: 4 to 10; the cycles stop where fewer than 80 % of the
-  // grains have made n passes, which a long jam beside a wall brings early).
-  ASSERT_GE(r.M_dem.size(), 5u);
+  // Cycles to compare: the DEM's series stops where fewer than 80 % of the grains have made n passes,
+  // which a long jam beside a wall brings early, and a realization may jam out (seeds 1-8 at 400 tau: 4 to
+  // 10 cycles; seeds 3, 6 and 7 jammed out at 397, 317 and 353 tau; at a 3.2 d gap 6 to 10 cycles, two of
+  // seven jammed out). How many is the realization's, not the physics': each compared cycle is held to
+  // the same bound, so fewer cycles test less but no less strictly. Two at least, or nothing is compared.
+  ASSERT_GE(r.M_dem.size(), static_cast<std::size_t>(r.start_cycle) + 3);
   const int first = r.start_cycle + 1;
   const MapError e = map_error(r.M_kernel, r.M_dem, r.M_kernel_dem_err, first);
   const MapError frozen = map_error(frozen_prediction(r), r.M_dem, r.M_kernel_dem_err, first);

@@ -547,6 +547,24 @@ DropClock read_drop_clock(const std::string& run_dir) {
   return clock;
 }
 
+std::vector<FillGrain> fill_grains_never_left(const std::string& run_dir, const mapping::PassFile& passes,
+                                              const std::string& who) {
+  const fs::path initial = fs::path(run_dir) / "snapshots" / "silo_initial.dump";
+  if (!fs::exists(initial))
+    throw InputError(fmt::format("{}: '{}' has no snapshots/silo_initial.dump; the fill's grains that never left "
+                                 "are read from it",
+                                 who, run_dir));
+  const dem::Snapshot start = dem::read_lammps_dump_file(initial.string());
+  if (!start.has_color)
+    throw InputError(fmt::format("{}: '{}' snapshots/silo_initial.dump has no color column", who, run_dir));
+  std::set<std::int64_t> left;
+  for (const auto& p : passes.passes) left.insert(p.id);
+  std::vector<FillGrain> out;
+  for (std::size_t i = 0; i < start.id.size(); ++i)
+    if (start.type[i] == 1 && !left.count(start.id[i])) out.push_back({start.position[i][0], start.color[i]});
+  return out;
+}
+
 CycleMixing mixing_per_drop(const std::string& run_dir, double drop_per_cycle, int max_cycles) {
   if (!(drop_per_cycle > 0.0) || !std::isfinite(drop_per_cycle))
     throw InputError(fmt::format("mixing per drop: drop_per_cycle = {} d; need a finite drop > 0", drop_per_cycle));
@@ -557,24 +575,11 @@ CycleMixing mixing_per_drop(const std::string& run_dir, double drop_per_cycle, i
   std::vector<std::vector<double>> exit_drops(grains.size());
   for (std::size_t g = 0; g < grains.size(); ++g)
     for (std::size_t k : grains[g].passes) exit_drops[g].push_back(clock.at(run.passes.passes[k].t_exit));
-  // The fill's grains that never left have no pass: they count where they started
-  // (snapshots/silo_initial.dump), or a valve that holds grains back would hide them.
+  // The fill's grains that never left have no pass: they count where they started,
+  // or a valve that holds grains back would hide them.
   std::vector<GrainAt> never_left;
-  {
-    const fs::path initial = fs::path(run_dir) / "snapshots" / "silo_initial.dump";
-    if (!fs::exists(initial))
-      throw InputError(fmt::format("mixing per drop: '{}' has no snapshots/silo_initial.dump; the grains that never "
-                                   "left are counted from it",
-                                   run_dir));
-    const dem::Snapshot start = dem::read_lammps_dump_file(initial.string());
-    if (!start.has_color)
-      throw InputError(fmt::format("mixing per drop: '{}' snapshots/silo_initial.dump has no color column", run_dir));
-    std::set<std::int64_t> left;
-    for (const auto& p : run.passes.passes) left.insert(p.id);
-    for (std::size_t i = 0; i < start.id.size(); ++i)
-      if (start.type[i] == 1 && !left.count(start.id[i]))
-        never_left.push_back({start.position[i][0], start.position[i][0], start.color[i]});
-  }
+  for (const FillGrain& g : fill_grains_never_left(run_dir, run.passes, "mixing per drop"))
+    never_left.push_back({g.x, g.x, g.color});
   CycleMixing out;
   for (int n = 0; n <= max_cycles && n * drop_per_cycle <= clock.drop.back() + 1e-9; ++n) {
     std::vector<GrainAt> xs = never_left;

@@ -7,9 +7,7 @@
 #include <filesystem>
 #include <limits>
 #include <random>
-#include <set>
 
-#include "jamix/dem/snapshot.hpp"
 
 #include "jamix/dem/errors.hpp"
 #include "jamix/study/analysis/map_compare.hpp"
@@ -77,18 +75,9 @@ LearnedScheduleModel learn_schedule_model(const ScheduleModelDef& def) {
       std::uniform_int_distribution<std::size_t> draw(0, groups.size() - 1);
       for (auto& p : pick) p = draw(rng);
     }
-    // The fill's mobile grains at the start (snapshots/silo_initial.dump); those without a pass never left.
-    const fs::path initial = fs::path(dir) / "snapshots" / "silo_initial.dump";
-    if (!fs::exists(initial))
-      throw InputError(fmt::format("schedule model: '{}' has no snapshots/silo_initial.dump; the fill grains that "
-                                   "never left are counted from it",
-                                   dir));
-    const dem::Snapshot start = dem::read_lammps_dump_file(initial.string());
-    std::set<std::int64_t> left;
-    for (const auto& p : run.passes.passes) left.insert(p.id);
+    // The fill's grains without a pass never left: their first passes are censored.
     std::vector<double> stayed;
-    for (std::size_t i = 0; i < start.id.size(); ++i)
-      if (start.type[i] == 1 && !left.count(start.id[i])) stayed.push_back(start.position[i][0]);
+    for (const FillGrain& g : fill_grains_never_left(dir, run.passes, "schedule model")) stayed.push_back(g.x);
     // Resampled with the grains: as many of them, drawn with replacement.
     if (def.resample_seed != 0 && !stayed.empty()) {
       std::mt19937_64 rng(def.resample_seed * 1000003ULL + r + 500);

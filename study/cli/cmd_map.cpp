@@ -10,6 +10,7 @@
 #include <nlohmann/json.hpp>
 #include <ostream>
 
+#include "jamix/study/analysis/json_numbers.hpp"
 #include "jamix/study/analysis/map_compare.hpp"
 #include "jamix/study/cli/commands.hpp"
 #include "jamix/study/plot/plot.hpp"
@@ -17,18 +18,6 @@
 namespace jamix::study {
 
 namespace fs = std::filesystem;
-
-namespace {
-
-nlohmann::json number_or_null(double v) { return std::isfinite(v) ? nlohmann::json(v) : nlohmann::json(nullptr); }
-
-nlohmann::json numbers_or_null(const std::vector<double>& v) {
-  nlohmann::json a = nlohmann::json::array();
-  for (double x : v) a.push_back(number_or_null(x));
-  return a;
-}
-
-}  // namespace
 
 int map_learn_command(const MapComparisonDef& def, std::ostream& out) {
   const std::string& run_dir = def.run_dir;

@@ -14,6 +14,7 @@
 #include <set>
 
 #include "jamix/dem/errors.hpp"
+#include "jamix/study/analysis/json_numbers.hpp"
 #include "jamix/study/analysis/map_compare.hpp"
 #include "jamix/study/analysis/schedule_model.hpp"
 #include "jamix/study/models/fidelity.hpp"
@@ -105,13 +106,6 @@ void DesignDef::validate() const {
 
 namespace {
 
-nlohmann::json finite_or_null(double v) { return std::isfinite(v) ? nlohmann::json(v) : nlohmann::json(nullptr); }
-nlohmann::json finite_or_null(const std::vector<double>& v) {
-  nlohmann::json a = nlohmann::json::array();
-  for (double x : v) a.push_back(finite_or_null(x));
-  return a;
-}
-
 // Mean and standard deviation per index over rows (rows may be shorter: an index uses the rows that have it).
 std::pair<std::vector<double>, std::vector<double>> mean_and_sd(const std::vector<std::vector<double>>& rows) {
   std::size_t n = 0;
@@ -138,6 +132,17 @@ struct Candidate {
   double score_err = NAN;
   double best_share = NAN;    // fraction of resamples in which it is the best of the top
 };
+
+// [s] The fill and discharge wall time a finished run's summary.json records (what the run cost when it ran,
+// whether or not this call ran it).
+double run_wall_s(const fs::path& dir) {
+  std::ifstream in(dir / "summary.json");
+  if (!in) return 0.0;
+  const nlohmann::json j = nlohmann::json::parse(in);
+  double s = j.value("wall_s", 0.0);
+  if (j.contains("fill") && j["fill"].is_object()) s += j["fill"].value("wall_s", 0.0);
+  return s;
+}
 
 struct Measured {
   std::vector<double> M, M_err;  // mean over seeds, standard error
@@ -225,12 +230,14 @@ int design(const DesignDef& def, std::ostream& log) {
                      }(), ", "),
                      train_drop);
   ScheduleModelDef mdef;
+  double train_dem_s = 0.0, verify_dem_s = 0.0;  // [s] as the runs' summaries record them
   mdef.cells = def.cells;
   mdef.warmup_cycles = def.warmup_cycles;
   for (std::size_t a = 0; a < states.size(); ++a) {
     const fs::path dir = out / "train" / ("closed=" + mapping::state_name(states[a]));
     if (const int rc = run_folder(training[a], dir); rc != 0) return rc;
     mdef.runs.push_back({states[a], dir.string()});
+    train_dem_s += run_wall_s(dir);
   }
   const double train_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
 
@@ -333,8 +340,10 @@ int design(const DesignDef& def, std::ostream& log) {
         set.push_back(fmt::format("seed={}", seed));
         runs.emplace_back(scene_with(ch.scene, set), out / "verify" / fmt::format("{}__seed={}", ch.name, seed));
       }
-    for (const auto& [scene, dir] : runs)
+    for (const auto& [scene, dir] : runs) {
       if (const int rc = run_folder(scene, dir); rc != 0) return rc;
+      verify_dem_s += run_wall_s(dir);
+    }
     for (const auto& ch : checks) {
       std::vector<std::vector<double>> rows;
       for (int seed : def.verify_seeds)
@@ -382,7 +391,7 @@ int design(const DesignDef& def, std::ostream& log) {
                   {"run", mdef.runs[a].run_dir},
                   {"surface_passes", learned.samples[a]},
                   {"first_passes", learned.first_samples[a]},
-                  {"mean_pass_drop", finite_or_null(learned.mean_pass_drop[a])},
+                  {"mean_pass_drop", number_or_null(learned.mean_pass_drop[a])},
                   {"drop_rate", model.states[a].drop_rate},
                   {"throughput", model.states[a].drop_rate / [&] {
                      double f = 0;
@@ -404,30 +413,32 @@ int design(const DesignDef& def, std::ostream& log) {
     nlohmann::json e = {{"name", c.name},
                         {"schedule", c.what},
                         {"score", c.score.score},
-                        {"score_err", finite_or_null(c.score_err)},
+                        {"score_err", number_or_null(c.score_err)},
                         {"value", c.score.value},
                         {"M", c.score.M},
-                        {"M_err", finite_or_null(c.M_err)},
+                        {"M_err", numbers_or_null(c.M_err)},
                         {"throughput", c.score.throughput},
-                        {"mixing_rate", finite_or_null(c.score.mixing_rate)},
+                        {"mixing_rate", number_or_null(c.score.mixing_rate)},
                         {"cycles_to_target", c.score.cycles_to_target},
-                        {"best_share", finite_or_null(c.best_share)},
+                        {"best_share", number_or_null(c.best_share)},
                         {"protocol_schedule",
                          schedule_protocol_toml(states, c.schedule, std::min(60.0 * c.schedule.period(), 4.0 * H))}};
     if (const auto it = measured.find(c.name); it != measured.end())
-      e["dem"] = {{"M", finite_or_null(it->second.M)}, {"M_err", finite_or_null(it->second.M_err)},
+      e["dem"] = {{"M", numbers_or_null(it->second.M)}, {"M_err", numbers_or_null(it->second.M_err)},
                   {"seeds", it->second.seeds}};
     cj.push_back(e);
   }
   j["candidates"] = cj;
   if (const auto it = measured.find("random"); it != measured.end())
     j["random_dem"] = {{"scene", def.random_scene},
-                       {"M", finite_or_null(it->second.M)},
-                       {"M_err", finite_or_null(it->second.M_err)},
+                       {"M", numbers_or_null(it->second.M)},
+                       {"M_err", numbers_or_null(it->second.M_err)},
                        {"seeds", it->second.seeds}};
   j["verify_seeds"] = def.verify_seeds;
   j["cost"] = {{"train_s", train_s}, {"search_s", search_s}, {"verify_s", verify_s},
-               {"notes", "wall seconds: training runs (0 when reused), learning + resampling + search, DEM checks"}};
+               {"train_dem_s", train_dem_s}, {"verify_dem_s", verify_dem_s},
+               {"notes", "wall seconds of this call: training (0 when reused), learning + resampling + search, DEM checks; "
+                          "*_dem_s: the fill and discharge wall time the training and check runs' summaries record"}};
   std::ofstream(out / "design.json") << j.dump(1) << "\n";
 
   // The picture: predicted M per cycle of the top schedules and baselines, and the DEM's where measured.

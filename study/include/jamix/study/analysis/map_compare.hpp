@@ -162,6 +162,17 @@ struct CycleMixing {
 };
 CycleMixing mixing_per_cycle(const std::string& run_dir, int max_cycles);
 
+/// A grain of the fill at the start of the discharge: where, which colour.
+struct FillGrain {
+  double x = 0.0;  ///< [d]
+  int color = 0;   ///< colour band, 0-based
+};
+/// The fill's mobile grains that never left (no pass in `passes`), read from
+/// the run's snapshots/silo_initial.dump. Throws InputError (starting with
+/// `who`) when the dump is missing or has no colours.
+std::vector<FillGrain> fill_grains_never_left(const std::string& run_dir, const mapping::PassFile& passes,
+                                              const std::string& who);
+
 /// M after each cycle of discharge rather than of each grain's own passes:
 /// cycle n ends at a mean drop of n drop_per_cycle, and each grain is where
 /// its last exit before then put it (where it started in the fill if it has

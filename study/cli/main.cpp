@@ -211,7 +211,8 @@ int main(int argc, char** argv) {
                          "Search the whole family up to this many schedules, a random sample of it beyond (default 100000)");
   design_cmd->add_option("--cycles", design.objective.cycles, "Cycles predicted (default 10)")->check(CLI::Range(1, 100000));
   design_cmd->add_option("--objective", design_objective,
-                         "M (M after the cycles; default), rate (-ln|lambda_2| per cycle), cycles-to (first cycle with "
+                         "M (M after the cycles; default), rate (-ln of the slowest mode per cycle: the cycling grains' "
+                         "|lambda_2| or the fill grains held back), cycles-to (first cycle with "
                          "M >= --target)")
       ->check(CLI::IsMember({"M", "rate", "cycles-to"}));
   design_cmd->add_option("--target", design_target, "cycles-to: the M to reach (default 0.5)");

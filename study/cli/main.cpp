@@ -13,6 +13,7 @@
 #include "jamix/arches/jamstats.hpp"
 #include "jamix/dem/errors.hpp"
 #include "jamix/mapping/command.hpp"
+#include "jamix/study/analysis/overlaps.hpp"
 #include "jamix/study/analysis/regime.hpp"
 #include "jamix/study/analysis/steady_state.hpp"
 #include "jamix/study/cli/commands.hpp"
@@ -281,6 +282,14 @@ int main(int argc, char** argv) {
   plan_cmd->add_option("scene", scene, "Scene file (TOML)")->required();
   plan_cmd->add_option("--set", plan_set, "Override a scene key, as for run (repeatable)");
 
+  std::string overlaps_dump;
+  double overlaps_layer = 2.0;
+  CLI::App* overlaps_cmd =
+      app.add_subcommand("overlaps", "Contact overlaps at the floor in a dump (largest, mean, 99th percentile)");
+  overlaps_cmd->add_option("dump", overlaps_dump, "A LAMMPS-style dump, e.g. RUN_DIR/snapshots/silo_final.dump")->required();
+  overlaps_cmd->add_option("--layer", overlaps_layer, "Grains below this height above the floor [d] (default 2)")
+      ->check(CLI::PositiveNumber);
+
   CLI::App* lyapunov_cmd = app.add_subcommand("lyapunov", "Lyapunov exponent of a 1D map learned from samples");
   lyapunov_cmd->add_option("--samples", csv, "CSV with columns x,x_next (optional state)")->required();
 
@@ -309,6 +318,7 @@ int main(int argc, char** argv) {
     if (*beverloo_cmd) return st::beverloo_command(run_dirs, png, std::cout);
     if (*arches_cmd) return st::arches_command(dump, scene, std::cout);
     if (*steady_cmd) return st::steady_command(csv, std::cout);
+    if (*overlaps_cmd) return st::overlaps_command(overlaps_dump, overlaps_layer, std::cout);
     if (*lyapunov_cmd) return jamix::mapping::lyapunov_command(csv, std::cout);
     if (*map_learn)
       return st::map_learn_command(map_def, std::cout);

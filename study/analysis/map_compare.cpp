@@ -485,6 +485,13 @@ MapComparison compare_map_with_dem(const MapComparisonDef& def) {
   r.map_iterate_s = seconds_since(t_iter);
   r.jams_in_states = run.jams_in_states;
   r.mechanisms = pass_mechanisms(passes, setup.band_edges);
+  // The paper's own cycle: a mean drop of the column's height ("v_z dt / d = 80 d" at H = 80 d).
+  r.drop_per_cycle = summary.at("scene").at("silo").at("fill_height");
+  if (fs::exists(fs::path(def.run_dir) / "snapshots" / "silo_initial.dump")) {
+    const CycleMixing by_drop = mixing_per_drop(def.run_dir, r.drop_per_cycle, def.cycles);
+    r.M_drop = by_drop.M;
+    r.M_drop_err = by_drop.M_err;
+  }
   const StateSteppers st = state_steppers(samples, r.kernel, def);
   r.states = st.statistics.states;
   r.state_samples = st.statistics.counts;

@@ -97,6 +97,12 @@ int map_learn_command(const MapComparisonDef& def, std::ostream& out) {
                   "<total*part>/<total^2>, band_change = fraction of buried passes whose colour band changed in that "
                   "part"}}},
       {"M_state", numbers_or_null(r.M_state)},
+      {"M_drop",
+       {{"M", numbers_or_null(r.M_drop)},
+        {"M_err", numbers_or_null(r.M_drop_err)},
+        {"drop_per_cycle", r.drop_per_cycle},
+        {"notes", "M after n cycles of discharge, a cycle a mean drop of the column height (the paper's flow cycle); "
+                  "each grain where its last exit before then put it, the grains that never left included"}}},
       {"warnings", r.warnings},
       {"notes", "cycles are passes: M after each grain's n-th pass; the map predicts from the DEM's positions after pass start_cycle; errors compare the cycles after it"},
   };

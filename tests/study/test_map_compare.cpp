@@ -95,6 +95,13 @@ TEST_F(MapAgainstDem, MapLearnedFromAllPassesPredictsTheDemWithinItsError) {
   EXPECT_GT(r.M_dem[10], 4.0 * r.M_dem_err[10]) << r.M_dem[10];
   // The prediction starts from the DEM's own positions after pass 1.
   EXPECT_DOUBLE_EQ(r.M_kernel[1], r.M_dem[1]);
+  // M per cycle of discharge (a mean drop of the 8 d column each): every grain where it started at 0,
+  // and as many cycles as the run's drop holds, up to the cycles asked for.
+  EXPECT_DOUBLE_EQ(r.drop_per_cycle, 8.0);
+  ASSERT_FALSE(r.M_drop.empty());
+  EXPECT_DOUBLE_EQ(r.M_drop[0], 0.0);
+  EXPECT_EQ(r.M_drop.size(), r.M_drop_err.size());
+  EXPECT_LE(r.M_drop.size(), 11u);
   // Cycles 2..10 within 3 standard errors of the difference each. The error
   // is a bootstrap over grains (each resample learns its own map), so it
   // holds the error of a map learned from this finite run as well as the

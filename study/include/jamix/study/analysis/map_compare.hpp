@@ -116,6 +116,11 @@ struct MapComparison {
   std::size_t state_replaced_columns = 0;  ///< [-] state-kernel columns taken from the pooled kernel (all states)
   bool jams_in_states = false;             ///< the run's events.jsonl was read, so states hold jams as well as valves
   PassMechanisms mechanisms;               ///< surface avalanching against the flow below (not with kernel_only)
+  /// [-] M after n cycles of discharge, a cycle being a mean drop of the
+  /// column's height (drop_per_cycle, the paper's "one flow cycle"):
+  /// mixing_per_drop; empty without snapshots/silo_initial.dump or with kernel_only.
+  std::vector<double> M_drop, M_drop_err;
+  double drop_per_cycle = 0.0;             ///< [d] silo.fill_height
   std::vector<std::string> warnings;
 
   double dem_wall_s = 0.0;        ///< [s] the run's discharge wall time

@@ -6,7 +6,6 @@
 #include <algorithm>
 #include <cmath>
 #include <limits>
-#include <numeric>
 #include <random>
 #include <set>
 
@@ -109,12 +108,6 @@ void ScheduleModel::validate() const {
   }
 }
 
-int ScheduleModel::index_of(std::uint32_t state) const {
-  for (std::size_t a = 0; a < states.size(); ++a)
-    if (states[a].state == state) return static_cast<int>(a);
-  return -1;
-}
-
 void check_schedule(const ValveSchedule& schedule, std::size_t n_states) {
   if (schedule.phases.empty()) throw InputError("schedule: no phases; need at least one (state, drop) phase");
   for (std::size_t p = 0; p < schedule.phases.size(); ++p) {
@@ -140,8 +133,12 @@ std::vector<double> state_fractions(const ValveSchedule& schedule, std::size_t n
   return f;
 }
 
-std::vector<WindowTransfer> schedule_windows(const ScheduleModel& model, const ValveSchedule& schedule, int cycles) {
-  model.validate();
+namespace {
+
+// The parts below take a model already validated (the public functions validate it, once per call;
+// rank_schedules once for all its schedules).
+
+std::vector<WindowTransfer> windows_of(const ScheduleModel& model, const ValveSchedule& schedule, int cycles) {
   check_schedule(schedule, model.states.size());
   if (cycles < 1) throw InputError(fmt::format("schedule: cycles = {}; need >= 1", cycles));
   const int n = model.states.front().kernel.cells;
@@ -179,11 +176,12 @@ std::vector<WindowTransfer> schedule_windows(const ScheduleModel& model, const V
   return out;
 }
 
-MixingHistory schedule_mixing(const ScheduleModel& model, const ValveSchedule& schedule, const MixingSetup& setup,
-                              int cycles) {
-  const auto windows = schedule_windows(model, schedule, cycles);
-  const double width = model.states.front().kernel.width;
-  const CellColours grid = cell_colours(setup, model.states.front().kernel.cells, width);
+// The model's grid of cells with the colours and boxes of `setup`.
+CellColours colours_of(const ScheduleModel& model, const MixingSetup& setup) {
+  return cell_colours(setup, model.states.front().kernel.cells, model.states.front().kernel.width);
+}
+
+MixingHistory mixing_of(const std::vector<WindowTransfer>& windows, const CellColours& grid) {
   MixingHistory h;
   h.warnings = grid.warnings;
   Eigen::MatrixXd fill = grid.amounts, cycling = Eigen::MatrixXd::Zero(fill.rows(), fill.cols());
@@ -196,8 +194,7 @@ MixingHistory schedule_mixing(const ScheduleModel& model, const ValveSchedule& s
   return h;
 }
 
-double schedule_throughput(const ScheduleModel& model, const ValveSchedule& schedule) {
-  model.validate();
+double throughput_of(const ScheduleModel& model, const ValveSchedule& schedule) {
   check_schedule(schedule, model.states.size());
   double fastest = 0.0;
   for (const auto& s : model.states) fastest = std::max(fastest, s.drop_rate);
@@ -207,6 +204,24 @@ double schedule_throughput(const ScheduleModel& model, const ValveSchedule& sche
     time += ph.drop / model.states[ph.state].drop_rate;
   }
   return drop / time / fastest;
+}
+
+}  // namespace
+
+std::vector<WindowTransfer> schedule_windows(const ScheduleModel& model, const ValveSchedule& schedule, int cycles) {
+  model.validate();
+  return windows_of(model, schedule, cycles);
+}
+
+MixingHistory schedule_mixing(const ScheduleModel& model, const ValveSchedule& schedule, const MixingSetup& setup,
+                              int cycles) {
+  model.validate();
+  return mixing_of(windows_of(model, schedule, cycles), colours_of(model, setup));
+}
+
+double schedule_throughput(const ScheduleModel& model, const ValveSchedule& schedule) {
+  model.validate();
+  return throughput_of(model, schedule);
 }
 
 void DesignObjective::validate() const {
@@ -229,26 +244,24 @@ std::string DesignObjective::describe() const {
 
 namespace {
 
-ScheduleScore score(const ScheduleModel& model, const ValveSchedule& schedule, const MixingSetup& setup,
+ScheduleScore score(const ScheduleModel& model, const ValveSchedule& schedule, const CellColours& grid,
                     const DesignObjective& objective, bool with_rate) {
   ScheduleScore r;
   r.schedule = schedule;
-  r.M = schedule_mixing(model, schedule, setup, objective.cycles).M;
-  const double width = model.states.front().kernel.width;
-  r.throughput = schedule_throughput(model, schedule);
+  const auto windows = windows_of(model, schedule, objective.cycles);
+  r.M = mixing_of(windows, grid).M;
+  r.throughput = throughput_of(model, schedule);
   for (std::size_t n = 0; n < r.M.size(); ++n)
     if (r.M[n] >= objective.target) {
       r.cycles_to_target = static_cast<int>(n);
       break;
     }
   if (with_rate || objective.kind == DesignObjectiveKind::MixingRate) {
-    // The spectrum of the product, on the cells some state has samples for (the
-    // others are identity columns, whose eigenvalues 1 say nothing).
+    // The spectrum of the product of the windows' cycling matrices.
     TransferKernel product;
     product.cells = model.states.front().kernel.cells;
-    product.width = width;
+    product.width = model.states.front().kernel.width;
     product.P = Eigen::MatrixXd::Identity(product.cells, product.cells);
-    const auto windows = schedule_windows(model, schedule, objective.cycles);
     Eigen::VectorXd fill_left = Eigen::VectorXd::Ones(product.cells);
     for (const auto& w : windows) {
       product.P = w.cycling * product.P;
@@ -290,7 +303,8 @@ ScheduleScore score(const ScheduleModel& model, const ValveSchedule& schedule, c
 ScheduleScore score_schedule(const ScheduleModel& model, const ValveSchedule& schedule, const MixingSetup& setup,
                              const DesignObjective& objective) {
   objective.validate();
-  return score(model, schedule, setup, objective, true);
+  model.validate();
+  return score(model, schedule, colours_of(model, setup), objective, true);
 }
 
 void ScheduleFamily::validate(std::size_t n_states) const {
@@ -354,9 +368,10 @@ std::vector<ScheduleScore> rank_schedules(const ScheduleModel& model, const std:
                                           const MixingSetup& setup, const DesignObjective& objective) {
   objective.validate();
   model.validate();
+  const CellColours grid = colours_of(model, setup);
   std::vector<ScheduleScore> r;
   r.reserve(schedules.size());
-  for (const auto& s : schedules) r.push_back(score(model, s, setup, objective, false));
+  for (const auto& s : schedules) r.push_back(score(model, s, grid, objective, false));
   std::stable_sort(r.begin(), r.end(), [](const ScheduleScore& a, const ScheduleScore& b) { return a.score > b.score; });
   return r;
 }

@@ -416,6 +416,45 @@ CycleMixing mixing_per_cycle(const std::string& run_dir, int max_cycles) {
   return {r.M_dem, r.M_dem_err, r.dem_grains};
 }
 
+namespace {
+
+// mixing_per_drop on a run already read (map learn has it).
+CycleMixing mixing_per_drop_of(const MultipassRun& run, const std::string& run_dir, double drop_per_cycle,
+                               int max_cycles) {
+  if (!(drop_per_cycle > 0.0) || !std::isfinite(drop_per_cycle))
+    throw InputError(fmt::format("mixing per drop: drop_per_cycle = {} d; need a finite drop > 0", drop_per_cycle));
+  const DropClock clock = read_drop_clock(run_dir);
+  const mapping::MixingSetup setup{run.geometry, mapping::bands_between_orifices(run.geometry), run.box_width};
+  const auto grains = grains_with_start(run.passes, mapping::passes_by_grain(run.passes.passes));
+  std::vector<std::vector<double>> exit_drops(grains.size());
+  for (std::size_t g = 0; g < grains.size(); ++g)
+    for (std::size_t k : grains[g].passes) exit_drops[g].push_back(clock.at(run.passes.passes[k].t_exit));
+  // The fill's grains that never left have no pass: they count where they started,
+  // or a valve that holds grains back would hide them.
+  std::vector<GrainAt> never_left;
+  for (const FillGrain& g : fill_grains_never_left(run_dir, run.passes, "mixing per drop"))
+    never_left.push_back({g.x, g.x, g.color});
+  CycleMixing out;
+  for (int n = 0; n <= max_cycles && n * drop_per_cycle <= clock.drop.back() + 1e-9; ++n) {
+    std::vector<GrainAt> xs = never_left;
+    for (std::size_t g = 0; g < grains.size(); ++g) {
+      const auto& ks = grains[g].passes;
+      const double x0 = run.passes.passes[ks.front()].x_entry;
+      double x = x0;
+      for (std::size_t o = 0; o < ks.size() && exit_drops[g][o] <= n * drop_per_cycle; ++o)
+        x = run.passes.passes[ks[o]].x_exit;
+      xs.push_back({x, x0, grains[g].color});
+    }
+    const auto [M, err] = mixing_from_counts(box_counts(xs, setup), box_counts(xs, setup, true));
+    out.M.push_back(M);
+    out.M_err.push_back(err);
+    out.grains.push_back(xs.size());
+  }
+  return out;
+}
+
+}  // namespace
+
 MapComparison compare_map_with_dem(const MapComparisonDef& def) {
   def.validate();
   const MultipassRun run = load_multipass_run(def.run_dir, "map learn", !def.kernel_only, def.state_window);
@@ -488,7 +527,7 @@ MapComparison compare_map_with_dem(const MapComparisonDef& def) {
   // The paper's own cycle: a mean drop of the column's height ("v_z dt / d = 80 d" at H = 80 d).
   r.drop_per_cycle = summary.at("scene").at("silo").at("fill_height");
   if (fs::exists(fs::path(def.run_dir) / "snapshots" / "silo_initial.dump")) {
-    const CycleMixing by_drop = mixing_per_drop(def.run_dir, r.drop_per_cycle, def.cycles);
+    const CycleMixing by_drop = mixing_per_drop_of(run, def.run_dir, r.drop_per_cycle, def.cycles);
     r.M_drop = by_drop.M;
     r.M_drop_err = by_drop.M_err;
   }
@@ -573,37 +612,7 @@ std::vector<FillGrain> fill_grains_never_left(const std::string& run_dir, const 
 }
 
 CycleMixing mixing_per_drop(const std::string& run_dir, double drop_per_cycle, int max_cycles) {
-  if (!(drop_per_cycle > 0.0) || !std::isfinite(drop_per_cycle))
-    throw InputError(fmt::format("mixing per drop: drop_per_cycle = {} d; need a finite drop > 0", drop_per_cycle));
-  const MultipassRun run = load_multipass_run(run_dir, "mixing per drop");
-  const DropClock clock = read_drop_clock(run_dir);
-  const mapping::MixingSetup setup{run.geometry, mapping::bands_between_orifices(run.geometry), run.box_width};
-  const auto grains = grains_with_start(run.passes, mapping::passes_by_grain(run.passes.passes));
-  std::vector<std::vector<double>> exit_drops(grains.size());
-  for (std::size_t g = 0; g < grains.size(); ++g)
-    for (std::size_t k : grains[g].passes) exit_drops[g].push_back(clock.at(run.passes.passes[k].t_exit));
-  // The fill's grains that never left have no pass: they count where they started,
-  // or a valve that holds grains back would hide them.
-  std::vector<GrainAt> never_left;
-  for (const FillGrain& g : fill_grains_never_left(run_dir, run.passes, "mixing per drop"))
-    never_left.push_back({g.x, g.x, g.color});
-  CycleMixing out;
-  for (int n = 0; n <= max_cycles && n * drop_per_cycle <= clock.drop.back() + 1e-9; ++n) {
-    std::vector<GrainAt> xs = never_left;
-    for (std::size_t g = 0; g < grains.size(); ++g) {
-      const auto& ks = grains[g].passes;
-      const double x0 = run.passes.passes[ks.front()].x_entry;
-      double x = x0;
-      for (std::size_t o = 0; o < ks.size() && exit_drops[g][o] <= n * drop_per_cycle; ++o)
-        x = run.passes.passes[ks[o]].x_exit;
-      xs.push_back({x, x0, grains[g].color});
-    }
-    const auto [M, err] = mixing_from_counts(box_counts(xs, setup), box_counts(xs, setup, true));
-    out.M.push_back(M);
-    out.M_err.push_back(err);
-    out.grains.push_back(xs.size());
-  }
-  return out;
+  return mixing_per_drop_of(load_multipass_run(run_dir, "mixing per drop"), run_dir, drop_per_cycle, max_cycles);
 }
 
 }  // namespace jamix::study

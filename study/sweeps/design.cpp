@@ -11,7 +11,7 @@
 #include <map>
 #include <nlohmann/json.hpp>
 #include <ostream>
-#include <set>
+#include <tuple>
 
 #include "jamix/dem/errors.hpp"
 #include "jamix/study/analysis/json_numbers.hpp"
@@ -106,19 +106,26 @@ void DesignDef::validate() const {
 
 namespace {
 
-// Mean and standard deviation per index over rows (rows may be shorter: an index uses the rows that have it).
+// Mean and sample standard deviation of the finite values (NaN where there are none, or fewer than two).
+std::pair<double, double> mean_and_sd(const std::vector<double>& v) {
+  double s = 0.0, s2 = 0.0;
+  int c = 0;
+  for (double x : v)
+    if (std::isfinite(x)) s += x, s2 += x * x, ++c;
+  if (c == 0) return {NAN, NAN};
+  return {s / c, c >= 2 ? std::sqrt(std::max(0.0, (s2 - s * s / c) / (c - 1))) : NAN};
+}
+
+// The same per index over rows (rows may be shorter: an index uses the rows that have it).
 std::pair<std::vector<double>, std::vector<double>> mean_and_sd(const std::vector<std::vector<double>>& rows) {
   std::size_t n = 0;
   for (const auto& r : rows) n = std::max(n, r.size());
-  std::vector<double> mean(n, NAN), sd(n, NAN);
+  std::vector<double> mean(n), sd(n);
   for (std::size_t k = 0; k < n; ++k) {
-    double s = 0.0, s2 = 0.0;
-    int c = 0;
+    std::vector<double> column;
     for (const auto& r : rows)
-      if (k < r.size() && std::isfinite(r[k])) s += r[k], s2 += r[k] * r[k], ++c;
-    if (c == 0) continue;
-    mean[k] = s / c;
-    if (c >= 2) sd[k] = std::sqrt(std::max(0.0, (s2 - s * s / c) / (c - 1)));
+      if (k < r.size()) column.push_back(r[k]);
+    std::tie(mean[k], sd[k]) = mean_and_sd(column);
   }
   return {mean, sd};
 }
@@ -245,12 +252,7 @@ int design(const DesignDef& def, std::ostream& log) {
   const auto t1 = std::chrono::steady_clock::now();
   const LearnedScheduleModel learned = learn_schedule_model(mdef);
   const mapping::ScheduleModel& model = learned.model;
-  std::vector<mapping::ScheduleModel> resampled;
-  for (int b = 1; b <= def.bootstrap; ++b) {
-    ScheduleModelDef r = mdef;
-    r.resample_seed = static_cast<std::uint64_t>(b);
-    resampled.push_back(learn_schedule_model(r).model);
-  }
+  const std::vector<mapping::ScheduleModel> resampled = resampled_schedule_models(mdef, def.bootstrap);
 
   // 3. The search.
   mapping::ScheduleFamily family;
@@ -292,9 +294,7 @@ int design(const DesignDef& def, std::ostream& log) {
     }
     for (std::size_t c = 0; c < cands.size(); ++c) {
       cands[c].M_err = mean_and_sd(M_rows[c]).second;
-      std::vector<std::vector<double>> one_per_row;
-      for (double v : score_rows[c]) one_per_row.push_back({v});
-      cands[c].score_err = mean_and_sd(one_per_row).second.front();
+      cands[c].score_err = mean_and_sd(score_rows[c]).second;
       if (c < n_top) cands[c].best_share = static_cast<double>(best_count[c]) / resampled.size();
     }
   }
@@ -393,21 +393,18 @@ int design(const DesignDef& def, std::ostream& log) {
                   {"first_passes", learned.first_samples[a]},
                   {"mean_pass_drop", number_or_null(learned.mean_pass_drop[a])},
                   {"drop_rate", model.states[a].drop_rate},
-                  {"throughput", model.states[a].drop_rate / [&] {
-                     double f = 0;
-                     for (const auto& s : model.states) f = std::max(f, s.drop_rate);
-                     return f;
-                   }()}});
+                  {"throughput", mapping::schedule_throughput(model, {{{static_cast<int>(a), 1.0}}})}});
   j["model"] = {{"cycle_drop", model.cycle_drop},
                 {"cells", def.cells},
                 {"warmup_cycles", def.warmup_cycles},
                 {"train_drop", train_drop},
                 {"bootstrap", def.bootstrap},
                 {"states", st},
-                {"notes", "a pass is moved by the kernel of the state it ends in; window k = drop [k H_c, (k+1) H_c) "
-                          "mixes the states' columns by time share x pass rate (mapping/schedule.hpp); window 0 "
-                          "uses the first-pass kernels; M_err: standard deviation over bootstrap resamples of "
-                          "the training grains"}};
+                {"notes", "a pass is moved by the kernel of the state it ends in; in window k = drop [k H_c, "
+                          "(k+1) H_c) a grain leaves with probability min(1, sum_s f_s H_c / D_s), by the states' "
+                          "kernels weighted by f_s / D_s, the fill's grains by the first-pass kernels and drops "
+                          "(mapping/schedule.hpp); M_err: standard deviation over bootstrap resamples of the "
+                          "training grains"}};
   nlohmann::json cj = nlohmann::json::array();
   for (const auto& c : cands) {
     nlohmann::json e = {{"name", c.name},

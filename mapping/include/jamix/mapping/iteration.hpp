@@ -162,5 +162,4 @@ std::vector<double> own_colour_in_boxes(const CellColours& grid, const Eigen::Ma
 /// i in box i is sum_j m_i[j] |cell j ∩ box i| / dx (uniform within a cell).
 MixingHistory concentration_mixing(const TransferKernel& kernel, const MixingSetup& setup, int cycles);
 
-
 }  // namespace jamix::mapping

@@ -71,8 +71,6 @@ struct ScheduleModel {
   /// (cells and width) for every kernel and rate, rates >= 0 and finite,
   /// drop_rate > 0, cycle_drop > 0.
   void validate() const;
-  /// Index of `state` in states, or -1.
-  int index_of(std::uint32_t state) const;
 };
 
 /// Throws InputError for an empty schedule, a phase drop that is not > 0 and

@@ -49,4 +49,8 @@ struct LearnedScheduleModel {
 /// a drop that never reaches warmup_cycles + 1 pass drops.
 LearnedScheduleModel learn_schedule_model(const ScheduleModelDef& def);
 
+/// The models of resample seeds 1..count (each as learn_schedule_model with
+/// that resample_seed), the runs read once for all of them.
+std::vector<mapping::ScheduleModel> resampled_schedule_models(const ScheduleModelDef& def, int count);
+
 }  // namespace jamix::study

@@ -126,14 +126,15 @@ void Silo::stage_exits() {
       case FeedMode::SinglePass: {
         // A new grain (of the leaver's size, keeping the size distribution)
         // at the free surface of a band, in that band's colour: the leaver's
-        // colour's band, or the band above the orifice it left by.
+        // colour's band (an uncoloured leaver's: the uncoloured strip on its
+        // side), or the band above the orifice it left by.
         const SiloGeometry& g = build_.geometry;
-        const int c = run_.feed_color == FeedColor::Orifice ? e.orifice - 1 : std::clamp(e.color, 0, g.orifices - 1);
-        const auto [lo, hi] = color_band_span(g, c);
+        const int c = run_.feed_color == FeedColor::Orifice ? e.orifice - 1 : e.color;
+        const auto [lo, hi] = feed_span(g, c, e.x_exit);
         const double r = s.radius[i];
         std::uniform_real_distribution<double> ux(lo + r, hi - r), uy(0.0, g.is_2d() ? 0.0 : g.thickness);
         const double nx = ux(rng_), ny = uy(rng_);
-        world_.renew(i, world_.take_next_id(), run_.feed_color == FeedColor::Orifice ? c : e.color);
+        world_.renew(i, world_.take_next_id(), c);
         insert_at_surface(i, nx, ny, lo, hi);  // settles within its band
         break;
       }

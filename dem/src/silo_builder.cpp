@@ -167,14 +167,24 @@ WorldDef silo_world_def(const SiloBuildDef& def, double column_top) {
 }
 
 int color_band(const SiloGeometry& g, double x) {
+  const double strip = g.uncolored_strip();
+  if (strip > 0.0 && (x < strip || x >= g.width() - strip)) return -1;
   // Band boundaries half-way between neighbouring orifice centres.
   const double k = std::floor((x - g.edge) / g.spacing + 0.5);
   return static_cast<int>(std::clamp(k, 0.0, static_cast<double>(g.orifices - 1)));
 }
 
 BandSpan color_band_span(const SiloGeometry& g, int band) {
-  return {band == 0 ? 0.0 : g.orifice_center(band) + 0.5 * g.spacing,
-          band == g.orifices - 1 ? g.width() : g.orifice_center(band + 1) + 0.5 * g.spacing};
+  const double strip = g.uncolored_strip();
+  return {band == 0 ? strip : g.orifice_center(band) + 0.5 * g.spacing,
+          band == g.orifices - 1 ? g.width() - strip : g.orifice_center(band + 1) + 0.5 * g.spacing};
+}
+
+BandSpan feed_span(const SiloGeometry& g, int color, double exit_x) {
+  const double strip = g.uncolored_strip();
+  if (color < 0 && strip > 0.0)
+    return exit_x < 0.5 * g.width() ? BandSpan{0.0, strip} : BandSpan{g.width() - strip, g.width()};
+  return color_band_span(g, std::clamp(color, 0, g.orifices - 1));
 }
 
 SiloLayout build_silo(World& world, const SiloBuildDef& def, std::mt19937_64& rng) {

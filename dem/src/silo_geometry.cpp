@@ -6,6 +6,14 @@
 
 namespace jamix::dem {
 
+const char* band_layout_name(BandLayout b) { return b == BandLayout::Centered ? "centered" : "contiguous"; }
+
+double SiloGeometry::uncolored_strip() const {
+  if (band_layout != BandLayout::Centered) return 0.0;
+  const double strip = edge - 0.5 * spacing;
+  return strip >= kMinUncoloredStrip ? strip : 0.0;
+}
+
 void SiloGeometry::validate(double largest_diameter) const {
   if (orifices < 1)
     throw InputError(fmt::format("silo.orifices = {}: need at least 1 orifice", orifices));

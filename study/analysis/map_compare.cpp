@@ -394,6 +394,7 @@ MultipassRun load_multipass_run(const std::string& run_dir, const std::string& w
   run.geometry.spacing = silo.at("spacing");
   run.geometry.edge = silo.at("edge");
   run.geometry.thickness = silo.at("thickness");
+  if (silo.value("band_layout", "contiguous") == "centered") run.geometry.band_layout = dem::BandLayout::Centered;
   run.box_width = run.summary.at("scene").at("mixing").at("box_width");
   if (!fs::exists(dir / "passes.csv"))
     throw InputError(fmt::format("{}: '{}' has no passes.csv (observe.passes was false)", who, run_dir));

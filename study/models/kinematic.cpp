@@ -409,7 +409,7 @@ void KinematicRun::step(double dt) {
       // A new grain anywhere over a band, in its colour: the leaver's colour's
       // band, or the band above the orifice it left by (dem::FeedColor).
       const int c = scene_.run.feed_color == dem::FeedColor::Orifice ? left_by[n] : p.color;
-      const auto [lo, hi] = dem::color_band_span(g_, c);
+      const auto [lo, hi] = dem::feed_span(g_, c, p.x);
       p = {lo + uniform_(rng_) * (hi - lo), z, next_id_++, c};
       recorder_->on_insert({t_ + dt, p.id, p.color, Vec3(p.x, 0.5 * g_.thickness, p.z), false});
     } else {

@@ -435,6 +435,9 @@ std::vector<std::pair<std::string, std::string>> lammps_deck_files(const Scene& 
 LammpsDeckPlan export_lammps(const Scene& scene, dem::Silo silo, const std::string& dir, const LammpsExportDef& def) {
   if (scene.silo.geometry.is_2d())
     throw InputError("export-lammps: 2D disk scenes (silo.thickness = 0) are not exported yet; use a quasi-3D scene");
+  if (scene.run.feed == dem::FeedMode::SinglePass && scene.silo.geometry.uncolored_strip() > 0.0)
+    throw InputError("export-lammps: silo.band_layout = \"centered\" leaves uncoloured strips by the walls, which the "
+                     "deck's single-pass pour cells (one per band) do not refill yet; export the contiguous layout");
   if (!scene.duration && !scene.drop && scene.protocol.kind != ProtocolKind::Controlled)
     throw InputError("export-lammps: give integration.duration (tau) or integration.drop (d): without either only a "
                      "controlled protocol ends by itself");

@@ -32,7 +32,7 @@ constexpr int kMaxInt = std::numeric_limits<int>::max();
 const std::vector<std::pair<std::string, std::vector<std::string>>>& schema() {
   static const std::vector<std::pair<std::string, std::vector<std::string>>> s = {
       {"", {"seed", "name", "fidelity", "fidelity_table"}},
-      {"silo", {"orifices", "orifice_width", "spacing", "edge", "thickness", "fill_height", "feed", "feed_color", "exit_depth",
+      {"silo", {"orifices", "orifice_width", "spacing", "edge", "thickness", "band_layout", "fill_height", "feed", "feed_color", "exit_depth",
                 "reinsert", "settle_search", "floor", "floor_spacing"}},
       {"particles", {"polydispersity"}},
       {"contact", {"kn", "gamma_n", "gamma_t", "mu", "kt_over_kn", "dampflag"}},
@@ -345,6 +345,9 @@ Scene parse_scene(const std::string& text, const std::string& source, const std:
     g.spacing = t.number("spacing", g.spacing, "centre-to-centre orifice spacing w in d (paper: 15)");
     g.edge = t.number("edge", g.edge, "wall to nearest orifice centre in d (paper: 22.5 or 7.5)");
     g.thickness = t.number("thickness", g.thickness, "periodic depth in d, 0 for 2D disks (paper: 3)");
+    g.band_layout = t.choice("band_layout", "contiguous", {"contiguous", "centered"}) == "centered"
+                        ? dem::BandLayout::Centered
+                        : dem::BandLayout::Contiguous;
     s.silo.fill_height = t.number("fill_height", s.silo.fill_height, "settled fill height H in d (paper: 160)");
     const std::string floor = t.choice("floor", "clear-gap", {"clear-gap", "lattice"});
     s.silo.floor = floor == "lattice" ? dem::FloorKind::Lattice : dem::FloorKind::ClearGap;
@@ -688,6 +691,8 @@ nlohmann::json Scene::to_json() const {
   if (steps_per_collision != dem::kDefaultStepsPerCollision)
     j["integration"]["steps_per_collision"] = steps_per_collision;
   if (run.feed_color != dem::FeedColor::Leaver) j["silo"]["feed_color"] = dem::feed_color_name(run.feed_color);
+  if (silo.geometry.band_layout != dem::BandLayout::Contiguous)
+    j["silo"]["band_layout"] = dem::band_layout_name(silo.geometry.band_layout);
   return j;
 }
 

@@ -30,8 +30,8 @@ SiloBuildDef small_build() {
 
 // A chaotic run: every test on it must pass for any seed (JAMIX_TEST_SEED).
 Silo settled_silo(FeedMode feed, std::uint64_t seed = jamix::test::chaotic_seed(5),
-                  double settle_search = SiloRunDef{}.settle_search, FeedColor feed_color = FeedColor::Leaver) {
-  const SiloBuildDef b = small_build();
+                  double settle_search = SiloRunDef{}.settle_search, FeedColor feed_color = FeedColor::Leaver,
+                  const SiloBuildDef& b = small_build()) {
   WorldDef wd = silo_world_def(b, initial_column_height(b));
   wd.contact.kn = 2e4;
   wd.dt = 2e-4;
@@ -120,6 +120,39 @@ TEST(Silo, SinglePassKeepsEveryColourAndNeverOverlaps) {
     EXPECT_FALSE(exited.count(e.id)) << "a new grain reused the id of a leaver";
     EXPECT_EQ(color_band(silo.geometry(), e.position[0]), e.color);
   }
+}
+
+// band_layout = centered: bands one spacing wide over their orifices, the
+// strips by the walls uncoloured. The feed keeps each strip's column as it
+// keeps each band's: an uncoloured leaver comes back uncoloured, in the strip
+// on its side of the silo, and every colour's count (-1 included) is kept.
+TEST(Silo, CenteredBandsKeepTheUncolouredStripsByTheWalls) {
+  SiloBuildDef b = small_build();
+  b.geometry.edge = 8.0;  // strips of edge - spacing/2 = 4 d by each wall
+  b.geometry.band_layout = BandLayout::Centered;
+  ASSERT_DOUBLE_EQ(b.geometry.uncolored_strip(), 4.0);
+  Silo silo = settled_silo(FeedMode::SinglePass, jamix::test::chaotic_seed(5), SiloRunDef{}.settle_search,
+                           FeedColor::Leaver, b);
+  const auto counts0 = color_counts(silo.world());
+  ASSERT_GT(counts0.count(-1), 0u) << "the strips hold no grain";
+  Log log;
+  silo.subscribe(&log);
+  silo.run(60000);  // 12 tau
+  ASSERT_EQ(log.inserts.size(), log.efflux.size());
+  const double L = silo.geometry().width();
+  long uncoloured = 0;
+  for (std::size_t n = 0; n < log.efflux.size(); ++n) {
+    const EffluxEvent& e = log.efflux[n];
+    const InsertEvent& ins = log.inserts[n];
+    EXPECT_EQ(ins.color, e.color) << "leaver " << e.id;
+    EXPECT_EQ(color_band(silo.geometry(), ins.position[0]), ins.color) << "x " << ins.position[0];
+    if (e.color < 0) {
+      ++uncoloured;
+      EXPECT_EQ(ins.position[0] < 0.5 * L, e.x_exit < 0.5 * L) << "an uncoloured grain came back on the other side";
+    }
+  }
+  EXPECT_GT(uncoloured, 0) << "no uncoloured grain left: the strips' feed went untested";
+  EXPECT_EQ(color_counts(silo.world()), counts0);
 }
 
 // feed_color = orifice: each replacement goes on the band above the orifice

@@ -97,6 +97,43 @@ TEST_P(SiloBuilder, ColourBandsAreCentredOverOrifices) {
   EXPECT_EQ(jamix::dem::color_band(s.geometry, s.geometry.width()), s.geometry.orifices - 1);
 }
 
+// The centred layout on the paper's controlled geometry (edge 22.5 d, w = 15 d):
+// band k-1 spans the 15 d centred over orifice k, the 15 d by each wall are
+// uncoloured; on the random geometry (edge 7.5 d, w = 14.875 d) the strip
+// would be 0.06 d, under kMinUncoloredStrip, so the layout is the contiguous one.
+TEST(ColourBands, CenteredLayoutLeavesTheWallStripsUncoloured) {
+  using jamix::dem::BandLayout;
+  using jamix::dem::color_band;
+  jamix::dem::SiloGeometry g;  // the controlled geometry: L = 105 d
+  g.band_layout = BandLayout::Centered;
+  EXPECT_DOUBLE_EQ(g.uncolored_strip(), 15.0);
+  EXPECT_EQ(color_band(g, 14.99), -1);
+  EXPECT_EQ(color_band(g, 15.01), 0);
+  EXPECT_EQ(color_band(g, 29.99), 0);
+  EXPECT_EQ(color_band(g, 30.01), 1);
+  EXPECT_EQ(color_band(g, 89.99), 4);
+  EXPECT_EQ(color_band(g, 90.01), -1);
+  EXPECT_EQ(color_band(g, 0.0), -1);
+  const auto outer = jamix::dem::color_band_span(g, 0), inner = jamix::dem::color_band_span(g, 2);
+  EXPECT_DOUBLE_EQ(outer.lo, 15.0);
+  EXPECT_DOUBLE_EQ(outer.hi, 30.0);
+  EXPECT_DOUBLE_EQ(inner.lo, 45.0);
+  EXPECT_DOUBLE_EQ(inner.hi, 60.0);
+  // An uncoloured replacement goes to the strip on its leaver's side.
+  EXPECT_DOUBLE_EQ(jamix::dem::feed_span(g, -1, 20.0).hi, 15.0);
+  EXPECT_DOUBLE_EQ(jamix::dem::feed_span(g, -1, 80.0).lo, 90.0);
+  // The contiguous layout of the same geometry: the outer bands reach the walls.
+  g.band_layout = BandLayout::Contiguous;
+  EXPECT_DOUBLE_EQ(g.uncolored_strip(), 0.0);
+  EXPECT_EQ(color_band(g, 0.0), 0);
+  EXPECT_DOUBLE_EQ(jamix::dem::color_band_span(g, 0).lo, 0.0);
+  // The random geometry: too narrow a strip to keep.
+  jamix::dem::SiloGeometry r;
+  r.edge = 7.5, r.spacing = 14.875, r.orifice_width = 2.3, r.band_layout = BandLayout::Centered;
+  EXPECT_DOUBLE_EQ(r.uncolored_strip(), 0.0);
+  EXPECT_EQ(color_band(r, 0.0), 0);
+}
+
 INSTANTIATE_TEST_SUITE_P(Thickness, SiloBuilder, ::testing::Values(3.0, 0.0),
                          [](const auto& info) { return info.param > 0 ? "quasi3D" : "disks2D"; });
 

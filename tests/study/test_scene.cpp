@@ -111,6 +111,9 @@ TEST(Scene, WrongTypeOrValueNamesKeyValueAndAllowed) {
   e = error_of(kMinimal + "[silo]\nfeed = \"multipass\"\nfeed_color = \"orifice\"\n");
   EXPECT_NE(e.find("silo.feed_color"), std::string::npos) << e;
   EXPECT_NE(e.find("single-pass feed"), std::string::npos) << e;
+  e = error_of(kMinimal + "[silo]\nband_layout = \"centred\"\n");
+  EXPECT_NE(e.find("silo.band_layout"), std::string::npos) << e;
+  EXPECT_NE(e.find("did you mean \"centered\""), std::string::npos) << e;
   e = error_of(kMinimal + "[silo]\nfeed_color = \"orifices\"\n");
   EXPECT_NE(e.find("did you mean \"orifice\""), std::string::npos) << e;
   e = error_of("[integration]\nduration = 5.0\ndrop = 10\n");
@@ -238,6 +241,14 @@ TEST(Scene, FillHashFollowsOnlyWhatDeterminesTheFill) {
   EXPECT_EQ(base.fill_hash(), other_feed.fill_hash());
   EXPECT_NE(base.fill_hash(), other_kn.fill_hash());
   EXPECT_NE(base.fill_hash(), other_seed.fill_hash());
+  // The band layout colours the fill's grains, so it is part of the key; the
+  // default is not written, so scenes from before the key keep their fills.
+  const Scene contiguous = parse_scene(kMinimal + "[silo]\nband_layout = \"contiguous\"\n", "e.toml");
+  const Scene centered = parse_scene(kMinimal + "[silo]\nband_layout = \"centered\"\n", "f.toml");
+  EXPECT_EQ(base.fill_hash(), contiguous.fill_hash());
+  EXPECT_FALSE(base.to_json()["silo"].contains("band_layout"));
+  EXPECT_NE(base.fill_hash(), centered.fill_hash());
+  EXPECT_EQ(centered.to_json()["silo"]["band_layout"], "centered");
 }
 
 TEST(Scene, OverridesFromTheCommandLine) {

@@ -90,8 +90,10 @@ double initial_column_height(const SiloBuildDef& def);
 /// [d] Height of the centres of the top wall grains.
 double wall_top(const SiloBuildDef& def);
 
-/// Colour band of a grain at x: band k-1 is centred over orifice k, bands
-/// meet half-way between orifices, the extreme bands reach the walls.
+/// Colour band of a grain at x (g.band_layout): band k-1 is over orifice k,
+/// bands meet half-way between orifices; the outer bands reach the walls, or
+/// (centred layout) stop one half spacing beyond their orifice, and x in the
+/// strip beyond is uncoloured: -1.
 int color_band(const SiloGeometry& g, double x);
 
 /// [d] The x-range [lo, hi] of colour band `band` (0-based): where
@@ -100,6 +102,13 @@ struct BandSpan {
   double lo, hi;
 };
 BandSpan color_band_span(const SiloGeometry& g, int band);
+
+/// [d] Where a single-pass replacement of colour `color` goes: its band, or
+/// for an uncoloured grain (-1, centred layout only) the uncoloured strip on
+/// the side of the silo where it left (exit_x < L/2: the left one), so each
+/// strip's column is kept as each band's is. Colours beyond the bands clamp
+/// to the nearest band where the layout has no strip.
+BandSpan feed_span(const SiloGeometry& g, int color, double exit_x);
 
 /// Adds walls, floor, plugs and the dilute lattice of mobile grains (random
 /// diameters and small random offsets from `rng`, coloured by band).

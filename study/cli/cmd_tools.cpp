@@ -42,7 +42,7 @@ nlohmann::json read_run_summary(const std::string& p) {
 
 int export_lammps_command(const std::string& scene_path, const std::string& dir, const std::string& fill_cache,
                           const std::vector<std::string>& overrides, std::ostream& log, double check_every,
-                          double frame_every) {
+                          double frame_every, const std::string& surface_reinsert) {
   if (scene_path.empty() && !overrides.empty()) throw InputError("export-lammps: --set needs a scene file");
   const Scene scene = scene_path.empty() ? quickstart_scene() : read_scene_file(scene_path, overrides);
   RunConfig config;
@@ -51,6 +51,9 @@ int export_lammps_command(const std::string& scene_path, const std::string& dir,
   LammpsExportDef def;
   def.check_every = check_every;
   def.frame_every = frame_every;
+  if (surface_reinsert != "rest" && surface_reinsert != "pour")
+    throw InputError(fmt::format("export-lammps --surface-reinsert = {}: must be rest or pour", surface_reinsert));
+  def.surface_reinsert = surface_reinsert == "pour" ? LammpsSurfaceReinsert::Pour : LammpsSurfaceReinsert::Rest;
   def.validate();  // before the fill, which may take hours
   lammps_deck_plan(scene, def);
   require_writable_folder(dir, "export-lammps DIR");

@@ -103,6 +103,12 @@ int main(int argc, char** argv) {
                          "Interval of the deck's frames [tau] (default: the scene's mixing.every or "
                          "jamming.check_every)")
       ->check(CLI::NonNegativeNumber);
+  std::string export_surface_reinsert = "rest";
+  export_cmd
+      ->add_option("--surface-reinsert", export_surface_reinsert,
+                   "Multipass, reinsert = \"surface\": rest (the leaver itself at rest on the pile, as jamix; needs "
+                   "LAMMPS's PYTHON package) or pour (a grain poured above where it left)")
+      ->check(CLI::IsMember({"rest", "pour"}));
 
   CLI::App* ingest_cmd = app.add_subcommand(
       "ingest-lammps", "Turn the LAMMPS run of an exported deck into a jamix run folder (summary, efflux, events, "
@@ -311,7 +317,7 @@ int main(int argc, char** argv) {
     if (*run_cmd) return st::run_command(run, std::cerr);
     if (*export_cmd)
       return st::export_lammps_command(scene, dir, fill_cache, export_set, std::cerr, export_check_every,
-                                       export_frame_every);
+                                       export_frame_every, export_surface_reinsert);
     if (*ingest_cmd) return st::ingest_lammps_command(deck, scene, out, std::cerr, ingest_set);
     if (*import_cmd) return st::lammps_efflux_command(dump, scene, colors, out, std::cerr);
     if (*compare_cmd) return st::compare_flow_command(a, b, max_relative, std::cout);

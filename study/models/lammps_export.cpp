@@ -65,27 +65,154 @@ bool surface_multipass(const Scene& s) {
   return s.run.feed == dem::FeedMode::Multipass && s.run.reinsert == dem::Reinsert::Surface;
 }
 
+// reinsert.py: dem::Silo::insert_at_surface and resting_height in Python, run
+// by the deck at each check on every MPI rank (each gathers all grains and
+// computes the same placements; `set atom` then moves each leaver). It reads
+// what jamix reads: positions, radii, masses, and the forces of the last
+// step (a grain whose force is its weight alone is in flight; a frozen one,
+// wall or closed valve, has none and always supports).
+std::string lammps_reinsert_py(const Scene& scene, const std::string& exit_z) {
+  const auto& run = scene.run;
+  const double reach_max = scene.silo.largest_diameter() + run.insert_clearance;
+  return fmt::format(R"PY(# Written by jamix export-lammps for scene '{0}': the multipass re-insertion of
+# jamix (dem::Silo::insert_at_surface), which feed.in runs at each check:
+# every leaver (centre below the exit depth) goes back at rest on the pile at
+# the lowest of nine spots within settle_search of its exit x, with its own
+# size, as jamix does, and with no velocity or spin.
+import math
+
+WIDTH = {1}          # [d] inner width of the silo
+PERIOD_Y = {2}       # [d] periodic thickness
+EXIT_Z = {3}         # [d] a grain below this has left
+SETTLE_SEARCH = {4}  # [d] silo.settle_search
+CLEARANCE = {5}      # [d] silo.insert_clearance
+GRAVITY = 1.0        # [g] along -z
+BIN = {6}            # [d] x-bins at least the widest reach (two largest radii + the clearance)
+
+
+def reinsert(ptr):
+    from lammps import lammps
+    lmp = lammps(ptr=ptr)
+    # gather_atoms_concat: the same order on every rank, no need for consecutive ids.
+    ids = list(lmp.gather_atoms_concat("id", 0, 1))
+    n = len(ids)
+    kind = lmp.gather_atoms_concat("type", 0, 1)
+    xs = lmp.gather_atoms_concat("x", 1, 3)
+    fs = lmp.gather_atoms_concat("f", 1, 3)
+    rad = lmp.gather_atoms_concat("radius", 1, 1)
+    mass = lmp.gather_atoms_concat("rmass", 1, 1)
+    pos = [[xs[3 * i], xs[3 * i + 1], xs[3 * i + 2]] for i in range(n)]
+    frozen = [fs[3 * i] == 0.0 and fs[3 * i + 1] == 0.0 and fs[3 * i + 2] == 0.0 for i in range(n)]
+
+    def in_flight(j):
+        if frozen[j]:
+            return False
+        dfz = fs[3 * j + 2] + mass[j] * GRAVITY
+        return math.sqrt(fs[3 * j] ** 2 + fs[3 * j + 1] ** 2 + dfz ** 2) <= 1e-9 * mass[j]
+
+    bins = {{}}
+    for i in range(n):
+        bins.setdefault(math.floor(pos[i][0] / BIN), []).append(i)
+
+    def near(x):
+        b = math.floor(x / BIN)
+        for k in (b - 1, b, b + 1):
+            for j in bins.get(k, ()):
+                yield j
+
+    def horizontal_sq(x, y, j):
+        dx = x - pos[j][0]
+        dy = y - pos[j][1]
+        if PERIOD_Y > 0.0:
+            dy -= PERIOD_Y * round(dy / PERIOD_Y)
+        return dx * dx + dy * dy
+
+    def resting_height(x, y, r, skip, count_flying):
+        z, on_something, flying = r, False, []
+        for j in near(x):
+            if j == skip:
+                continue
+            reach = r + rad[j]
+            if abs(x - pos[j][0]) >= reach:
+                continue
+            h2 = horizontal_sq(x, y, j)
+            if h2 >= reach * reach:
+                continue
+            if (not frozen[j] and pos[j][2] < 0.0) or (not count_flying and in_flight(j)):
+                flying.append(j)
+                continue
+            z = max(z, pos[j][2] + math.sqrt(reach * reach - h2))
+            on_something = True
+        z += CLEARANCE
+        for _ in range(len(flying) + 1):
+            lifted = False
+            for j in flying:
+                reach = r + rad[j] + CLEARANCE
+                dz = z - pos[j][2]
+                h2 = horizontal_sq(x, y, j)
+                if dz * dz + h2 < reach * reach:
+                    z = pos[j][2] + math.sqrt(reach * reach - h2)
+                    lifted = True
+            if not lifted:
+                break
+        return z, on_something
+
+    leavers = sorted((i for i in range(n) if kind[i] != 2 and pos[i][2] < EXIT_Z), key=lambda i: ids[i])
+    for i in leavers:
+        r, y = rad[i], pos[i][1]
+        x = min(max(pos[i][0], r), WIDTH - r)
+        z, supported = resting_height(x, y, r, i, False)
+        if SETTLE_SEARCH > 0.0:
+            x0 = x
+            for k in (-1, 1, -2, 2, -3, 3, -4, 4):
+                xc = min(max(x0 + 0.25 * k * SETTLE_SEARCH, r), WIDTH - r)
+                zc, on_something = resting_height(xc, y, r, i, False)
+                if on_something and (not supported or zc < z - 1e-9):
+                    z, x, supported = zc, xc, True
+        if not supported:
+            z = resting_height(x, y, r, i, True)[0]
+        # Placed at rest; its force is its weight until the next step, so later
+        # leavers of this check see it in flight, as in jamix (World::place).
+        bins[math.floor(pos[i][0] / BIN)].remove(i)
+        pos[i] = [x, y, z]
+        bins.setdefault(math.floor(x / BIN), []).append(i)
+        fs[3 * i], fs[3 * i + 1], fs[3 * i + 2] = 0.0, 0.0, -mass[i] * GRAVITY
+        lmp.command("set atom %d x %.17g y %.17g z %.17g vx 0 vy 0 vz 0 omega 0 0 0" % (ids[i], x, y, z))
+)PY",
+                     scene.name, num(scene.silo.geometry.width()), num(scene.silo.geometry.thickness), exit_z,
+                     num(run.settle_search), num(run.insert_clearance), num(reach_max + 1e-6));
+}
+
 }  // namespace
 
-std::vector<LammpsPourCell> lammps_pour_cells(const Scene& scene) {
+const char* surface_reinsert_name(LammpsSurfaceReinsert r) {
+  return r == LammpsSurfaceReinsert::Pour ? "pour" : "rest";
+}
+
+bool lammps_reinserts_at_rest(const Scene& scene, const LammpsExportDef& def) {
+  return surface_multipass(scene) && def.surface_reinsert == LammpsSurfaceReinsert::Rest;
+}
+
+std::vector<LammpsPourCell> lammps_pour_cells(const Scene& scene, const LammpsExportDef& def) {
   const int n = scene.silo.geometry.orifices;
   std::vector<LammpsPourCell> cells;
   if (scene.run.feed == dem::FeedMode::SinglePass)
     for (int b = 0; b < n; ++b) cells.push_back({fmt::format("pour_{}", b), b, 0, 3 + b, b});
-  if (surface_multipass(scene))
+  if (surface_multipass(scene) && def.surface_reinsert == LammpsSurfaceReinsert::Pour)
     for (int k = 1; k <= n; ++k)
       for (int b = 0; b < n; ++b)
         cells.push_back({fmt::format("pour_{}_{}", k, b), b, k, 3 + (k - 1) * n + b, k - 1});
   return cells;
 }
 
-int lammps_falling_type(const Scene& scene) {
-  return 3 + static_cast<int>(std::max<std::size_t>(scene.silo.geometry.orifices, lammps_pour_cells(scene).size()));
+int lammps_falling_type(const Scene& scene, const LammpsExportDef& def) {
+  return 3 + static_cast<int>(std::max<std::size_t>(scene.silo.geometry.orifices, lammps_pour_cells(scene, def).size()));
 }
 
 std::vector<std::pair<std::string, std::string>> lammps_deck_files(const Scene& scene, const LammpsDeckPlan& plan,
                                                                    const LammpsExportDef& def) {
-  const int falling_type = lammps_falling_type(scene);
+  const int falling_type = lammps_falling_type(scene, def);
+  const bool at_rest = lammps_reinserts_at_rest(scene, def);
   const auto& g = scene.silo.geometry;
   const auto& run = scene.run;
   const auto& c = scene.contact;
@@ -112,7 +239,7 @@ std::vector<std::pair<std::string, std::string>> lammps_deck_files(const Scene& 
       const auto span = dem::color_band_span(g, b);
       surface_range.push_back({span.lo, span.hi});
     }
-  if (surface_multipass(scene))
+  if (surface_multipass(scene) && !at_rest)
     for (int k = 1; k <= n; ++k) {
       const auto gap = scene.silo.orifice_gap(k);
       surface_range.push_back({std::max(0.0, gap.lo - 2.0), std::min(g.width(), gap.hi + 2.0)});
@@ -155,6 +282,9 @@ std::vector<std::pair<std::string, std::string>> lammps_deck_files(const Scene& 
     in << fmt::format("group           col_{0} type {1}\nset             group col_{0} i_color {0}\n"
                       "set             group col_{0} type 1\n",
                       b, 3 + b);
+  if (at_rest)
+    in << "# Leavers go back at rest on the pile by jamix's rule (feed.in calls it).\n"
+          "python          reinsert input 1 SELF format p file reinsert.py\n";
   in << "fix             integrate free nve/sphere\nfix             hold held freeze\n";
   in << "fix             fall free gravity 1.0 vector 0 0 -1\n";
   // Regions: each orifice's exit zone (the nearest orifice, as dem::Silo::orifice_at) and valve.
@@ -202,7 +332,7 @@ std::vector<std::pair<std::string, std::string>> lammps_deck_files(const Scene& 
     in << fmt::format("variable        sdone_{} equal 0\n", i);
   // Pour cells (lammps_pour_cells): each its fix, region and atom type; req_ the grains its
   // pour asked for, owe_ those it could not place yet (asked for again at the next check).
-  const auto cells = lammps_pour_cells(scene);
+  const auto cells = lammps_pour_cells(scene, def);
   std::string owed = "0";
   for (const auto& cell : cells) {
     in << fmt::format("variable        on_{0} equal 0\nvariable        req_{0} equal 0\n"
@@ -388,9 +518,17 @@ std::vector<std::pair<std::string, std::string>> lammps_deck_files(const Scene& 
       }
       ++j;
     }
-    // compress no: LAMMPS would renumber every atom otherwise, and ids are the grains' identity.
-    if (!periodic_z) f << "delete_atoms    group leave compress no\n";
+    if (at_rest) {
+      // The leavers themselves, moved onto the pile (reinsert.py), written where they now lie.
+      f << "python          reinsert invoke\n";
+      f << "write_dump      leave custom inserts.dump id type x y z radius i_color modify append yes\n";
+      f << "group           leave clear\n";
+    } else if (!periodic_z) {
+      // compress no: LAMMPS would renumber every atom otherwise, and ids are the grains' identity.
+      f << "delete_atoms    group leave compress no\n";
+    }
     files.push_back({"feed.in", f.str()});
+    if (at_rest) files.push_back({"reinsert.py", lammps_reinsert_py(scene, exit_z)});
   }
   // check.in: what run.cpp's sample() and dem::Silo::stage_exits do, once per chunk.
   {
@@ -471,7 +609,7 @@ LammpsDeckPlan export_lammps(const Scene& scene, dem::Silo silo, const std::stri
                      scene.seed);
     // Types: 1 mobile without colour, 2 wall, 3 + b a grain of colour b (the deck makes it type 1,
     // i_color b); the pour cells' types (lammps_pour_cells) overlap those; the last is `falling`.
-    f << fmt::format("{} atoms\n{} atom types\n\n", s.size(), lammps_falling_type(scene));
+    f << fmt::format("{} atoms\n{} atom types\n\n", s.size(), lammps_falling_type(scene, def));
     f << fmt::format("{} {} xlo xhi\n0 {} ylo yhi\n{} {} zlo zhi\n\n", num(xlo), num(xhi), num(g.thickness), num(zlo),
                      num(zhi));
     f << "Atoms # sphere\n\n";
@@ -510,7 +648,8 @@ LammpsDeckPlan export_lammps(const Scene& scene, dem::Silo silo, const std::stri
                               {"frame_checks", plan.frame_checks},
                               {"period_z", plan.period_z},
                               {"grains", mobile},
-                              {"pour_height", def.pour_height}};
+                              {"pour_height", def.pour_height},
+                              {"surface_reinsert", surface_reinsert_name(def.surface_reinsert)}};
     std::ofstream(fs::path(dir) / "jamix_deck.json") << j.dump(2) << "\n";
   }
   {
@@ -557,11 +696,21 @@ LammpsDeckPlan export_lammps(const Scene& scene, dem::Silo silo, const std::stri
       << "  replacement has its leaver's size.\n"
       << "- Single pass: a replacement's x is uniform in its band (as jamix) but its y too, and it\n"
       << "  comes at the next check's first step. Its id is new (LAMMPS numbers it).\n"
-      << "- Multipass, reinsert = \"surface\": the leaver is deleted and a grain of its colour is\n"
-      << "  poured within silo.settle_search (at least half a diameter) of the x-range of that\n"
-      << "  check's leavers of the same orifice and colour; ingest-lammps links the two (same\n"
-      << "  colour, nearest x), so passes.csv follows one grain. reinsert = \"fall\" is exact:\n"
-      << "  z is periodic as in jamix.\n"
+      << (lammps_reinserts_at_rest(scene, def)
+              ? "- Multipass, reinsert = \"surface\": reinsert.py (LAMMPS's `python` command: LAMMPS built\n"
+                "  with the PYTHON package, and the `lammps` Python module importable, e.g. Debian's\n"
+                "  python3-lammps) puts each leaver itself back as jamix does: at rest, with its own\n"
+                "  size and id, on the lowest of nine spots within silo.settle_search of its exit x,\n"
+                "  at the check that found it (jamix: within 10 steps). Leavers of one check are\n"
+                "  placed in id order (jamix: its slot order). Without PYTHON, export with\n"
+                "  --surface-reinsert pour (a grain poured above where it left: it mixes measurably\n"
+                "  less, docs/validation.md). reinsert = \"fall\" is exact: z is periodic as in jamix.\n"
+              : "- Multipass, reinsert = \"surface\" (--surface-reinsert pour): the leaver is deleted and a\n"
+                "  grain of its colour is poured within silo.settle_search (at least half a diameter)\n"
+                "  of the x-range of that check's leavers of the same orifice and colour; ingest-lammps\n"
+                "  links the two (same colour, nearest x), so passes.csv follows one grain. It mixes\n"
+                "  measurably less than jamix's rule (docs/validation.md). reinsert = \"fall\" is exact:\n"
+                "  z is periodic as in jamix.\n")
       << "- A valve's grains keep the contact history they had among themselves (jamix drops\n"
       << "  frozen-frozen pairs from its list).\n"
       << "- Frames: ingest-lammps looks for jams and measures M at the frames, so at the scene's\n"

@@ -190,6 +190,9 @@ LammpsIngestReport ingest_lammps(const Scene& scene, const std::string& deck_dir
   const bool multipass = scene.run.feed == dem::FeedMode::Multipass;
   const bool fall = multipass && period_z > 0.0;
   const bool surface = multipass && !fall;
+  // surface_reinsert = rest: each leaver is moved back by the check that found it (same id, same
+  // step in inserts.dump); decks from before the option poured at the next check.
+  const bool at_rest = surface && plan.value("surface_reinsert", "pour") == "rest";
   const bool passes = multipass && scene.observe.passes;
 
   const auto protocol = read_protocol_csv((deck / "protocol.csv").string());
@@ -268,9 +271,9 @@ LammpsIngestReport ingest_lammps(const Scene& scene, const std::string& deck_dir
   const arches::ArchDetectionDef arch_def;
   std::vector<long long> grains_series;
 
-  for (const long long step : steps) {
-    if (step > last_step) break;  // frames of an older run left in the folder
-    const double t = step * dt;
+  // A grain put back takes the waiting leaver of its colour with its own id (surface_reinsert =
+  // rest: the leaver itself), else the one nearest in x (a pour: a new grain).
+  auto record_inserts = [&](long long step, double t) {
     for (const dem::Snapshot* s : inserts_at[step])
       for (std::size_t i = 0; i < s->size(); ++i) {
         ++report.inserts;
@@ -280,9 +283,12 @@ LammpsIngestReport ingest_lammps(const Scene& scene, const std::string& deck_dir
         if (surface && c >= 0 && c < n && !waiting[c].empty()) {
           auto& w = waiting[c];
           const double x = s->position[i][0];
-          const auto best = std::min_element(w.begin(), w.end(), [&](const auto& a, const auto& b) {
-            return std::fabs(a.second - x) < std::fabs(b.second - x);
-          });
+          auto best = at_rest ? std::find_if(w.begin(), w.end(), [&](const auto& a) { return a.first == grain(id); })
+                              : w.end();
+          if (best == w.end())
+            best = std::min_element(w.begin(), w.end(), [&](const auto& a, const auto& b) {
+              return std::fabs(a.second - x) < std::fabs(b.second - x);
+            });
           report.reinsert_dx_max = std::max(report.reinsert_dx_max, std::fabs(best->second - x));
           report.reinsert_dx_mean += std::fabs(best->second - x);
           ++report.reinserts;
@@ -292,6 +298,12 @@ LammpsIngestReport ingest_lammps(const Scene& scene, const std::string& deck_dir
         grain_of[s->id[i]] = id;
         recorder.on_insert(dem::InsertEvent{t, id, c, s->position[i], multipass});
       }
+  };
+
+  for (const long long step : steps) {
+    if (step > last_step) break;  // frames of an older run left in the folder
+    const double t = step * dt;
+    if (!at_rest) record_inserts(step, t);
     for (const ValveRow& v : valves_at[step]) {
       std::vector<std::int64_t> below;
       if (!v.open && next_below < valve_below.size()) {
@@ -319,6 +331,7 @@ LammpsIngestReport ingest_lammps(const Scene& scene, const std::string& deck_dir
           ++placed;
         }
       }
+    if (at_rest) record_inserts(step, t);
     if (const auto f = frames.find(step); f != frames.end()) {
       const dem::Snapshot snap = step == 0 ? first : read_frame(f->second);
       ++report.frames;
@@ -351,7 +364,8 @@ LammpsIngestReport ingest_lammps(const Scene& scene, const std::string& deck_dir
   for (const auto& w : waiting) report.feed_missing += static_cast<long>(w.size());
   if (scene.run.feed == dem::FeedMode::SinglePass) report.feed_missing = left - placed;
   // The last check's leavers are in flight (poured at the next check, which never came).
-  if (const auto e = exits_at.find(last_step); e != exits_at.end() && !fall && scene.run.feed != dem::FeedMode::None)
+  if (const auto e = exits_at.find(last_step);
+      e != exits_at.end() && !fall && !at_rest && scene.run.feed != dem::FeedMode::None)
     for (const dem::Snapshot* s : e->second) report.feed_missing -= static_cast<long>(s->size());
   report.owed_at_end = static_cast<long>(protocol.back().owed);
   if (report.reinserts > 0) report.reinsert_dx_mean /= static_cast<double>(report.reinserts);

@@ -271,11 +271,48 @@ TEST(LammpsDeck, ADumpWithoutTheColourColumnIsRefusedByName) {
   }
 }
 
+// Multipass, reinsert = "surface": by default the deck moves each leaver back itself
+// (reinsert.py, jamix's rule), with no pour and no deletion; --surface-reinsert pour
+// keeps the older pours.
+TEST(LammpsDeck, MultipassLeaversGoBackAtRestUnlessPoursAreAskedFor) {
+  const Scene scene = jamix::study::read_scene_file(data("multipass.toml"));
+  const jamix::study::LammpsExportDef rest;
+  const auto files = jamix::study::lammps_deck_files(scene, jamix::study::lammps_deck_plan(scene, rest), rest);
+  const std::string feed = file_text(files, "feed.in"), in = file_text(files, "in.silo");
+  EXPECT_TRUE(contains(in, "python          reinsert input 1 SELF format p file reinsert.py")) << in;
+  EXPECT_TRUE(contains(feed, "python          reinsert invoke")) << feed;
+  EXPECT_FALSE(contains(feed, "fix pour") || contains(feed, "delete_atoms")) << feed;
+  const std::string py = file_text(files, "reinsert.py");
+  EXPECT_TRUE(contains(py, "SETTLE_SEARCH = 1 ")) << py;
+  EXPECT_TRUE(contains(py, "EXIT_Z = -2 ")) << py;
+  EXPECT_TRUE(contains(py, "WIDTH = 22 ")) << py;  // 2 x 6 + 10 d
+  jamix::study::LammpsExportDef pour;
+  pour.surface_reinsert = jamix::study::LammpsSurfaceReinsert::Pour;
+  const auto poured = jamix::study::lammps_deck_files(scene, jamix::study::lammps_deck_plan(scene, pour), pour);
+  const std::string pour_feed = file_text(poured, "feed.in");
+  EXPECT_TRUE(contains(pour_feed, "fix pour_1_0 free pour")) << pour_feed;
+  EXPECT_TRUE(contains(pour_feed, "delete_atoms    group leave compress no")) << pour_feed;
+  EXPECT_FALSE(contains(file_text(poured, "in.silo"), "python")) << "a pouring deck needs no Python";
+  for (const auto& [name, text] : poured) EXPECT_NE(name, "reinsert.py");
+}
+
 // ---- With LAMMPS ----
 
 std::string lammps_binary() {
   if (const char* env = std::getenv("JAMIX_LMP"); env && *env) return env;
   return std::system("command -v lmp > /dev/null 2>&1") == 0 ? "lmp" : "";
+}
+
+// Whether this LAMMPS runs the deck's reinsert.py: its `python` command (the
+// PYTHON package) with the `lammps` Python module importable inside it.
+bool lammps_runs_python() {
+  if (lammps_binary().empty()) return false;
+  const fs::path dir = jamix::test::scratch_dir("lammps_python_probe");
+  std::ofstream(dir / "probe.py") << "def probe(ptr):\n    from lammps import lammps\n    lammps(ptr=ptr).gather_atoms_concat\n";
+  std::ofstream(dir / "in.probe") << "python probe input 1 SELF format p file probe.py\npython probe invoke\n";
+  const std::string cmd = fmt::format("cd '{}' && {} -in in.probe -log none -screen none > /dev/null 2>&1", dir.string(),
+                                      lammps_binary());
+  return std::system(cmd.c_str()) == 0;
 }
 
 struct LammpsRun {
@@ -286,7 +323,8 @@ struct LammpsRun {
 };
 
 // Exports the scene (fill in this test run's cache), runs LAMMPS on one rank, ingests.
-LammpsRun export_run_ingest(const std::string& scene_file, const std::string& name) {
+LammpsRun export_run_ingest(const std::string& scene_file, const std::string& name,
+                            const jamix::study::LammpsExportDef& def = {}) {
   LammpsRun r;
   // A chaotic run: every assertion below holds for any realization (JAMIX_TEST_SEED picks another).
   r.scene = jamix::study::read_scene_file(data(scene_file), {"seed=" + std::to_string(jamix::test::chaotic_seed(5))});
@@ -298,7 +336,7 @@ LammpsRun export_run_ingest(const std::string& scene_file, const std::string& na
   config.fill_cache = jamix::test::fill_cache_dir();
   config.quiet = true;
   std::ostringstream log;
-  jamix::study::export_lammps(r.scene, jamix::study::filled_silo(r.scene, config, log), r.deck.string());
+  jamix::study::export_lammps(r.scene, jamix::study::filled_silo(r.scene, config, log), r.deck.string(), def);
   std::ifstream pin(r.deck / "jamix_deck.json");
   r.grains = nlohmann::json::parse(pin)["grains"].get<long long>();
   const std::string cmd = fmt::format("cd '{}' && timeout 900 nice -n 5 {} -in in.silo -log log.lammps -screen none",
@@ -418,9 +456,11 @@ TEST(LammpsDeck, SinglePassControlledRunsInLammpsAndComesBack) {
   EXPECT_TRUE(contains(steady.str(), "M_s")) << steady.str();
 }
 
-TEST(LammpsDeck, MultipassPutsEachLeaverBackAboveWhereItLeft) {
+TEST(LammpsDeck, MultipassPoursEachLeaverBackAboveWhereItLeft) {
   if (lammps_binary().empty()) GTEST_SKIP() << "no `lmp` on PATH (nor JAMIX_LMP): the LAMMPS round trip needs LAMMPS";
-  const LammpsRun r = export_run_ingest("multipass.toml", "lammps_multipass");
+  jamix::study::LammpsExportDef pour;
+  pour.surface_reinsert = jamix::study::LammpsSurfaceReinsert::Pour;
+  const LammpsRun r = export_run_ingest("multipass.toml", "lammps_multipass", pour);
   ASSERT_TRUE(fs::exists(r.run / "passes.csv"));
   expect_grains_conserved(r);
   EXPECT_EQ(r.report.feed_missing, r.report.owed_at_end);
@@ -461,6 +501,77 @@ TEST(LammpsDeck, MultipassPutsEachLeaverBackAboveWhereItLeft) {
   EXPECT_LE(r.report.reinsert_dx_max, tolerance);
   std::printf("multipass: %ld grains put back, mean |x_entry - x_exit| = %.3f d, largest %.3f d (tolerance %.2f d)\n",
               r.report.reinserts, r.report.reinsert_dx_mean, r.report.reinsert_dx_max, tolerance);
+  std::ostringstream out;
+  EXPECT_EQ(jamix::arches::jamstats_command({r.run.string()}, (r.run / "jamstats").string(), out), 0) << out.str();
+}
+
+// surface_reinsert = rest (the default): each leaver itself goes back, at the
+// check that found it, within settle_search of its exit x, at rest on the pile:
+// in the frames, its gap to the nearest grain (floor and walls included) lies
+// between 0 (no overlap) and silo.insert_clearance (it rests on something).
+// No grain is deleted, so the silo's count is the start's at every check.
+TEST(LammpsDeck, MultipassPutsEachLeaverItselfBackAtRestAsJamixDoes) {
+  if (lammps_binary().empty()) GTEST_SKIP() << "no `lmp` on PATH (nor JAMIX_LMP): the LAMMPS round trip needs LAMMPS";
+  if (!lammps_runs_python())
+    GTEST_SKIP() << "this LAMMPS cannot run the deck's reinsert.py (no PYTHON package, or no `lammps` Python module: "
+                    "Debian's python3-lammps)";
+  const LammpsRun r = export_run_ingest("multipass.toml", "lammps_multipass_rest");
+  const auto rows = lines_of(r.deck / "protocol.csv");
+  ASSERT_GT(rows.size(), 100u);
+  for (std::size_t i = 1; i < rows.size(); ++i) {
+    long long step = 0, grains = 0;
+    ASSERT_EQ(std::sscanf(rows[i].c_str(), "%lld,%*f,%lld", &step, &grains), 2) << rows[i];
+    EXPECT_EQ(grains, r.grains) << "check at step " << step;
+  }
+  const auto exits = jamix::study::read_lammps_frames((r.deck / "exits.dump").string(), true);
+  const auto inserts = jamix::study::read_lammps_frames((r.deck / "inserts.dump").string(), true);
+  std::map<long long, std::map<std::int64_t, std::pair<int, double>>> left_at;  // step -> id -> (colour, x_exit)
+  for (const auto& e : exits)
+    for (std::size_t i = 0; i < e.size(); ++i) left_at[e.timestep][e.id[i]] = {e.color[i], e.position[i][0]};
+  const double L = r.scene.silo.geometry.width(), dump_precision = 1e-4;  // dumps print 6 significant digits
+  long back = 0;
+  std::map<long long, const jamix::dem::Snapshot*> inserted_at;
+  for (const auto& ins : inserts) {
+    inserted_at[ins.timestep] = &ins;
+    ASSERT_EQ(ins.size(), left_at[ins.timestep].size()) << "step " << ins.timestep << ": not every leaver went back";
+    for (std::size_t i = 0; i < ins.size(); ++i) {
+      const auto it = left_at[ins.timestep].find(ins.id[i]);
+      ASSERT_NE(it, left_at[ins.timestep].end()) << "grain " << ins.id[i] << " put back without leaving";
+      EXPECT_EQ(ins.color[i], it->second.first);
+      const double r_i = ins.radius[i], x0 = std::clamp(it->second.second, r_i, L - r_i);
+      EXPECT_LE(std::fabs(ins.position[i][0] - x0), r.scene.run.settle_search + dump_precision) << "grain " << ins.id[i];
+      ++back;
+    }
+  }
+  ASSERT_GT(back, 20) << "hardly any grain put back in 4 tau";
+  EXPECT_EQ(r.report.reinserts, back);
+  EXPECT_EQ(r.report.feed_missing, 0);
+  // At rest on the pile, in the frames written right after the moves.
+  long looked = 0;
+  for (const auto& entry : fs::directory_iterator(r.deck / "frames")) {
+    const auto frame = jamix::study::read_lammps_frames(entry.path().string(), true).at(0);
+    const auto it = inserted_at.find(frame.timestep);
+    if (it == inserted_at.end()) continue;
+    for (std::size_t i = 0; i < it->second->size(); ++i) {
+      const std::int64_t id = it->second->id[i];
+      std::size_t self = frame.size();
+      for (std::size_t j = 0; j < frame.size(); ++j)
+        if (frame.id[j] == id) self = j;
+      ASSERT_LT(self, frame.size());
+      double gap = 1e9;
+      for (std::size_t j = 0; j < frame.size(); ++j) {
+        if (j == self) continue;
+        jamix::Vec3 d = frame.position[j] - frame.position[self];
+        d[1] -= r.scene.silo.geometry.thickness * std::round(d[1] / r.scene.silo.geometry.thickness);
+        gap = std::min(gap, d.norm() - frame.radius[j] - frame.radius[self]);
+      }
+      EXPECT_GE(gap, -dump_precision) << "grain " << id << " put back overlapping another";
+      EXPECT_LE(gap, r.scene.run.insert_clearance + dump_precision) << "grain " << id << " put back touching nothing";
+      ++looked;
+    }
+  }
+  EXPECT_GT(looked, 0) << "no frame fell on a check with re-insertions";
+  std::printf("multipass, at rest: %ld grains put back, %ld of them checked in the frames\n", back, looked);
   std::ostringstream out;
   EXPECT_EQ(jamix::arches::jamstats_command({r.run.string()}, (r.run / "jamstats").string(), out), 0) << out.str();
 }

@@ -29,7 +29,10 @@ def mean_se(xs):
     return statistics.mean(xs), statistics.stdev(xs) / math.sqrt(len(xs))
 
 
-for scene in ("single_pass_controlled", "multipass", "multipass_fall", "multipass_fall150"):
+for scene in ("single_pass_controlled", "multipass", "multipass_fall", "multipass_fall150", "multipass_rest",
+              "multipass_rest150"):
+    if not glob.glob(os.path.join(here, f"compare_{scene}_s*.json")):
+        continue
     seeds = sorted(int(re.search(r"_s(\d+)\.json$", f).group(1))
                    for f in glob.glob(os.path.join(here, f"compare_{scene}_s*.json")))
     print(f"### {scene}: seeds {', '.join(map(str, seeds))}\n")

@@ -28,7 +28,7 @@ int run_command(const RunOptions& options, std::ostream& log);
 /// `overrides` as `jamix run --set`; check_every and frame_every [tau] as LammpsExportDef (0 = the scene's).
 int export_lammps_command(const std::string& scene, const std::string& dir, const std::string& fill_cache,
                           const std::vector<std::string>& overrides, std::ostream& log, double check_every = 0.0,
-                          double frame_every = 0.0);
+                          double frame_every = 0.0, const std::string& surface_reinsert = "rest");
 /// `jamix ingest-lammps DECK_DIR --scene S --out RUN_DIR`: the LAMMPS run of an
 /// exported deck as a jamix run folder (models/lammps_ingest.hpp).
 int ingest_lammps_command(const std::string& deck_dir, const std::string& scene, const std::string& out,

@@ -22,9 +22,13 @@
 //   5. the feed: single-pass deletes them and pours (`fix pour`, which never
 //      overlaps a grain) as many per colour on the free surface of that
 //      colour's band (or the band over the orifice, feed_color = "orifice");
-//      multipass with reinsert = "surface" pours as many per (orifice, colour)
-//      on the surface above where they left, within settle_search of their
-//      exit x; reinsert = "fall" makes z periodic and leaves them to fall back
+//      multipass with reinsert = "surface" puts each leaver itself back at rest
+//      on the pile by jamix's rule (dem::Silo::insert_at_surface: the lowest of
+//      nine spots within settle_search of its exit x, its own size), in a
+//      Python function the deck runs (reinsert.py: LAMMPS's PYTHON package and
+//      the `lammps` Python module), or, with surface_reinsert = pour, deletes it
+//      and pours as many per (orifice, colour) on the surface above where they
+//      left; reinsert = "fall" makes z periodic and leaves them to fall back
 //      in from the top; none deletes them;
 //   6. protocol.csv (step, drop, grains, period) and, every frame interval,
 //      a frame of every grain (frames/silo.<step>.dump).
@@ -42,11 +46,20 @@
 
 namespace jamix::study {
 
+/// Multipass with reinsert = "surface": how the deck puts a leaver back.
+enum class LammpsSurfaceReinsert {
+  Rest,  ///< the leaver itself, at rest on the pile by jamix's rule (reinsert.py; needs LAMMPS's PYTHON package)
+  Pour,  ///< deleted, and a grain of its colour and a random size poured (fix pour) above where it left
+};
+/// Option spelling: "rest", "pour".
+const char* surface_reinsert_name(LammpsSurfaceReinsert r);
+
 struct LammpsExportDef {
   double check_every = 0.0;  ///< [tau] the deck's check interval (protocol, exits, feed); 0 = output.sample_every
   double frame_every = 0.0;  ///< [tau] interval of the frames; 0 = the smallest of mixing.every and jamming.check_every that the scene observes (0.5 if neither)
   double pour_height = 2.0;  ///< [d] height of the slab above the free surface that a replacement is poured into
   bool open_orifices = true; ///< remove the fill's plugs (false: the silo is exported as it is)
+  LammpsSurfaceReinsert surface_reinsert = LammpsSurfaceReinsert::Rest;  ///< multipass, reinsert = "surface": how a leaver goes back
   /// A timing deck (bench/bench_silo): one plain `run` of the scene's
   /// duration, with no checks, protocol, feed or dumps (-var steps N overrides it).
   bool steps_only = false;
@@ -64,7 +77,8 @@ struct LammpsDeckPlan {
 };
 
 /// Where the deck pours replacements: single pass, one cell per colour band
-/// (orifice 0); multipass with reinsert = "surface", one per (orifice, colour).
+/// (orifice 0); multipass with reinsert = "surface" and surface_reinsert =
+/// pour, one per (orifice, colour).
 /// A grain poured by a cell has the cell's atom type until the next check.
 struct LammpsPourCell {
   std::string name;  ///< its fix and region: pour_<b> or pour_<k>_<b>
@@ -73,10 +87,13 @@ struct LammpsPourCell {
   int type = 3;      ///< LAMMPS atom type of its grains until the next check
   int surface = 0;   ///< index of its free-surface estimate (c_surf[surface + 1])
 };
-std::vector<LammpsPourCell> lammps_pour_cells(const Scene& scene);
+std::vector<LammpsPourCell> lammps_pour_cells(const Scene& scene, const LammpsExportDef& def);
 /// The atom type of a poured grain (its colour set) until it first touches something: it
 /// adds no speed to the mean drop meanwhile. The highest type of the deck.
-int lammps_falling_type(const Scene& scene);
+int lammps_falling_type(const Scene& scene, const LammpsExportDef& def);
+/// Multipass with reinsert = "surface" and surface_reinsert = rest: the deck moves its leavers
+/// back itself (reinsert.py) instead of pouring.
+bool lammps_reinserts_at_rest(const Scene& scene, const LammpsExportDef& def);
 
 /// Writes DIR/silo.data, DIR/in.silo (and the files it includes), DIR/jamix_deck.json,
 /// DIR/colors.csv (id,color) and DIR/README.txt. `silo` is the filled silo with its plugs in.

@@ -4,10 +4,10 @@
 #   run.sh                 both scenes, the scenes' own feed (multipass: reinsert = "surface"), 40 tau
 #   run.sh fall [TAU]      the multipass scene with reinsert = "fall" in both engines, 40 tau or TAU
 #   run.sh rest [TAU]      the multipass scene, reinsert = "surface", the deck putting each leaver back at rest
-#                          by jamix's rule (export-lammps --surface-reinsert rest, its default since a149d9e+1)
+#                          by jamix's rule (export-lammps --surface-reinsert rest, its default since 6083085)
 # Folders: runs/lammps_validation/<scene>[_fall[TAU]]_s<seed>; a folder with its compare.json is skipped.
 # Binary: runs/bin/jamix-9dcd785, the build that made the committed files of the first two modes
-# (JAMIX=... for another); rest: runs/bin/jamix-$REST_BIN (the first build with the rule).
+# (JAMIX=... for another); rest: runs/bin/jamix-6083085 (the first build with the rule).
 cd "$(git -C "$(dirname "$0")" rev-parse --show-toplevel)"
 J=${JAMIX:-runs/bin/jamix-9dcd785}
 O=runs/lammps_validation
@@ -16,7 +16,7 @@ TAU=${2:-40}
 case $MODE in
   surface) SCENES="single_pass_controlled multipass"; SET=(); SUFFIX="" ;;
   fall) SCENES="multipass"; SET=(--set 'silo.reinsert="fall"'); SUFFIX="_fall$([ "$TAU" = 40 ] || echo "$TAU")" ;;
-  rest) SCENES="multipass"; SET=(); SUFFIX="_rest$([ "$TAU" = 40 ] || echo "$TAU")"; J=${JAMIX:-runs/bin/jamix-$REST_BIN} ;;
+  rest) SCENES="multipass"; SET=(); SUFFIX="_rest$([ "$TAU" = 40 ] || echo "$TAU")"; J=${JAMIX:-runs/bin/jamix-6083085} ;;
   *) echo "run.sh: mode '$MODE': must be surface, fall or rest"; exit 2 ;;
 esac
 for seed in 5 6 7 8; do

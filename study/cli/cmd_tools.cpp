@@ -12,6 +12,7 @@
 #include "jamix/arches/arch_detection.hpp"
 #include "jamix/dem/errors.hpp"
 #include "jamix/study/analysis/flow.hpp"
+#include "jamix/study/analysis/mixing_curve.hpp"
 #include "jamix/study/cli/commands.hpp"
 #include "jamix/study/models/lammps_export.hpp"
 #include "jamix/study/models/lammps_ingest.hpp"
@@ -193,6 +194,72 @@ int beverloo_command(const std::vector<std::string>& runs, const std::string& pn
     measured.marker_size = 5.0;
     plot.add(measured);
     plot.write_png(png);
+  }
+  return 0;
+}
+
+int compare_mixing_command(const std::vector<std::string>& runs, const std::vector<double>& heights, double from,
+                           double to, const std::vector<std::string>& labels, const std::string& png,
+                           std::ostream& out) {
+  namespace fs = std::filesystem;
+  if (runs.empty()) throw InputError("compare-mixing: give at least one run folder");
+  if (!labels.empty() && labels.size() != runs.size())
+    throw InputError(fmt::format("compare-mixing: {} labels for {} runs: give one per run, or none", labels.size(),
+                                 runs.size()));
+  if (!(to > from)) throw InputError(fmt::format("compare-mixing: --from {} d must be below --to {} d", from, to));
+  std::vector<MixingCurve> curves;
+  for (const std::string& r : runs) {
+    const fs::path p = fs::is_directory(r) ? fs::path(r) / "mixing.csv" : fs::path(r);
+    if (!fs::exists(p)) throw InputError(fmt::format("compare-mixing: no mixing.csv in '{}'", r));
+    curves.push_back(read_mixing_csv(p.string()));
+  }
+  // The heights asked for, else those of the first run; every run must have each.
+  const std::vector<double> hs = heights.empty() ? curves.front().heights : heights;
+  auto index_of = [&](const MixingCurve& c, double h, const std::string& run) {
+    for (std::size_t k = 0; k < c.heights.size(); ++k)
+      if (std::fabs(c.heights[k] - h) < 1e-9) return k;
+    std::string have;
+    for (double x : c.heights) have += fmt::format("{}{:g}", have.empty() ? "" : ", ", x);
+    throw InputError(fmt::format("compare-mixing: '{}' has no boxes at z = {:g} d (it has {})", run, h, have));
+  };
+  auto label = [&](std::size_t i) {
+    return labels.empty() ? fs::path(runs[i]).lexically_normal().filename().string() : labels[i];
+  };
+  out << fmt::format("M over mean drop [{:g}, {:g}] d: mean of the rows, +- the error of 4 block means\n\n", from, to);
+  out << "| run | drop reached [d] |";
+  for (double h : hs) out << fmt::format(" M(z = {:g} d) |", h);
+  out << "\n|---|---|";
+  for (std::size_t k = 0; k < hs.size(); ++k) out << "---|";
+  out << "\n";
+  std::vector<double> first_mean(runs.size());
+  for (std::size_t i = 0; i < runs.size(); ++i) {
+    const MixingCurve& c = curves[i];
+    out << fmt::format("| {} | {:.1f} |", label(i), c.drop.empty() ? 0.0 : c.drop.back());
+    for (std::size_t k = 0; k < hs.size(); ++k) {
+      const MixingWindow w = mixing_window(c, index_of(c, hs[k], runs[i]), from, to);
+      out << fmt::format(" {:.3f} +- {:.3f} |", w.mean, w.error);
+      if (k == 0) first_mean[i] = w.mean;
+    }
+    out << "\n";
+  }
+  if (!png.empty()) {
+    LinePlot plot;
+    plot.title = fmt::format("M at z = {:g} d against the mean drop (dashed: mean over {:g}-{:g} d)", hs.front(), from, to);
+    plot.x_axis.label = "mean drop [d]";
+    plot.y_axis.label = fmt::format("M at z = {:g} d", hs.front());
+    plot.legend_corner = LegendCorner::BottomRight;
+    for (std::size_t i = 0; i < runs.size(); ++i) {
+      const MixingCurve& c = curves[i];
+      const Rgb color = kSeriesPalette[i % kSeriesPalette.size()];
+      Series s{label(i), c.drop, c.M[index_of(c, hs.front(), runs[i])], color};
+      s.line_width = 1.0;
+      plot.add(s);
+      Series mean{"", {from, std::min(to, c.drop.back())}, {first_mean[i], first_mean[i]}, color};
+      mean.dashed = true;
+      plot.add(mean);
+    }
+    plot.write_png(png);
+    out << fmt::format("\nwrote {}\n", png);
   }
   return 0;
 }

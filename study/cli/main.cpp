@@ -137,6 +137,19 @@ int main(int argc, char** argv) {
   beverloo_cmd->add_option("runs", run_dirs, "Run folders or summary.json files, one per orifice width")->required();
   beverloo_cmd->add_option("--png", png, "Also draw the points and the fitted curve");
 
+  CLI::App* compare_mixing_cmd =
+      app.add_subcommand("compare-mixing", "M of several runs over a window of mean drop, with errors and a plot");
+  std::vector<std::string> mixing_runs, mixing_labels;
+  std::vector<double> mixing_heights;
+  double mixing_from = 10.0, mixing_to = 1e30;
+  std::string mixing_png;
+  compare_mixing_cmd->add_option("runs", mixing_runs, "Run folders (or their mixing.csv)")->required();
+  compare_mixing_cmd->add_option("--height", mixing_heights, "Box height z [d] (repeatable; default: every height of the first run)");
+  compare_mixing_cmd->add_option("--from", mixing_from, "Window start [d of mean drop] (default 10)");
+  compare_mixing_cmd->add_option("--to", mixing_to, "Window end [d of mean drop] (default: each run's end)");
+  compare_mixing_cmd->add_option("--label", mixing_labels, "A name per run for the table and the legend (repeatable)");
+  compare_mixing_cmd->add_option("--png", mixing_png, "Also draw M at the first height against the drop");
+
   CLI::App* arches_cmd = app.add_subcommand("arches", "Detect blocking arches over each orifice in a dump");
   arches_cmd->add_option("--dump", dump, "LAMMPS-style text dump (ITEM: ATOMS id type x y z radius ...)")->required();
   arches_cmd->add_option("--scene", scene, "Scene giving the orifice geometry")->required();
@@ -322,6 +335,9 @@ int main(int argc, char** argv) {
     if (*import_cmd) return st::lammps_efflux_command(dump, scene, colors, out, std::cerr);
     if (*compare_cmd) return st::compare_flow_command(a, b, max_relative, std::cout);
     if (*beverloo_cmd) return st::beverloo_command(run_dirs, png, std::cout);
+    if (*compare_mixing_cmd)
+      return st::compare_mixing_command(mixing_runs, mixing_heights, mixing_from, mixing_to, mixing_labels, mixing_png,
+                                        std::cout);
     if (*arches_cmd) return st::arches_command(dump, scene, std::cout);
     if (*steady_cmd) return st::steady_command(csv, std::cout);
     if (*overlaps_cmd) return st::overlaps_command(overlaps_dump, overlaps_layer, std::cout);

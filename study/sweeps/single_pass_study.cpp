@@ -12,6 +12,7 @@
 #include <sstream>
 
 #include "jamix/dem/errors.hpp"
+#include "jamix/study/analysis/mixing_curve.hpp"
 #include "jamix/study/analysis/steady_state.hpp"
 #include "jamix/study/models/fidelity.hpp"
 #include "jamix/study/plot/plot.hpp"
@@ -78,38 +79,10 @@ std::vector<Variant> variants(const SinglePassStudyDef& def) {
   return v;
 }
 
-struct Curve {
-  std::vector<double> t, drop;
-  std::vector<std::vector<double>> M;  // per height
-  std::vector<std::string> heights;    // column names M_z<h>
-};
-
-Curve read_mixing(const fs::path& csv) {
-  std::ifstream in(csv);
-  if (!in) throw InputError(fmt::format("cannot open '{}'", csv.string()));
-  Curve c;
-  std::string line;
-  std::getline(in, line);
-  std::stringstream h(line);
-  std::vector<std::string> cols;
-  for (std::string name; std::getline(h, name, ',');) cols.push_back(name);
-  for (std::size_t k = 3; k < cols.size(); ++k) c.heights.push_back(cols[k]);
-  c.M.resize(c.heights.size());
-  while (std::getline(in, line)) {
-    std::stringstream row(line);
-    std::vector<double> v;
-    for (std::string x; std::getline(row, x, ',');) v.push_back(std::stod(x));
-    if (v.size() != cols.size()) continue;
-    c.t.push_back(v[0]), c.drop.push_back(v[1]);
-    for (std::size_t k = 0; k < c.heights.size(); ++k) c.M[k].push_back(v[3 + k]);
-  }
-  return c;
-}
-
 void report(const SinglePassStudyDef& def, const std::vector<Variant>& vs, std::ostream& log) {
   struct Done {
     const Variant* v;
-    Curve curve;
+    MixingCurve curve;
     std::vector<SteadyStateResult> steady;  // per height
     std::string ended_early;                // why the run stopped short of the study's drop (empty: it did not)
   };
@@ -117,7 +90,7 @@ void report(const SinglePassStudyDef& def, const std::vector<Variant>& vs, std::
   for (const Variant& v : vs) {
     const fs::path dir = fs::path(def.out) / v.name;
     if (!fs::exists(dir / "summary.json") || !fs::exists(dir / "mixing.csv")) continue;
-    Done d{&v, read_mixing(dir / "mixing.csv"), {}, {}};
+    Done d{&v, read_mixing_csv((dir / "mixing.csv").string()), {}, {}};
     {
       std::ifstream in(dir / "summary.json");
       const auto summary = nlohmann::json::parse(in);
@@ -155,7 +128,7 @@ void report(const SinglePassStudyDef& def, const std::vector<Variant>& vs, std::
     csv << "variant,T,height,M_s,M_s_error,window_from,window_to,points\n";
     std::ofstream md(fs::path(def.out) / "table.md");
     md << "| variant | T [d] |";
-    for (const auto& h : done.front().curve.heights) md << " M_s " << h.substr(2) << " |";
+    for (double h : done.front().curve.heights) md << fmt::format(" M_s z{:g} |", h);
     md << "\n|---|---|";
     for (std::size_t k = 0; k < done.front().curve.heights.size(); ++k) md << "---|";
     md << "\n";
@@ -164,7 +137,7 @@ void report(const SinglePassStudyDef& def, const std::vector<Variant>& vs, std::
       for (std::size_t k = 0; k < d.steady.size(); ++k) {
         const auto& r = d.steady[k];
         csv << fmt::format("{},{},{},{},{},{},{},{}\n", d.v->name, d.v->T >= 0 ? fmt::format("{:g}", d.v->T) : "random",
-                           d.curve.heights[k].substr(3), r.M_s ? fmt::format("{:.5f}", *r.M_s) : "",
+                           fmt::format("{:g}", d.curve.heights[k]), r.M_s ? fmt::format("{:.5f}", *r.M_s) : "",
                            r.M_s_error ? fmt::format("{:.5f}", *r.M_s_error) : "",
                            r.window_from ? fmt::format("{:.1f}", *r.window_from) : "",
                            r.window_to ? fmt::format("{:.1f}", *r.window_to) : "", r.points);
@@ -223,7 +196,7 @@ void report(const SinglePassStudyDef& def, const std::vector<Variant>& vs, std::
     p.y_axis.label = "M_s";
     const Marker markers[] = {Marker::Circle, Marker::Diamond, Marker::TriangleUp, Marker::TriangleLeft, Marker::TriangleDown};
     for (std::size_t k = 0; k < done.front().curve.heights.size(); ++k) {
-      Series s{"z = " + done.front().curve.heights[k].substr(3) + " d", {}, {}, kSeriesPalette[k % kSeriesPalette.size()]};
+      Series s{fmt::format("z = {:g} d", done.front().curve.heights[k]), {}, {}, kSeriesPalette[k % kSeriesPalette.size()]};
       s.marker = markers[k % 5];
       s.marker_size = 5.0;
       for (const Done& d : done)

@@ -41,6 +41,14 @@ int lammps_efflux_command(const std::string& dump, const std::string& scene, con
 /// their difference against the combined error, as JSON. Returns 0 when every
 /// orifice agrees within 2 combined standard errors and `max_relative`, else 1.
 int compare_flow_command(const std::string& a, const std::string& b, double max_relative, std::ostream& out);
+/// `jamix compare-mixing RUN... [--height H]... [--from D] [--to D] [--png F]`:
+/// each run's M at each height, its mean over a window of mean drop with the
+/// error of 4 block means (analysis/mixing_curve.hpp), as a Markdown table;
+/// with --png, M at the first height against the drop, one line per run,
+/// each window mean dashed. `labels` (empty: the folder names) name the runs.
+int compare_mixing_command(const std::vector<std::string>& runs, const std::vector<double>& heights, double from,
+                           double to, const std::vector<std::string>& labels, const std::string& png,
+                           std::ostream& out);
 /// `jamix beverloo RUN...`: the Beverloo fit W = C (D - k)^{3/2} of the mean
 /// flow rate per orifice against D over runs that differ in orifice width, as
 /// JSON; a PNG of the points and the curve when `png` is not empty.

@@ -1,0 +1,35 @@
+#pragma once
+// A run's mixing curve (RUN/mixing.csv: t,drop,M,M_z<h>... as run.cpp writes
+// it) and its mean over a window of mean drop, the measure the single-pass
+// comparisons quote where the paper's steady-state fit finds no window.
+#include <string>
+#include <vector>
+
+namespace jamix::study {
+
+struct MixingCurve {
+  std::vector<double> t;                ///< [tau]
+  std::vector<double> drop;             ///< [d] mean drop
+  std::vector<double> heights;          ///< [d] box heights, from the M_z<h> columns
+  std::vector<std::vector<double>> M;   ///< [-] M[k][row] at heights[k]
+};
+
+/// Reads a mixing.csv. Throws InputError naming the file when it cannot be
+/// opened, has no M_z<h> column, or a row has the wrong number of fields.
+MixingCurve read_mixing_csv(const std::string& path);
+
+/// Mean of M over the rows with drop in [from, to], and the error of that
+/// mean from `blocks` consecutive block means of equal length (sd / sqrt(blocks)):
+/// the rows are correlated, the blocks nearly independent once each spans
+/// several d of drop.
+struct MixingWindow {
+  double from = 0.0, to = 0.0;  ///< [d] the window asked for, `to` clipped to the curve's last drop
+  double mean = 0.0;            ///< [-]
+  double error = 0.0;           ///< [-] standard error from the block means
+  int rows = 0;                 ///< rows in the window
+};
+/// Throws InputError when the window holds fewer than 2 x blocks rows, or
+/// blocks < 2, or height_index is out of range.
+MixingWindow mixing_window(const MixingCurve& curve, std::size_t height_index, double from, double to, int blocks = 4);
+
+}  // namespace jamix::study

@@ -1,0 +1,93 @@
+// A run's mixing curve and its window mean (study/analysis/mixing_curve.hpp),
+// and `jamix compare-mixing` on hand-made curves whose means and block
+// errors are worked out by hand.
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <filesystem>
+#include <fstream>
+#include <sstream>
+
+#include "jamix/dem/errors.hpp"
+#include "jamix/study/analysis/mixing_curve.hpp"
+#include "jamix/study/cli/commands.hpp"
+#include "scratch.hpp"
+
+namespace {
+
+namespace fs = std::filesystem;
+using jamix::study::MixingCurve;
+
+// Rows at drop 0, 1, ..., 19 d; M_z4 = 0.1 on the first 10 rows of the window
+// and 0.3 on the rest, M_z8 = 0.05 throughout.
+fs::path write_run(const std::string& name, double low = 0.1, double high = 0.3) {
+  const fs::path dir = jamix::test::scratch_dir(name);
+  std::ofstream f(dir / "mixing.csv");
+  f << "t,drop,M,M_z4,M_z8\n";
+  for (int i = 0; i < 20; ++i) {
+    const double m = i < 12 ? low : high;  // the window [4, 19] holds rows 4..19: 8 low, 8 high
+    f << i * 10.0 << "," << i << "," << m << "," << m << ",0.05\n";
+  }
+  return dir;
+}
+
+TEST(MixingCurve, WindowMeanAndBlockErrorAsWorkedOutByHand) {
+  const MixingCurve c = jamix::study::read_mixing_csv((write_run("mixing_curve_a") / "mixing.csv").string());
+  ASSERT_EQ(c.heights, (std::vector<double>{4.0, 8.0}));
+  ASSERT_EQ(c.drop.size(), 20u);
+  // Rows 4..19 (16 rows), 4 blocks of 4: means 0.1, 0.1, 0.3, 0.3; mean 0.2; block sd
+  // sqrt(4 x 0.01 / 3) = 0.11547, error sd / 2 = 0.057735.
+  const auto w = jamix::study::mixing_window(c, 0, 4.0, 19.0);
+  EXPECT_EQ(w.rows, 16);
+  EXPECT_NEAR(w.mean, 0.2, 1e-12);
+  EXPECT_NEAR(w.error, std::sqrt(0.04 / 3.0) / 2.0, 1e-12);
+  // A constant curve has no error.
+  const auto flat = jamix::study::mixing_window(c, 1, 4.0, 19.0);
+  EXPECT_NEAR(flat.mean, 0.05, 1e-12);
+  EXPECT_NEAR(flat.error, 0.0, 1e-12);
+  // Too short a window for 4 blocks is refused, not averaged.
+  EXPECT_THROW(jamix::study::mixing_window(c, 0, 4.0, 10.0), jamix::InputError);  // 7 rows < 8
+  EXPECT_THROW(jamix::study::mixing_window(c, 2, 4.0, 19.0), jamix::InputError);  // no third height
+}
+
+TEST(MixingCurve, ACutLastLineIsDroppedButABrokenRowIsRefused) {
+  const fs::path dir = jamix::test::scratch_dir("mixing_curve_cut");
+  {
+    std::ofstream f(dir / "mixing.csv");
+    f << "t,drop,M,M_z4\n0,0,0,0\n1,1,0.1,0.1\n2,2,0.2";  // the crash cut the last row
+  }
+  EXPECT_EQ(jamix::study::read_mixing_csv((dir / "mixing.csv").string()).drop.size(), 2u);
+  {
+    std::ofstream f(dir / "mixing.csv");
+    f << "t,drop,M,M_z4\n0,0,0,0\n1,1,0.1\n2,2,0.2,0.2\n";
+  }
+  try {
+    jamix::study::read_mixing_csv((dir / "mixing.csv").string());
+    FAIL() << "a row with a missing field was read";
+  } catch (const jamix::InputError& e) {
+    EXPECT_NE(std::string(e.what()).find("line 3: 3 fields, the header has 4"), std::string::npos) << e.what();
+  }
+}
+
+TEST(MixingCurve, CompareMixingTabulatesEachRunAndDrawsThem) {
+  const fs::path a = write_run("mixing_curve_run_a"), b = write_run("mixing_curve_run_b", 0.2, 0.2);
+  const fs::path png = jamix::test::scratch_dir("mixing_curve_png") / "M.png";
+  std::ostringstream out;
+  ASSERT_EQ(jamix::study::compare_mixing_command({a.string(), b.string()}, {4.0}, 4.0, 19.0, {"contiguous", "centred"},
+                                                 png.string(), out),
+            0);
+  const std::string t = out.str();
+  EXPECT_NE(t.find("| contiguous | 19.0 | 0.200 +- 0.058 |"), std::string::npos) << t;
+  EXPECT_NE(t.find("| centred | 19.0 | 0.200 +- 0.000 |"), std::string::npos) << t;
+  EXPECT_GT(fs::file_size(png), 1000u);
+  // A height one run lacks is named, with the heights it has.
+  try {
+    std::ostringstream o;
+    jamix::study::compare_mixing_command({a.string()}, {6.0}, 4.0, 19.0, {}, "", o);
+    FAIL() << "a missing height was accepted";
+  } catch (const jamix::InputError& e) {
+    EXPECT_NE(std::string(e.what()).find("no boxes at z = 6 d (it has 4, 8)"), std::string::npos) << e.what();
+  }
+}
+
+}  // namespace

@@ -3,6 +3,8 @@
 # jamix (one thread) against the exported deck on mpirun -np 2, from the same fill, seeds 5-8.
 #   run.sh                 both scenes, the scenes' own feed (multipass: reinsert = "surface"), 40 tau
 #   run.sh fall [TAU]      the multipass scene with reinsert = "fall" in both engines, 40 tau or TAU
+#   run.sh controlled3 [TAU]  controlled3.toml beside this file: three orifices, single pass, T scaled
+#                          (0.24 H, as the paper's 38.4 d at 160 d), 150 tau unless TAU
 #   run.sh rest [TAU]      the multipass scene, reinsert = "surface", the deck putting each leaver back at rest
 #                          by jamix's rule (export-lammps --surface-reinsert rest, its default since 6083085)
 # Folders: runs/lammps_validation/<scene>[_fall[TAU]]_s<seed>; a folder with its compare.json is skipped.
@@ -17,11 +19,13 @@ case $MODE in
   surface) SCENES="single_pass_controlled multipass"; SET=(); SUFFIX="" ;;
   fall) SCENES="multipass"; SET=(--set 'silo.reinsert="fall"'); SUFFIX="_fall$([ "$TAU" = 40 ] || echo "$TAU")" ;;
   rest) SCENES="multipass"; SET=(); SUFFIX="_rest$([ "$TAU" = 40 ] || echo "$TAU")"; J=${JAMIX:-runs/bin/jamix-6083085} ;;
-  *) echo "run.sh: mode '$MODE': must be surface, fall or rest"; exit 2 ;;
+  controlled3) SCENES="controlled3"; SET=(); TAU=${2:-150}; SUFFIX="$([ "$TAU" = 150 ] || echo "_$TAU")"; J=${JAMIX:-runs/bin/jamix-6083085} ;;
+  *) echo "run.sh: mode '$MODE': must be surface, fall, rest or controlled3"; exit 2 ;;
 esac
 for seed in 5 6 7 8; do
   for sc in $SCENES; do
     S=tests/data/lammps_deck/$sc.toml
+    [ "$sc" = controlled3 ] && S=docs/data/validation/lammps_deck/seeds/controlled3.toml
     T=$O/${sc}${SUFFIX}_s$seed
     [ -f $T/compare.json ] && continue
     mkdir -p $T

@@ -177,11 +177,11 @@ void Silo::stage_exits_periodic() {
 // grew by metres (tests/dem/test_silo.cpp, ReinsertionRestsOnThePile).
 // Grains in flight are still never overlapped: the grain is lifted clear of
 // any that occupies the spot on the pile.
-double Silo::resting_height(double x, double y, double r, std::int64_t skip_slot, bool* supported,
-                            bool count_flying) const {
-  const ParticleState& s = world_.state();
-  const Vec3 g = world_.def().gravity;
-  const double py = world_.def().period_y;
+double resting_height(const World& world, const SiloRunDef& run, double x, double y, double r,
+                      std::int64_t skip_slot, bool* supported, bool count_flying) {
+  const ParticleState& s = world.state();
+  const Vec3 g = world.def().gravity;
+  const double py = world.def().period_y;
   auto horizontal_sq = [&](std::size_t j) {
     const double dx = x - s.position[j][0];
     double dy = y - s.position[j][1];
@@ -212,13 +212,13 @@ double Silo::resting_height(double x, double y, double r, std::int64_t skip_slot
     on_something = true;
   }
   if (supported) *supported = on_something;
-  z += run_.insert_clearance;
+  z += run.insert_clearance;
   // Lift clear of grains in flight that overlap the spot (each lift can
   // only meet another grain above, so at most flying.size() rounds).
   for (std::size_t round = 0; round <= flying.size(); ++round) {
     bool lifted = false;
     for (std::size_t j : flying) {
-      const double reach = r + s.radius[j] + run_.insert_clearance;
+      const double reach = r + s.radius[j] + run.insert_clearance;
       const double dz = z - s.position[j][2];
       const double h2 = horizontal_sq(j);
       if (dz * dz + h2 < reach * reach) {
@@ -231,8 +231,9 @@ double Silo::resting_height(double x, double y, double r, std::int64_t skip_slot
   return z;
 }
 
-void Silo::insert_at_surface(std::uint32_t slot, double x, double y, double lo, double hi) {
-  const double r = world_.state().radius[slot];
+Vec3 surface_spot(const World& world, const SiloRunDef& run, std::uint32_t slot, double x, double y, double lo,
+                  double hi) {
+  const double r = world.state().radius[slot];
   x = std::clamp(x, lo + r, hi - r);  // keep clear of the walls (and inside the band)
   // The lowest of 9 spots within settle_search of x (x itself first, so a
   // flat surface keeps the grain at x): a peak sheds the grain to a hollow.
@@ -240,20 +241,24 @@ void Silo::insert_at_surface(std::uint32_t slot, double x, double y, double lo, 
   // grain within reach may be in free fall, and a spot with nothing under it
   // would drop the grain straight out.
   bool supported = false;
-  double z = resting_height(x, y, r, slot, &supported);
-  if (run_.settle_search > 0.0) {
+  double z = resting_height(world, run, x, y, r, slot, &supported);
+  if (run.settle_search > 0.0) {
     const double x0 = x;
     for (int k : {-1, 1, -2, 2, -3, 3, -4, 4}) {
-      const double xc = std::clamp(x0 + 0.25 * k * run_.settle_search, lo + r, hi - r);
+      const double xc = std::clamp(x0 + 0.25 * k * run.settle_search, lo + r, hi - r);
       bool on_something = false;
-      const double zc = resting_height(xc, y, r, slot, &on_something);
+      const double zc = resting_height(world, run, xc, y, r, slot, &on_something);
       if (on_something && (!supported || zc < z - 1e-9)) z = zc, x = xc, supported = true;
     }
   }
   // Nothing but grains in flight under any spot: rest on the highest of them
   // (a rare, momentary state; never drop a grain through an empty column).
-  if (!supported) z = resting_height(x, y, r, slot, nullptr, /*count_flying=*/true);
-  world_.place(slot, Vec3(x, y, z), Vec3::Zero());
+  if (!supported) z = resting_height(world, run, x, y, r, slot, nullptr, /*count_flying=*/true);
+  return Vec3(x, y, z);
+}
+
+void Silo::insert_at_surface(std::uint32_t slot, double x, double y, double lo, double hi) {
+  world_.place(slot, surface_spot(world_, run_, slot, x, y, lo, hi), Vec3::Zero());
   const InsertEvent e{world_.time(), world_.info().id[slot], world_.info().color[slot], world_.state().position[slot],
                       run_.feed == FeedMode::Multipass};
   for (SiloObserver* o : observers_) o->on_insert(e);

@@ -397,8 +397,8 @@ MultipassRun load_multipass_run(const std::string& run_dir, const std::string& w
   if (silo.value("band_layout", "contiguous") == "centered") run.geometry.band_layout = dem::BandLayout::Centered;
   if (run.geometry.uncolored_strip() > 0.0)
     throw InputError(fmt::format("{}: '{}' has silo.band_layout = \"centered\" with uncoloured strips by the walls; "
-                                 "the map's tracers colour the whole width in contiguous bands "
-                                 "(mapping::bands_between_orifices), so its M would not be the run's",
+                                 "the multipass analyses (the map's tracers, M per cycle and per drop) assume "
+                                 "contiguous bands over the whole width (mapping::bands_between_orifices)",
                                  who, run_dir));
   run.box_width = run.summary.at("scene").at("mixing").at("box_width");
   if (!fs::exists(dir / "passes.csv"))

@@ -223,9 +223,15 @@ int compare_mixing_command(const std::vector<std::string>& runs, const std::vect
     throw InputError(fmt::format("compare-mixing: '{}' has no boxes at z = {:g} d (it has {})", run, h, have));
   };
   auto label = [&](std::size_t i) {
-    return labels.empty() ? fs::path(runs[i]).lexically_normal().filename().string() : labels[i];
+    if (!labels.empty()) return labels[i];
+    fs::path p = fs::path(runs[i]).lexically_normal();
+    if (p.filename().empty()) p = p.parent_path();            // "runs/a/"
+    if (!fs::is_directory(runs[i])) p = p.parent_path();       // "runs/a/mixing.csv"
+    return p.filename().string();
   };
-  out << fmt::format("M over mean drop [{:g}, {:g}] d: mean of the rows, +- the error of 4 block means\n\n", from, to);
+  const std::string end = to >= 1e29 ? "end" : fmt::format("{:g}", to);
+  out << fmt::format("M over mean drop [{:g} d, {}]: the mean of 4 equal blocks of rows, +- their standard error\n\n",
+                     from, to >= 1e29 ? "each run's end" : end + " d");
   out << "| run | drop reached [d] |";
   for (double h : hs) out << fmt::format(" M(z = {:g} d) |", h);
   out << "\n|---|---|";
@@ -244,7 +250,8 @@ int compare_mixing_command(const std::vector<std::string>& runs, const std::vect
   }
   if (!png.empty()) {
     LinePlot plot;
-    plot.title = fmt::format("M at z = {:g} d against the mean drop (dashed: mean over {:g}-{:g} d)", hs.front(), from, to);
+    plot.title = fmt::format("M at z = {:g} d against the mean drop (dashed: mean over {:g} d - {})", hs.front(), from,
+                             to >= 1e29 ? "end" : end + " d");
     plot.x_axis.label = "mean drop [d]";
     plot.y_axis.label = fmt::format("M at z = {:g} d", hs.front());
     plot.legend_corner = LegendCorner::BottomRight;

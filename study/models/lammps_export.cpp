@@ -32,6 +32,14 @@ void LammpsExportDef::validate() const {
 
 LammpsDeckPlan lammps_deck_plan(const Scene& scene, const LammpsExportDef& def) {
   def.validate();
+  // Pour cells exist per colour band only: an uncoloured leaver would be deleted and never replaced.
+  const bool pours = scene.run.feed == dem::FeedMode::SinglePass ||
+                     (scene.run.feed == dem::FeedMode::Multipass && scene.run.reinsert == dem::Reinsert::Surface &&
+                      def.surface_reinsert == LammpsSurfaceReinsert::Pour);
+  if (pours && scene.silo.geometry.uncolored_strip() > 0.0)
+    throw InputError("export-lammps: silo.band_layout = \"centered\" leaves uncoloured strips by the walls, and the "
+                     "deck's pour cells (one per colour band) would not replace their grains; export the contiguous "
+                     "layout, or (multipass) --surface-reinsert rest");
   LammpsDeckPlan plan;
   plan.dt = scene.time_step();
   const double check = def.check_every > 0.0 ? def.check_every : scene.output.sample_every;
@@ -573,9 +581,6 @@ std::vector<std::pair<std::string, std::string>> lammps_deck_files(const Scene& 
 LammpsDeckPlan export_lammps(const Scene& scene, dem::Silo silo, const std::string& dir, const LammpsExportDef& def) {
   if (scene.silo.geometry.is_2d())
     throw InputError("export-lammps: 2D disk scenes (silo.thickness = 0) are not exported yet; use a quasi-3D scene");
-  if (scene.run.feed == dem::FeedMode::SinglePass && scene.silo.geometry.uncolored_strip() > 0.0)
-    throw InputError("export-lammps: silo.band_layout = \"centered\" leaves uncoloured strips by the walls, which the "
-                     "deck's single-pass pour cells (one per band) do not refill yet; export the contiguous layout");
   if (!scene.duration && !scene.drop && scene.protocol.kind != ProtocolKind::Controlled)
     throw InputError("export-lammps: give integration.duration (tau) or integration.drop (d): without either only a "
                      "controlled protocol ends by itself");

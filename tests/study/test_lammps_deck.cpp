@@ -294,6 +294,104 @@ TEST(LammpsDeck, MultipassLeaversGoBackAtRestUnlessPoursAreAskedFor) {
   EXPECT_TRUE(contains(pour_feed, "delete_atoms    group leave compress no")) << pour_feed;
   EXPECT_FALSE(contains(file_text(poured, "in.silo"), "python")) << "a pouring deck needs no Python";
   for (const auto& [name, text] : poured) EXPECT_NE(name, "reinsert.py");
+  // Centred bands leave uncoloured strips (4 d here) that no pour cell refills: refused before any fill, unless
+  // the leavers go back themselves.
+  Scene centred = scene;
+  centred.silo.geometry.edge = 9.0;
+  centred.silo.geometry.band_layout = jamix::dem::BandLayout::Centered;
+  EXPECT_THROW(jamix::study::lammps_deck_plan(centred, pour), jamix::InputError);
+  EXPECT_NO_THROW(jamix::study::lammps_deck_plan(centred, rest));
+}
+
+// reinsert.py against jamix's own rule, without LAMMPS: the deck's Python, run
+// by python3 with a stand-in `lammps` module that serves a jamix state (walls
+// with no force, as under fix freeze) and records the `set atom` commands,
+// must put every leaver where dem::surface_spot does, placing them one after
+// the other in id order (to 1e-9 d: the Python prints 17 digits). Leavers are
+// made by moving grains from the pile below the exit depth, so the spots they
+// go back to are holes and slopes, and the nine-spot search matters.
+TEST(LammpsDeck, ReinsertPyPutsLeaversWhereJamixWould) {
+  if (std::system("command -v python3 > /dev/null 2>&1") != 0) GTEST_SKIP() << "no python3 to run reinsert.py";
+  Scene scene = jamix::study::read_scene_file(data("multipass.toml"), {"seed=" + std::to_string(jamix::test::chaotic_seed(5))});
+  const fs::path dir = jamix::test::scratch_dir("lammps_reinsert_py");
+  jamix::study::RunConfig config;
+  config.out = dir.string();
+  config.fill_cache = jamix::test::fill_cache_dir();
+  config.quiet = true;
+  std::ostringstream log;
+  jamix::dem::Silo silo = jamix::study::filled_silo(scene, config, log);
+  silo.remove_plugs();
+  silo.run(1000);  // 0.2 tau: grains in flight over the orifices
+  jamix::dem::World& w = silo.mutable_world();
+  const auto& st = w.state();
+  // Twelve leavers: every 40th mobile grain, dropped below the exit depth (in flight, as a leaver is).
+  int moved = 0;
+  for (std::uint32_t i = 0; i < w.size() && moved < 12; ++i)
+    if (!w.info().wall[i] && i % 40 == 0) {
+      w.place(i, jamix::Vec3(st.position[i][0], st.position[i][1], -scene.run.exit_depth - 0.5), jamix::Vec3::Zero());
+      ++moved;
+    }
+  {
+    std::ofstream f(dir / "state.txt");
+    f.precision(17);
+    for (std::uint32_t i = 0; i < w.size(); ++i) {
+      const auto& x = st.position[i];
+      const jamix::Vec3 force = st.is_frozen(i) ? jamix::Vec3::Zero() : st.force[i];
+      f << w.info().id[i] << " " << (w.info().wall[i] ? 2 : 1) << " " << x[0] << " " << x[1] << " " << x[2] << " "
+        << force[0] << " " << force[1] << " " << force[2] << " " << st.radius[i] << " " << st.mass[i] << "\n";
+    }
+  }
+  std::ofstream(dir / "lammps.py") << R"PY(
+class lammps:
+    def __init__(self, ptr=None):
+        rows = [line.split() for line in open("state.txt")]
+        self.cols = {"id": [int(r[0]) for r in rows], "type": [int(r[1]) for r in rows],
+                     "x": [float(v) for r in rows for v in r[2:5]], "f": [float(v) for r in rows for v in r[5:8]],
+                     "radius": [float(r[8]) for r in rows], "rmass": [float(r[9]) for r in rows]}
+    def gather_atoms_concat(self, name, kind, count):
+        return list(self.cols[name])
+    def command(self, text):
+        open("commands.txt", "a").write(text + "\n")
+)PY";
+  const jamix::study::LammpsExportDef def;
+  std::ofstream(dir / "reinsert.py") << file_text(jamix::study::lammps_deck_files(scene, jamix::study::lammps_deck_plan(scene, def), def), "reinsert.py");
+  const std::string cmd = fmt::format("cd '{}' && python3 -c 'import reinsert; reinsert.reinsert(None)' > py.log 2>&1",
+                                      dir.string());
+  ASSERT_EQ(std::system(cmd.c_str()), 0) << cmd << ": see " << (dir / "py.log").string();
+
+  // jamix's rule on the same state, the leavers in id order.
+  std::vector<std::uint32_t> leavers;
+  for (std::uint32_t i = 0; i < w.size(); ++i)
+    if (!w.info().wall[i] && st.position[i][2] < -scene.run.exit_depth) leavers.push_back(i);
+  std::sort(leavers.begin(), leavers.end(), [&](auto a, auto b) { return w.info().id[a] < w.info().id[b]; });
+  ASSERT_GE(leavers.size(), 12u);
+  std::map<long long, jamix::Vec3> expected;
+  std::map<long long, double> exit_x;
+  for (std::uint32_t i : leavers) exit_x[w.info().id[i]] = st.position[i][0];
+  for (std::uint32_t i : leavers) {
+    const jamix::Vec3 p = jamix::dem::surface_spot(w, scene.run, i, st.position[i][0], st.position[i][1], 0.0,
+                                                   scene.silo.geometry.width());
+    w.place(i, p, jamix::Vec3::Zero());
+    expected[w.info().id[i]] = p;
+  }
+  std::size_t compared = 0, searched = 0;
+  for (const std::string& line : lines_of(dir / "commands.txt")) {
+    long long id = 0;
+    double x = 0, y = 0, z = 0;
+    ASSERT_EQ(std::sscanf(line.c_str(), "set atom %lld x %lf y %lf z %lf vx 0 vy 0 vz 0 omega 0 0 0", &id, &x, &y, &z), 4)
+        << line;
+    ASSERT_TRUE(expected.count(id)) << "reinsert.py moved grain " << id << ", which had not left";
+    const jamix::Vec3& e = expected[id];
+    EXPECT_NEAR(x, e[0], 1e-9) << "grain " << id;
+    EXPECT_NEAR(y, e[1], 1e-9) << "grain " << id;
+    EXPECT_NEAR(z, e[2], 1e-9) << "grain " << id;
+    ++compared;
+  }
+  EXPECT_EQ(compared, expected.size()) << "reinsert.py left some leavers where they were";
+  for (const auto& [id, x] : exit_x) searched += std::fabs(x - expected[id][0]) > 1e-12;
+  EXPECT_GT(searched, 0u) << "every leaver went back at its own x: the nine-spot search went untested";
+  std::printf("reinsert.py: %zu leavers placed as jamix places them, %zu of them moved sideways by the search\n",
+              compared, searched);
 }
 
 // ---- With LAMMPS ----

@@ -18,8 +18,8 @@ namespace {
 namespace fs = std::filesystem;
 using jamix::study::MixingCurve;
 
-// Rows at drop 0, 1, ..., 19 d; M_z4 = 0.1 on the first 10 rows of the window
-// and 0.3 on the rest, M_z8 = 0.05 throughout.
+// Rows at drop 0, 1, ..., 19 d; M_z4 = `low` on rows 0..11 and `high` on 12..19
+// (so the window [4, 19] d holds 8 of each), M_z8 = 0.05 throughout.
 fs::path write_run(const std::string& name, double low = 0.1, double high = 0.3) {
   const fs::path dir = jamix::test::scratch_dir(name);
   std::ofstream f(dir / "mixing.csv");
@@ -54,9 +54,19 @@ TEST(MixingCurve, ACutLastLineIsDroppedButABrokenRowIsRefused) {
   const fs::path dir = jamix::test::scratch_dir("mixing_curve_cut");
   {
     std::ofstream f(dir / "mixing.csv");
-    f << "t,drop,M,M_z4\n0,0,0,0\n1,1,0.1,0.1\n2,2,0.2";  // the crash cut the last row
+    f << "t,drop,M,M_z4\n0,0,0,0\n1,1,0.1,0.1\n2,2,0.2,0.1";  // the crash cut the last row inside a number
   }
   EXPECT_EQ(jamix::study::read_mixing_csv((dir / "mixing.csv").string()).drop.size(), 2u);
+  {
+    std::ofstream f(dir / "mixing.csv");
+    f << "t,drop,M,M_z4\n0,0,0,0\n1,1,0.1,x\n";
+  }
+  try {
+    jamix::study::read_mixing_csv((dir / "mixing.csv").string());
+    FAIL() << "a field that is not a number was read";
+  } catch (const jamix::InputError& e) {
+    EXPECT_NE(std::string(e.what()).find("line 3: 'x' is not a number"), std::string::npos) << e.what();
+  }
   {
     std::ofstream f(dir / "mixing.csv");
     f << "t,drop,M,M_z4\n0,0,0,0\n1,1,0.1\n2,2,0.2,0.2\n";
@@ -73,13 +83,21 @@ TEST(MixingCurve, CompareMixingTabulatesEachRunAndDrawsThem) {
   const fs::path a = write_run("mixing_curve_run_a"), b = write_run("mixing_curve_run_b", 0.2, 0.2);
   const fs::path png = jamix::test::scratch_dir("mixing_curve_png") / "M.png";
   std::ostringstream out;
-  ASSERT_EQ(jamix::study::compare_mixing_command({a.string(), b.string()}, {4.0}, 4.0, 19.0, {"contiguous", "centred"},
+  ASSERT_EQ(jamix::study::compare_mixing_command({a.string(), b.string()}, {4.0}, 4.0, 19.0, {"contiguous", "centered"},
                                                  png.string(), out),
             0);
   const std::string t = out.str();
   EXPECT_NE(t.find("| contiguous | 19.0 | 0.200 +- 0.058 |"), std::string::npos) << t;
-  EXPECT_NE(t.find("| centred | 19.0 | 0.200 +- 0.000 |"), std::string::npos) << t;
+  EXPECT_NE(t.find("| centered | 19.0 | 0.200 +- 0.000 |"), std::string::npos) << t;
   EXPECT_GT(fs::file_size(png), 1000u);
+  // Without labels, each run is named by its folder, given with a trailing slash or as its mixing.csv.
+  std::ostringstream named;
+  ASSERT_EQ(jamix::study::compare_mixing_command({a.string() + "/", (b / "mixing.csv").string()}, {4.0}, 4.0, 1e30, {},
+                                                 "", named),
+            0);
+  EXPECT_NE(named.str().find("| " + a.filename().string() + " | 19.0 |"), std::string::npos) << named.str();
+  EXPECT_NE(named.str().find("| " + b.filename().string() + " | 19.0 |"), std::string::npos) << named.str();
+  EXPECT_NE(named.str().find("each run's end"), std::string::npos) << named.str();
   // A height one run lacks is named, with the heights it has.
   try {
     std::ostringstream o;

@@ -122,6 +122,24 @@ class SiloObserver {
   virtual void on_valve(const ValveEvent&) {}
 };
 
+/// [d] Height at which a grain of radius r centred at (x, y) rests on the
+/// pile of `world` without overlapping any grain, plus run.insert_clearance;
+/// *supported (when given) says whether a grain or wall of the pile lies
+/// under it. A mobile grain below the floor top (leaving) or with no force
+/// but its weight (in flight) is not the pile: the grain is lifted clear of
+/// it instead. With count_flying, grains in flight count as the pile too.
+double resting_height(const World& world, const SiloRunDef& run, double x, double y, double r,
+                      std::int64_t skip_slot, bool* supported = nullptr, bool count_flying = false);
+
+/// [d] Where dem::Silo puts a (re)inserted grain `slot`: x clamped to
+/// [lo + r, hi - r], then the lowest of nine spots within run.settle_search
+/// of it (x itself first) that rests on the pile, at its resting height; if
+/// none does, on the grains in flight. A pure function of the world's state,
+/// so that other engines' decks can be checked against it (export-lammps's
+/// reinsert.py).
+Vec3 surface_spot(const World& world, const SiloRunDef& run, std::uint32_t slot, double x, double y, double lo,
+                  double hi);
+
 class Silo {
  public:
   /// Takes a World that build_silo filled (plugs still in) and the layout.
@@ -174,14 +192,8 @@ class Silo {
  private:
   void stage_exits();
   void stage_exits_periodic();
-  /// Puts the grain on the pile near (x, y), searching x' within settle_search inside [lo, hi] [d].
+  /// Puts the grain at rest at surface_spot(x, y, lo, hi) and announces it.
   void insert_at_surface(std::uint32_t slot, double x, double y, double lo, double hi);
-  /// Height at which a grain of radius r centred at (x, y) rests on the pile
-  /// without overlapping any grain (plus the clearance); *supported (when
-  /// given) says whether a grain or wall of the pile lies under it. With
-  /// count_flying, grains in flight count as the pile too.
-  double resting_height(double x, double y, double r, std::int64_t skip_slot, bool* supported = nullptr,
-                        bool count_flying = false) const;
 
   World world_;
   SiloBuildDef build_;

@@ -14,8 +14,10 @@ struct MixingCurve {
   std::vector<std::vector<double>> M;   ///< [-] M[k][row] at heights[k]
 };
 
-/// Reads a mixing.csv. Throws InputError naming the file when it cannot be
-/// opened, has no M_z<h> column, or a row has the wrong number of fields.
+/// Reads a mixing.csv. A last line without its newline (cut by a crash) is
+/// dropped. Throws InputError naming the file (and line) when it cannot be
+/// opened, has no M_z<h> column, or a row has the wrong number of fields or a
+/// field that is not a number.
 MixingCurve read_mixing_csv(const std::string& path);
 
 /// Mean of M over the rows with drop in [from, to], and the error of that
@@ -26,7 +28,7 @@ struct MixingWindow {
   double from = 0.0, to = 0.0;  ///< [d] the window asked for, `to` clipped to the curve's last drop
   double mean = 0.0;            ///< [-]
   double error = 0.0;           ///< [-] standard error from the block means
-  int rows = 0;                 ///< rows in the window
+  int rows = 0;                 ///< rows used: blocks x floor(rows in the window / blocks)
 };
 /// Throws InputError when the window holds fewer than 2 x blocks rows, or
 /// blocks < 2, or height_index is out of range.

@@ -4,6 +4,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <limits>
 #include <sstream>
 #include <unordered_map>
 #include <unordered_set>
@@ -12,7 +13,14 @@
 
 namespace jamix::dem {
 
-const char* feed_color_name(FeedColor f) { return f == FeedColor::Leaver ? "leaver" : "orifice"; }
+const char* feed_color_name(FeedColor f) {
+  switch (f) {
+    case FeedColor::Leaver: return "leaver";
+    case FeedColor::Orifice: return "orifice";
+    case FeedColor::Lowest: return "lowest";
+  }
+  return "?";
+}
 
 const char* feed_mode_name(FeedMode f) {
   switch (f) {
@@ -127,10 +135,12 @@ void Silo::stage_exits() {
         // A new grain (of the leaver's size, keeping the size distribution)
         // at the free surface of a band, in that band's colour: the leaver's
         // colour's band (an uncoloured leaver's: the uncoloured strip on its
-        // side), or the band above the orifice it left by.
+        // side), the band above the orifice it left by, or the lowest column.
         const SiloGeometry& g = build_.geometry;
-        const int c = run_.feed_color == FeedColor::Orifice ? e.orifice - 1 : e.color;
-        const auto [lo, hi] = feed_span(g, c, e.x_exit);
+        const int c = run_.feed_color == FeedColor::Orifice ? e.orifice - 1
+                      : run_.feed_color == FeedColor::Lowest ? lowest_column(i)
+                                                             : e.color;
+        const auto [lo, hi] = run_.feed_color == FeedColor::Lowest ? lowest_span_ : feed_span(g, c, e.x_exit);
         const double r = s.radius[i];
         std::uniform_real_distribution<double> ux(lo + r, hi - r), uy(0.0, g.is_2d() ? 0.0 : g.thickness);
         const double nx = ux(rng_), ny = uy(rng_);
@@ -255,6 +265,30 @@ Vec3 surface_spot(const World& world, const SiloRunDef& run, std::uint32_t slot,
   // (a rare, momentary state; never drop a grain through an empty column).
   if (!supported) z = resting_height(world, run, x, y, r, slot, nullptr, /*count_flying=*/true);
   return Vec3(x, y, z);
+}
+
+int Silo::lowest_column(std::uint32_t slot) {
+  // The columns: every band, and the uncoloured strips of a centred layout.
+  const SiloGeometry& g = build_.geometry;
+  const double r = world_.state().radius[slot], y = g.is_2d() ? 0.0 : 0.5 * g.thickness;
+  const double strip = g.uncolored_strip();
+  std::vector<std::pair<int, BandSpan>> columns;
+  for (int b = 0; b < g.orifices; ++b) columns.push_back({b, color_band_span(g, b)});
+  if (strip > 0.0) {
+    columns.push_back({-1, BandSpan{0.0, strip}});
+    columns.push_back({-1, BandSpan{g.width() - strip, g.width()}});
+  }
+  double lowest = std::numeric_limits<double>::infinity();
+  int best = 0;
+  for (std::size_t k = 0; k < columns.size(); ++k) {
+    const auto [lo, hi] = columns[k].second;
+    double h = 0.0;
+    for (int q = 0; q < 4; ++q)
+      h += resting_height(world_, run_, std::clamp(lo + (q + 0.5) * (hi - lo) / 4.0, lo + r, hi - r), y, r, slot);
+    if (h < lowest - 1e-9) lowest = h, best = static_cast<int>(k);
+  }
+  lowest_span_ = columns[best].second;
+  return columns[best].first;
 }
 
 void Silo::insert_at_surface(std::uint32_t slot, double x, double y, double lo, double hi) {

@@ -258,7 +258,12 @@ struct Point {
 class KinematicRun final : public Valves {
  public:
   KinematicRun(const Scene& scene, const RunConfig& config, std::ostream& log)
-      : scene_(scene), config_(config), log_(log), g_(scene.silo.geometry), rng_(scene.seed) {}
+      : scene_(scene), config_(config), log_(log), g_(scene.silo.geometry), rng_(scene.seed) {
+    // Its top moves down as one plug, so there is no lowest column to refill.
+    if (scene.run.feed == dem::FeedMode::SinglePass && scene.run.feed_color == dem::FeedColor::Lowest)
+      throw InputError("kinematic model: silo.feed_color = \"lowest\" needs a free surface, which the kinematic model "
+                       "(a flat top moving down as a plug) does not have; use \"leaver\" or \"orifice\"");
+  }
 
   void close_orifice(int k) override { set_valve(k, false); }
   void open_orifice(int k) override { set_valve(k, true); }

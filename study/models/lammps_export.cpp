@@ -36,6 +36,9 @@ LammpsDeckPlan lammps_deck_plan(const Scene& scene, const LammpsExportDef& def) 
   const bool pours = scene.run.feed == dem::FeedMode::SinglePass ||
                      (scene.run.feed == dem::FeedMode::Multipass && scene.run.reinsert == dem::Reinsert::Surface &&
                       def.surface_reinsert == LammpsSurfaceReinsert::Pour);
+  if (scene.run.feed == dem::FeedMode::SinglePass && scene.run.feed_color == dem::FeedColor::Lowest)
+    throw InputError("export-lammps: silo.feed_color = \"lowest\" is not written to LAMMPS decks yet (the deck's pour "
+                     "cells take a band's leavers, not the lowest band's share); export \"leaver\" or \"orifice\"");
   if (pours && scene.silo.geometry.uncolored_strip() > 0.0)
     throw InputError("export-lammps: silo.band_layout = \"centered\" leaves uncoloured strips by the walls, and the "
                      "deck's pour cells (one per colour band) would not replace their grains; export the contiguous "

@@ -360,8 +360,10 @@ Scene parse_scene(const std::string& text, const std::string& source, const std:
     if (const toml::node* n = t.find("feed_color")) {
       if (s.run.feed != dem::FeedMode::SinglePass)
         t.fail(*n, "feed_color", "is a rule of the single-pass feed (silo.feed = \"single-pass\")");
-      s.run.feed_color = t.choice("feed_color", "leaver", {"leaver", "orifice"}) == "orifice" ? dem::FeedColor::Orifice
-                                                                                          : dem::FeedColor::Leaver;
+      const std::string rule = t.choice("feed_color", "leaver", {"leaver", "orifice", "lowest"});
+      s.run.feed_color = rule == "orifice" ? dem::FeedColor::Orifice
+                         : rule == "lowest" ? dem::FeedColor::Lowest
+                                            : dem::FeedColor::Leaver;
     }
     s.run.exit_depth = t.number("exit_depth", s.run.exit_depth, "depth below the floor top at which a grain has left");
     s.run.settle_search = t.number("settle_search", s.run.settle_search,

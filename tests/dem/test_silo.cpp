@@ -155,6 +155,34 @@ TEST(Silo, CenteredBandsKeepTheUncolouredStripsByTheWalls) {
   EXPECT_EQ(color_counts(silo.world()), counts0);
 }
 
+// feed_color = lowest: each replacement goes on the column whose surface is
+// lowest, in that column's colour, so the columns keep their heights: with
+// the middle orifice closed (the outer bands drain fastest), the band
+// surfaces stay within two grain diameters of one another. (The leaver rule
+// fails this: spreads of 2.7 and 3.5 d for test seeds 1 and 2.)
+TEST(Silo, SinglePassToTheLowestColumnKeepsTheSurfaceFlat) {
+  Silo silo = settled_silo(FeedMode::SinglePass, jamix::test::chaotic_seed(5), SiloRunDef{}.settle_search,
+                           FeedColor::Lowest);
+  silo.close_orifice(2);
+  Log log;
+  silo.subscribe(&log);
+  silo.run(60000);  // 12 tau
+  ASSERT_GT(log.inserts.size(), 20u);
+  ASSERT_EQ(log.inserts.size(), log.efflux.size());
+  for (const auto& ins : log.inserts) EXPECT_EQ(color_band(silo.geometry(), ins.position[0]), ins.color);
+  // Each band's surface: the mean resting height of a mean grain at four x across it.
+  const SiloGeometry& g = silo.geometry();
+  double lo = 1e9, hi = -1e9;
+  for (int b = 0; b < g.orifices; ++b) {
+    const auto span = color_band_span(g, b);
+    double h = 0.0;
+    for (int q = 0; q < 4; ++q)
+      h += resting_height(silo.world(), silo.run_def(), span.lo + (q + 0.5) * (span.hi - span.lo) / 4.0, 0.0, 0.5, -1);
+    lo = std::min(lo, h / 4.0), hi = std::max(hi, h / 4.0);
+  }
+  EXPECT_LT(hi - lo, 2.0) << "band surfaces from " << lo << " to " << hi << " d";
+}
+
 // feed_color = orifice: each replacement goes on the band above the orifice
 // its leaver left by, in that band's colour, so colour counts move by exactly
 // the cross flow (leavers whose colour is not their orifice's band).

@@ -114,6 +114,8 @@ TEST(Scene, WrongTypeOrValueNamesKeyValueAndAllowed) {
   e = error_of(kMinimal + "[silo]\nband_layout = \"centred\"\n");
   EXPECT_NE(e.find("silo.band_layout"), std::string::npos) << e;
   EXPECT_NE(e.find("did you mean \"centered\""), std::string::npos) << e;
+  EXPECT_EQ(parse_scene(kMinimal + "[silo]\nfeed_color = \"lowest\"\n", "l.toml").run.feed_color,
+            jamix::dem::FeedColor::Lowest);
   e = error_of(kMinimal + "[silo]\nfeed_color = \"orifices\"\n");
   EXPECT_NE(e.find("did you mean \"orifice\""), std::string::npos) << e;
   e = error_of("[integration]\nduration = 5.0\ndrop = 10\n");

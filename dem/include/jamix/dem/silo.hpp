@@ -36,14 +36,20 @@ const char* feed_mode_name(FeedMode f);
 /// Single pass: which band a leaver's replacement goes on, and so its colour
 /// (band k has colour k). The paper keeps "the height of each column of
 /// (colored) particles ... constant by inserting new particles of same
-/// color at the free surface", which reads both ways:
+/// color at the free surface", and adds "the free surface remains nearly
+/// flat", which reads three ways:
 /// - Leaver: a grain of the leaver's colour on its colour's band (every
 ///   colour's count is kept);
 /// - Orifice: a grain on the band above the orifice it left by, in that
-///   band's colour (every column's height is kept where it is drained).
-enum class FeedColor { Leaver, Orifice };
+///   band's colour (every column is refilled where it is drained);
+/// - Lowest: a grain on the band (or, band_layout = "centered", the
+///   uncoloured strip) whose free surface is lowest, in its colour (every
+///   column's height is kept, so the surface stays flat). The surface of a
+///   column is the mean resting height of the new grain at four evenly
+///   spaced x across it (resting_height).
+enum class FeedColor { Leaver, Orifice, Lowest };
 
-/// Scene spelling: "leaver", "orifice".
+/// Scene spelling: "leaver", "orifice", "lowest".
 const char* feed_color_name(FeedColor f);
 
 struct ValveDef {
@@ -194,6 +200,9 @@ class Silo {
   void stage_exits_periodic();
   /// Puts the grain at rest at surface_spot(x, y, lo, hi) and announces it.
   void insert_at_surface(std::uint32_t slot, double x, double y, double lo, double hi);
+  /// feed_color = lowest: the colour of the column (band, or -1 for a strip) whose surface
+  /// is lowest for the grain in `slot`; its span is left in lowest_span_.
+  int lowest_column(std::uint32_t slot);
 
   World world_;
   SiloBuildDef build_;
@@ -204,6 +213,7 @@ class Silo {
   std::vector<std::vector<std::int64_t>> valve_grains_;
   std::vector<std::uint64_t> exits_;
   std::vector<std::int64_t> below_;  // reinsert = fall: leavers already counted, still below the floor
+  BandSpan lowest_span_{};          // feed_color = lowest: the span lowest_column chose
   std::vector<SiloObserver*> observers_;
 };
 

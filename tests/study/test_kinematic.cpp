@@ -177,6 +177,42 @@ TEST(KinematicRun, LetsOutTheFlowRateItWasGiven) {
   EXPECT_GT(M, 0.1);
 }
 
+// band_layout = "centered" in the kinematic model: the points in the 3 d strips by the
+// walls are uncoloured, some of them leave (colour -1 in efflux.csv) and come back
+// uncoloured; feed_color = "lowest" needs a free surface, which the model has not.
+TEST(KinematicRun, CenteredBandsLeaveUncolouredStripsAndTheLowestFeedIsRefused) {
+  const fs::path dir = jamix::test::scratch_dir("kin_centered");
+  fs::remove_all(dir);
+  run_kin(kScene, dir.string(), {"silo.edge=8", "silo.band_layout=\"centered\"", "integration.duration=40"});
+  std::ifstream efflux(dir / "efflux.csv");
+  std::string line;
+  std::getline(efflux, line);
+  long uncoloured = 0, rows = 0;
+  while (std::getline(efflux, line)) {
+    double t, x;
+    long long id;
+    int orifice, color;
+    ASSERT_EQ(std::sscanf(line.c_str(), "%lf,%lld,%d,%d,%lf", &t, &id, &orifice, &color, &x), 5) << line;
+    EXPECT_GE(color, -1);
+    EXPECT_LE(color, 2);
+    uncoloured += color == -1;
+    ++rows;
+  }
+  EXPECT_GT(rows, 100);
+  EXPECT_GT(uncoloured, 0) << "no point of the wall strips left in 40 tau";
+  Scene lowest = parse_scene(kScene, "kin.toml", {"silo.feed_color=\"lowest\""});
+  RunConfig c;
+  c.out = jamix::test::scratch_dir("kin_lowest").string();
+  c.quiet = true;
+  std::ostringstream log;
+  try {
+    run_kinematic(lowest, c, log);
+    FAIL() << "the kinematic model ran the lowest-column feed";
+  } catch (const jamix::InputError& e) {
+    EXPECT_NE(std::string(e.what()).find("feed_color = \"lowest\""), std::string::npos) << e.what();
+  }
+}
+
 TEST(KinematicRun, RepeatsBySeed) {
   const fs::path a = jamix::test::scratch_dir("kin_a"), b = jamix::test::scratch_dir("kin_b"),
                  c = jamix::test::scratch_dir("kin_c");

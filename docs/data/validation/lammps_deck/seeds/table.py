@@ -30,22 +30,24 @@ def mean_se(xs):
 
 
 for scene in ("single_pass_controlled", "multipass", "multipass_fall", "multipass_fall150", "multipass_rest",
-              "multipass_rest150"):
+              "multipass_rest150", "controlled3"):
     if not glob.glob(os.path.join(here, f"compare_{scene}_s*.json")):
         continue
     seeds = sorted(int(re.search(r"_s(\d+)\.json$", f).group(1))
                    for f in glob.glob(os.path.join(here, f"compare_{scene}_s*.json")))
     print(f"### {scene}: seeds {', '.join(map(str, seeds))}\n")
-    print("| seed | orifice 1: jamix / LAMMPS [1/tau] (sigmas) | orifice 2 | all | M, last third of the drop: jamix / LAMMPS |")
-    print("|---|---|---|---|---|")
-    d_flow = {"1": [], "2": [], "all": []}
+    n_o = len(json.load(open(os.path.join(here, f"compare_{scene}_s{seeds[0]}.json")))["orifices"])
+    print("| seed | orifice 1: jamix / LAMMPS [1/tau] (sigmas) | " + " | ".join(f"orifice {k}" for k in range(2, n_o + 1))
+          + " | all | M, last third of the drop: jamix / LAMMPS |")
+    print("|---" * (n_o + 3) + "|")
+    d_flow = {}
     d_M, Mj, Ml = [], [], []
     for s in seeds:
         c = json.load(open(os.path.join(here, f"compare_{scene}_s{s}.json")))
         cells = []
         for o in c["orifices"] + [c["total"]]:
             key = str(o["orifice"])
-            d_flow[key].append((o["b"] - o["a"]) / o["a"])
+            d_flow.setdefault(key, []).append((o["b"] - o["a"]) / o["a"])
             cells.append(f"{o['a']:.2f} / {o['b']:.2f} ({o['sigmas']:.1f})")
         fj = os.path.join(here, f"mixing_jamix_{scene}_s{s}.csv")
         fl = os.path.join(here, f"mixing_lammps_{scene}_s{s}.csv")

@@ -137,10 +137,11 @@ void Silo::stage_exits() {
         // colour's band (an uncoloured leaver's: the uncoloured strip on its
         // side), the band above the orifice it left by, or the lowest column.
         const SiloGeometry& g = build_.geometry;
-        const int c = run_.feed_color == FeedColor::Orifice ? e.orifice - 1
-                      : run_.feed_color == FeedColor::Lowest ? lowest_column(i)
-                                                             : e.color;
-        const auto [lo, hi] = run_.feed_color == FeedColor::Lowest ? lowest_span_ : feed_span(g, c, e.x_exit);
+        const FeedColumn column = run_.feed_color == FeedColor::Lowest    ? lowest_column(i)
+                                  : run_.feed_color == FeedColor::Orifice ? FeedColumn{e.orifice - 1, {}}
+                                                                          : FeedColumn{e.color, {}};
+        const int c = column.color;
+        const auto [lo, hi] = run_.feed_color == FeedColor::Lowest ? column.span : feed_span(g, c, e.x_exit);
         const double r = s.radius[i];
         std::uniform_real_distribution<double> ux(lo + r, hi - r), uy(0.0, g.is_2d() ? 0.0 : g.thickness);
         const double nx = ux(rng_), ny = uy(rng_);
@@ -267,28 +268,24 @@ Vec3 surface_spot(const World& world, const SiloRunDef& run, std::uint32_t slot,
   return Vec3(x, y, z);
 }
 
-int Silo::lowest_column(std::uint32_t slot) {
+Silo::FeedColumn Silo::lowest_column(std::uint32_t slot) const {
   // The columns: every band, and the uncoloured strips of a centred layout.
   const SiloGeometry& g = build_.geometry;
   const double r = world_.state().radius[slot], y = g.is_2d() ? 0.0 : 0.5 * g.thickness;
-  const double strip = g.uncolored_strip();
-  std::vector<std::pair<int, BandSpan>> columns;
+  std::vector<FeedColumn> columns;
   for (int b = 0; b < g.orifices; ++b) columns.push_back({b, color_band_span(g, b)});
-  if (strip > 0.0) {
-    columns.push_back({-1, BandSpan{0.0, strip}});
-    columns.push_back({-1, BandSpan{g.width() - strip, g.width()}});
-  }
+  if (g.uncolored_strip() > 0.0)
+    for (bool right : {false, true}) columns.push_back({-1, uncolored_strip_span(g, right)});
   double lowest = std::numeric_limits<double>::infinity();
-  int best = 0;
+  std::size_t best = 0;
   for (std::size_t k = 0; k < columns.size(); ++k) {
-    const auto [lo, hi] = columns[k].second;
+    const auto [lo, hi] = columns[k].span;
     double h = 0.0;
     for (int q = 0; q < 4; ++q)
       h += resting_height(world_, run_, std::clamp(lo + (q + 0.5) * (hi - lo) / 4.0, lo + r, hi - r), y, r, slot);
-    if (h < lowest - 1e-9) lowest = h, best = static_cast<int>(k);
+    if (h < lowest - 1e-9) lowest = h, best = k;
   }
-  lowest_span_ = columns[best].second;
-  return columns[best].first;
+  return columns[best];
 }
 
 void Silo::insert_at_surface(std::uint32_t slot, double x, double y, double lo, double hi) {

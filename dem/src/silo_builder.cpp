@@ -180,10 +180,13 @@ BandSpan color_band_span(const SiloGeometry& g, int band) {
           band == g.orifices - 1 ? g.width() - strip : g.orifice_center(band + 1) + 0.5 * g.spacing};
 }
 
-BandSpan feed_span(const SiloGeometry& g, int color, double exit_x) {
+BandSpan uncolored_strip_span(const SiloGeometry& g, bool right) {
   const double strip = g.uncolored_strip();
-  if (color < 0 && strip > 0.0)
-    return exit_x < 0.5 * g.width() ? BandSpan{0.0, strip} : BandSpan{g.width() - strip, g.width()};
+  return right ? BandSpan{g.width() - strip, g.width()} : BandSpan{0.0, strip};
+}
+
+BandSpan feed_span(const SiloGeometry& g, int color, double exit_x) {
+  if (color < 0 && g.uncolored_strip() > 0.0) return uncolored_strip_span(g, exit_x >= 0.5 * g.width());
   return color_band_span(g, std::clamp(color, 0, g.orifices - 1));
 }
 

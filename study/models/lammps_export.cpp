@@ -33,9 +33,7 @@ void LammpsExportDef::validate() const {
 LammpsDeckPlan lammps_deck_plan(const Scene& scene, const LammpsExportDef& def) {
   def.validate();
   // Pour cells exist per colour band only: an uncoloured leaver would be deleted and never replaced.
-  const bool pours = scene.run.feed == dem::FeedMode::SinglePass ||
-                     (scene.run.feed == dem::FeedMode::Multipass && scene.run.reinsert == dem::Reinsert::Surface &&
-                      def.surface_reinsert == LammpsSurfaceReinsert::Pour);
+  const bool pours = !lammps_pour_cells(scene, def).empty();
   if (scene.run.feed == dem::FeedMode::SinglePass && scene.run.feed_color == dem::FeedColor::Lowest)
     throw InputError("export-lammps: silo.feed_color = \"lowest\" is not written to LAMMPS decks yet (the deck's pour "
                      "cells take a band's leavers, not the lowest band's share); export \"leaver\" or \"orifice\"");

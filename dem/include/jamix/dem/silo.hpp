@@ -200,9 +200,13 @@ class Silo {
   void stage_exits_periodic();
   /// Puts the grain at rest at surface_spot(x, y, lo, hi) and announces it.
   void insert_at_surface(std::uint32_t slot, double x, double y, double lo, double hi);
-  /// feed_color = lowest: the colour of the column (band, or -1 for a strip) whose surface
-  /// is lowest for the grain in `slot`; its span is left in lowest_span_.
-  int lowest_column(std::uint32_t slot);
+  /// A column of the single-pass feed: its colour (a band, or -1 for an uncoloured strip) and x-range.
+  struct FeedColumn {
+    int color;
+    BandSpan span;
+  };
+  /// feed_color = lowest: the column whose surface is lowest for the grain in `slot`.
+  FeedColumn lowest_column(std::uint32_t slot) const;
 
   World world_;
   SiloBuildDef build_;
@@ -213,7 +217,6 @@ class Silo {
   std::vector<std::vector<std::int64_t>> valve_grains_;
   std::vector<std::uint64_t> exits_;
   std::vector<std::int64_t> below_;  // reinsert = fall: leavers already counted, still below the floor
-  BandSpan lowest_span_{};          // feed_color = lowest: the span lowest_column chose
   std::vector<SiloObserver*> observers_;
 };
 

@@ -103,6 +103,10 @@ struct BandSpan {
 };
 BandSpan color_band_span(const SiloGeometry& g, int band);
 
+/// [d] The uncoloured strip by the left (right = false) or right wall:
+/// [0, s] or [L - s, L], s = g.uncolored_strip() (empty where s = 0).
+BandSpan uncolored_strip_span(const SiloGeometry& g, bool right);
+
 /// [d] Where a single-pass replacement of colour `color` goes: its band, or
 /// for an uncoloured grain (-1, centred layout only) the uncoloured strip on
 /// the side of the silo where it left (exit_x < L/2: the left one), so each

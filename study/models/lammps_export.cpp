@@ -310,9 +310,11 @@ std::vector<std::pair<std::string, std::string>> lammps_deck_files(const Scene& 
   in << "compute         nc all contact/atom\n";
   // The mean drop as run.cpp's: <-v_z> over the grains above the floor, except that a
   // replacement falling from its pour slab (type `falling` until it first touches something)
-  // adds no speed: jamix puts it at rest on the pile (counted, the pours' falls added 27 % to
-  // a small single-pass run's drop). It counts in the number of grains, as in jamix.
-  in << "variable        mvz atom \"-vz*(z>0)*(type==1)\"\nvariable        above atom \"(z>0)*(type!=2)\"\n";
+  // is not in the mean, neither its speed nor its count: jamix puts it at rest on the pile at
+  // once, where it moves with its neighbours. Its fall's speed would add 27 % to a small
+  // single-pass run's drop; counted at zero speed it took 4.3 % off a three-orifice one's
+  // (its ~40 grains in flight among ~1,200: docs/validation.md, section 4).
+  in << "variable        mvz atom \"-vz*(z>0)*(type==1)\"\nvariable        above atom \"(z>0)*(type==1)\"\n";
   in << fmt::format("variable        landed atom \"(type=={})*(c_nc>0)\"\n", falling_type);
   in << "compute         red all reduce sum v_mvz v_above\n";
   in << "variable        vzmean equal c_red[1]/(c_red[2]+(c_red[2]==0))\n";
@@ -677,8 +679,8 @@ LammpsDeckPlan export_lammps(const Scene& scene, dem::Silo silo, const std::stri
       << "free grains in the valve region frozen at rest, released on opening), the mean drop\n"
       << "(<-v_z> over grains above the floor, sampled at each check and multiplied by the\n"
       << "interval, as jamix samples every output.sample_every; a replacement falling from its\n"
-      << "pour slab, until it first touches something, adds no speed: jamix puts it at rest on\n"
-      << "the pile), the controlled switch rule\n"
+      << "pour slab, until it first touches something, is left out of that mean: jamix puts it\n"
+      << "at rest on the pile at once), the controlled switch rule\n"
       << "(floor(drop / T), at most one switch per check), schedule entries, the run's end.\n\n"
       << "What it cannot express, and how it approximates it:\n"
       << "- Check interval: protocol, exits and feed act every " << plan.check_steps << " steps (" << chunk_t

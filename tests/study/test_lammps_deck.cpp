@@ -76,6 +76,10 @@ TEST(LammpsDeck, ControlledProtocolTogglesTheValvesOnTheMeanDrop) {
   const std::string check = file_text(files, "check.in");
   EXPECT_LT(check.find("variable        drop equal $(v_drop+v_vzmean*v_chunk_t)"), check.find("include         protocol.in"));
   EXPECT_TRUE(contains(file_text(files, "in.silo"), "variable        chunk_t equal 0.02")) << file_text(files, "in.silo");
+  // <-v_z> is a mean over the grains on the pile (type 1) above the floor, in its speeds and in
+  // its count: a pour still falling is in neither (jamix has none; docs/validation.md, section 4).
+  EXPECT_TRUE(contains(file_text(files, "in.silo"), "variable        mvz atom \"-vz*(z>0)*(type==1)\"\n"
+                                                    "variable        above atom \"(z>0)*(type==1)\""));
 }
 
 TEST(LammpsDeck, ScheduleEntriesActOnTheirTimeOrDrop) {

@@ -7,6 +7,9 @@
 #                          (0.24 H, as the paper's 38.4 d at 160 d), 150 tau unless TAU
 #   run.sh rest [TAU]      the multipass scene, reinsert = "surface", the deck putting each leaver back at rest
 #                          by jamix's rule (export-lammps --surface-reinsert rest, its default since 6083085)
+#   run.sh controlled3_pile  controlled3 again with the deck's mean drop over the grains on the pile only
+#                          (a pour in flight out of its count too); folders controlled3_pile_s<seed>. The
+#                          jamix side is controlled3_s<seed>'s when it is there (the engine did not change)
 # Folders: runs/lammps_validation/<scene>[_fall[TAU]]_s<seed>; a folder with its compare.json is skipped.
 # Binary: runs/bin/jamix-9dcd785, the build that made the committed files of the first two modes
 # (JAMIX=... for another); rest: runs/bin/jamix-6083085 (the first build with the rule).
@@ -20,7 +23,8 @@ case $MODE in
   fall) SCENES="multipass"; SET=(--set 'silo.reinsert="fall"'); SUFFIX="_fall$([ "$TAU" = 40 ] || echo "$TAU")" ;;
   rest) SCENES="multipass"; SET=(); SUFFIX="_rest$([ "$TAU" = 40 ] || echo "$TAU")"; J=${JAMIX:-runs/bin/jamix-6083085} ;;
   controlled3) SCENES="controlled3"; SET=(); TAU=${2:-150}; SUFFIX="$([ "$TAU" = 150 ] || echo "_$TAU")"; J=${JAMIX:-runs/bin/jamix-6083085} ;;
-  *) echo "run.sh: mode '$MODE': must be surface, fall, rest or controlled3"; exit 2 ;;
+  controlled3_pile) SCENES="controlled3"; SET=(); TAU=150; SUFFIX="_pile"; REUSE=1; J=${JAMIX:?controlled3_pile: give JAMIX=runs/bin/jamix-<the build with the pile-only mean>} ;;
+  *) echo "run.sh: mode '$MODE': must be surface, fall, rest, controlled3 or controlled3_pile"; exit 2 ;;
 esac
 for seed in 5 6 7 8; do
   for sc in $SCENES; do
@@ -30,7 +34,11 @@ for seed in 5 6 7 8; do
     [ -f $T/compare.json ] && continue
     mkdir -p $T
     KEYS=(--set integration.duration=$TAU --set seed=$seed "${SET[@]}")
-    nice -n 5 $J run $S --out $T/jamix --fill-cache runs/fills "${KEYS[@]}" --quiet --overwrite > $T/jamix.log 2>&1 || { echo "$T jamix failed"; continue; }
+    if [ -n "$REUSE" ] && [ -f $O/${sc}_s$seed/jamix/summary.json ]; then
+      cp -r $O/${sc}_s$seed/jamix $T/jamix && cp $O/${sc}_s$seed/jamix.log $T/jamix.log
+    else
+      nice -n 5 $J run $S --out $T/jamix --fill-cache runs/fills "${KEYS[@]}" --quiet --overwrite > $T/jamix.log 2>&1 || { echo "$T jamix failed"; continue; }
+    fi
     nice -n 5 $J export-lammps $S $T/deck --fill-cache runs/fills "${KEYS[@]}" > $T/export.log 2>&1 || { echo "$T export failed"; continue; }
     start=$(date +%s)
     (cd $T/deck && nice -n 5 mpirun --allow-run-as-root -np 2 lmp -in in.silo -log log.lammps -screen none) > $T/lmp.log 2>&1 || { echo "$T lmp failed"; continue; }

@@ -11,7 +11,7 @@
 //   1. the grains poured at the last check get their colour (inserts.dump);
 //   2. the mean drop grows by <-v_z> (grains above the floor) times the
 //      interval, as study/run/run.cpp's sample() (a replacement still
-//      falling from its pour onto the pile adds no speed);
+//      falling from its pour onto the pile is left out of the mean);
 //   3. the protocol (Controller, study/run/protocol.hpp): controlled switches
 //      on floor(drop / T), schedule entries on their time or drop; a valve
 //      closes by moving the free grains in its region into the frozen group
@@ -89,7 +89,7 @@ struct LammpsPourCell {
 };
 std::vector<LammpsPourCell> lammps_pour_cells(const Scene& scene, const LammpsExportDef& def);
 /// The atom type of a poured grain (its colour set) until it first touches something: it
-/// adds no speed to the mean drop meanwhile. The highest type of the deck.
+/// is left out of the mean drop meanwhile. The highest type of the deck.
 int lammps_falling_type(const Scene& scene, const LammpsExportDef& def);
 /// Multipass with reinsert = "surface" and surface_reinsert = rest: the deck moves its leavers
 /// back itself (reinsert.py) instead of pouring.

@@ -106,8 +106,9 @@ int main(int argc, char** argv) {
   std::string export_surface_reinsert = "rest";
   export_cmd
       ->add_option("--surface-reinsert", export_surface_reinsert,
-                   "Multipass, reinsert = \"surface\": rest (the leaver itself at rest on the pile, as jamix; needs "
-                   "LAMMPS's PYTHON package) or pour (a grain poured above where it left)")
+                   "The surface feed (single pass; multipass with reinsert = \"surface\"): rest (at rest on the "
+                   "pile as jamix: the leaver itself, or in single pass a new grain of its size; needs LAMMPS's "
+                   "PYTHON package) or pour (a grain poured from a slab above the surface)")
       ->check(CLI::IsMember({"rest", "pour"}));
 
   CLI::App* ingest_cmd = app.add_subcommand(

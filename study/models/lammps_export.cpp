@@ -34,13 +34,14 @@ LammpsDeckPlan lammps_deck_plan(const Scene& scene, const LammpsExportDef& def) 
   def.validate();
   // Pour cells exist per colour band only: an uncoloured leaver would be deleted and never replaced.
   const bool pours = !lammps_pour_cells(scene, def).empty();
-  if (scene.run.feed == dem::FeedMode::SinglePass && scene.run.feed_color == dem::FeedColor::Lowest)
-    throw InputError("export-lammps: silo.feed_color = \"lowest\" is not written to LAMMPS decks yet (the deck's pour "
-                     "cells take a band's leavers, not the lowest band's share); export \"leaver\" or \"orifice\"");
+  if (pours && scene.run.feed == dem::FeedMode::SinglePass && scene.run.feed_color == dem::FeedColor::Lowest)
+    throw InputError("export-lammps --surface-reinsert pour: silo.feed_color = \"lowest\" cannot be poured (the "
+                     "deck's pour cells take a band's leavers, not the lowest band's share); export with "
+                     "--surface-reinsert rest (the default), or feed_color \"leaver\" or \"orifice\"");
   if (pours && scene.silo.geometry.uncolored_strip() > 0.0)
-    throw InputError("export-lammps: silo.band_layout = \"centered\" leaves uncoloured strips by the walls, and the "
-                     "deck's pour cells (one per colour band) would not replace their grains; export the contiguous "
-                     "layout, or (multipass) --surface-reinsert rest");
+    throw InputError("export-lammps --surface-reinsert pour: silo.band_layout = \"centered\" leaves uncoloured strips "
+                     "by the walls, and the deck's pour cells (one per colour band) would not replace their grains; "
+                     "export with --surface-reinsert rest (the default), or the contiguous layout");
   LammpsDeckPlan plan;
   plan.dt = scene.time_step();
   const double check = def.check_every > 0.0 ? def.check_every : scene.output.sample_every;
@@ -76,20 +77,47 @@ bool surface_multipass(const Scene& s) {
 
 // reinsert.py: dem::Silo::insert_at_surface and resting_height in Python, run
 // by the deck at each check on every MPI rank (each gathers all grains and
-// computes the same placements; `set atom` then moves each leaver). It reads
-// what jamix reads: positions, radii, masses, and the forces of the last
-// step (a grain whose force is its weight alone is in flight; a frozen one,
-// wall or closed valve, has none and always supports).
+// computes the same placements; `set atom` then moves each leaver, or
+// `create_atoms` makes its single-pass replacement). It reads what jamix
+// reads: positions, radii, masses, colours, and the forces of the last step
+// (a grain whose force is its weight alone is in flight; a frozen one, wall or
+// closed valve, has none and always supports).
 std::string lammps_reinsert_py(const Scene& scene, const std::string& exit_z) {
   const auto& run = scene.run;
+  const auto& g = scene.silo.geometry;
   const double reach_max = scene.silo.largest_diameter() + run.insert_clearance;
-  return fmt::format(R"PY(# Written by jamix export-lammps for scene '{0}': the multipass re-insertion of
-# jamix (dem::Silo::insert_at_surface), which feed.in runs at each check:
-# every leaver (centre below the exit depth) goes back at rest on the pile at
-# the lowest of nine spots within settle_search of its exit x, with its own
-# size, as jamix does, and with no velocity or spin.
+  const bool single_pass = run.feed == dem::FeedMode::SinglePass;
+  // The columns a single-pass replacement may go to (dem::Silo::lowest_column, dem::feed_span):
+  // every colour band, then the uncoloured strips of a centred layout (left, right).
+  std::string columns, centers;
+  for (int b = 0; b < g.orifices; ++b) {
+    const auto span = dem::color_band_span(g, b);
+    columns += fmt::format("({}, {}, {}), ", b, num(span.lo), num(span.hi));
+    centers += fmt::format("{}, ", num(g.orifice_center(b + 1)));
+  }
+  if (g.uncolored_strip() > 0.0)
+    for (bool right : {false, true}) {
+      const auto span = dem::uncolored_strip_span(g, right);
+      columns += fmt::format("(-1, {}, {}), ", num(span.lo), num(span.hi));
+    }
+  const char* feed_color = run.feed_color == dem::FeedColor::Lowest    ? "lowest"
+                           : run.feed_color == dem::FeedColor::Orifice ? "orifice"
+                                                                       : "leaver";
+  return fmt::format(R"PY(# Written by jamix export-lammps for scene '{0}': the surface feed of jamix
+# (dem::Silo::stage_exits and insert_at_surface), which feed.in runs at each
+# check for the leavers (centre below the exit depth), in id order:
+# - multipass: the leaver itself goes back at rest on the pile at the lowest of
+#   nine spots within settle_search of its exit x, with its own size;
+# - single pass: a new grain of the leaver's size and mass, in the colour of its
+#   column (feed_color: the leaver's band, the band over its orifice, or the
+#   lowest column), at a uniform x in that column and y in the thickness, at
+#   rest on the lowest of nine spots within settle_search inside the column;
+#   feed.in then deletes the leavers. Each placed grain is seen by the next.
 import math
+import random
 
+SINGLE_PASS = {7}
+FEED_COLOR = "{8}"   # silo.feed_color (single pass)
 WIDTH = {1}          # [d] inner width of the silo
 PERIOD_Y = {2}       # [d] periodic thickness
 EXIT_Z = {3}         # [d] a grain below this has left
@@ -97,6 +125,10 @@ SETTLE_SEARCH = {4}  # [d] silo.settle_search
 CLEARANCE = {5}      # [d] silo.insert_clearance
 GRAVITY = 1.0        # [g] along -z
 BIN = {6}            # [d] x-bins at least the widest reach (two largest radii + the clearance)
+COLUMNS = [{9}]  # (colour, x lo, x hi) [d]: the bands, then any uncoloured strips
+ORIFICE_CENTERS = [{10}]  # [d]
+SPACING = {11}       # [d] orifice spacing: the exit zones' width
+RNG = random.Random({12})  # silo seed: the same draws on every rank
 
 
 def reinsert(ptr):
@@ -105,11 +137,12 @@ def reinsert(ptr):
     # gather_atoms_concat: the same order on every rank, no need for consecutive ids.
     ids = list(lmp.gather_atoms_concat("id", 0, 1))
     n = len(ids)
-    kind = lmp.gather_atoms_concat("type", 0, 1)
+    kind = list(lmp.gather_atoms_concat("type", 0, 1))
+    color = list(lmp.gather_atoms_concat("i_color", 0, 1))
     xs = lmp.gather_atoms_concat("x", 1, 3)
-    fs = lmp.gather_atoms_concat("f", 1, 3)
-    rad = lmp.gather_atoms_concat("radius", 1, 1)
-    mass = lmp.gather_atoms_concat("rmass", 1, 1)
+    fs = list(lmp.gather_atoms_concat("f", 1, 3))
+    rad = list(lmp.gather_atoms_concat("radius", 1, 1))
+    mass = list(lmp.gather_atoms_concat("rmass", 1, 1))
     pos = [[xs[3 * i], xs[3 * i + 1], xs[3 * i + 2]] for i in range(n)]
     frozen = [fs[3 * i] == 0.0 and fs[3 * i + 1] == 0.0 and fs[3 * i + 2] == 0.0 for i in range(n)]
 
@@ -166,30 +199,86 @@ def reinsert(ptr):
                 break
         return z, on_something
 
-    leavers = sorted((i for i in range(n) if kind[i] != 2 and pos[i][2] < EXIT_Z), key=lambda i: ids[i])
-    for i in leavers:
-        r, y = rad[i], pos[i][1]
-        x = min(max(pos[i][0], r), WIDTH - r)
-        z, supported = resting_height(x, y, r, i, False)
+    def clamp(v, lo, hi):
+        return min(max(v, lo), hi)
+
+    def surface_spot(x, y, r, skip, lo, hi):
+        # dem::surface_spot: x first, then eight spots within settle_search; only spots on something count.
+        x = clamp(x, lo + r, hi - r)
+        z, supported = resting_height(x, y, r, skip, False)
         if SETTLE_SEARCH > 0.0:
             x0 = x
             for k in (-1, 1, -2, 2, -3, 3, -4, 4):
-                xc = min(max(x0 + 0.25 * k * SETTLE_SEARCH, r), WIDTH - r)
-                zc, on_something = resting_height(xc, y, r, i, False)
+                xc = clamp(x0 + 0.25 * k * SETTLE_SEARCH, lo + r, hi - r)
+                zc, on_something = resting_height(xc, y, r, skip, False)
                 if on_something and (not supported or zc < z - 1e-9):
                     z, x, supported = zc, xc, True
         if not supported:
-            z = resting_height(x, y, r, i, True)[0]
+            z = resting_height(x, y, r, skip, True)[0]
+        return x, z
+
+    def column_of(i):
+        # dem::Silo::stage_exits, single pass: the column a leaver's replacement goes to.
+        if FEED_COLOR == "lowest":
+            # dem::Silo::lowest_column: the lowest mean resting height at four x across each column.
+            best, lowest = 0, math.inf
+            for k, (c, lo, hi) in enumerate(COLUMNS):
+                h = 0.0
+                for q in range(4):
+                    xq = clamp(lo + (q + 0.5) * (hi - lo) / 4.0, lo + rad[i], hi - rad[i])
+                    h += resting_height(xq, 0.5 * PERIOD_Y, rad[i], i, False)[0]
+                if h < lowest - 1e-9:
+                    best, lowest = k, h
+            return COLUMNS[best]
+        if FEED_COLOR == "orifice":
+            c = min(range(len(ORIFICE_CENTERS)), key=lambda k: abs(pos[i][0] - ORIFICE_CENTERS[k]))
+            return COLUMNS[c]
+        c = color[i]
+        if c < 0 and len(COLUMNS) > len(ORIFICE_CENTERS):  # dem::feed_span: the strip on its side
+            return COLUMNS[len(ORIFICE_CENTERS) + (1 if pos[i][0] >= 0.5 * WIDTH else 0)]
+        return COLUMNS[clamp(c, 0, len(ORIFICE_CENTERS) - 1)]
+
+    leavers = sorted((i for i in range(n) if kind[i] != 2 and pos[i][2] < EXIT_Z), key=lambda i: ids[i])
+    next_id = max(ids) + 1 if ids else 1
+    for i in leavers:
+        r = rad[i]
+        bins[math.floor(pos[i][0] / BIN)].remove(i)
+        if SINGLE_PASS:
+            c, lo, hi = column_of(i)
+            x = RNG.uniform(lo + r, hi - r)
+            y = RNG.uniform(0.0, PERIOD_Y)
+            x, z = surface_spot(x, y, r, i, lo, hi)
+            # The replacement: a new atom (the next id, as create_atoms numbers it) at rest, with the
+            # leaver's size and mass; the leaver stays below the exit depth until feed.in deletes it.
+            lmp.command("create_atoms 1 single %.17g %.17g %.17g units box" % (x, y, z))
+            lmp.command("set atom %d diameter %.17g mass %.17g i_color %d vx 0 vy 0 vz 0 omega 0 0 0"
+                        % (next_id, 2.0 * r, mass[i], c))
+            lmp.command("group fresh id %d" % next_id)
+            lmp.command("group free id %d" % next_id)
+            if c >= 0:
+                lmp.command("group col_%d id %d" % (c, next_id))
+            next_id += 1
+            j = len(pos)
+            pos.append([x, y, z])
+            rad.append(r)
+            mass.append(mass[i])
+            frozen.append(False)
+            fs.extend([0.0, 0.0, -mass[i] * GRAVITY])
+            bins.setdefault(math.floor(x / BIN), []).append(j)
+            pos[i] = [pos[i][0], pos[i][1], -math.inf]  # gone: nothing rests on it
+            continue
+        y = pos[i][1]
+        x, z = surface_spot(pos[i][0], y, r, i, 0.0, WIDTH)
         # Placed at rest; its force is its weight until the next step, so later
         # leavers of this check see it in flight, as in jamix (World::place).
-        bins[math.floor(pos[i][0] / BIN)].remove(i)
         pos[i] = [x, y, z]
         bins.setdefault(math.floor(x / BIN), []).append(i)
         fs[3 * i], fs[3 * i + 1], fs[3 * i + 2] = 0.0, 0.0, -mass[i] * GRAVITY
         lmp.command("set atom %d x %.17g y %.17g z %.17g vx 0 vy 0 vz 0 omega 0 0 0" % (ids[i], x, y, z))
 )PY",
-                     scene.name, num(scene.silo.geometry.width()), num(scene.silo.geometry.thickness), exit_z,
-                     num(run.settle_search), num(run.insert_clearance), num(reach_max + 1e-6));
+                     scene.name, num(g.width()), num(g.thickness), exit_z, num(run.settle_search),
+                     num(run.insert_clearance), num(reach_max + 1e-6), single_pass ? "True" : "False", feed_color,
+                     columns, centers, num(g.spacing), scene.seed);
 }
 
 }  // namespace
@@ -199,13 +288,14 @@ const char* surface_reinsert_name(LammpsSurfaceReinsert r) {
 }
 
 bool lammps_reinserts_at_rest(const Scene& scene, const LammpsExportDef& def) {
-  return surface_multipass(scene) && def.surface_reinsert == LammpsSurfaceReinsert::Rest;
+  return (surface_multipass(scene) || scene.run.feed == dem::FeedMode::SinglePass) &&
+         def.surface_reinsert == LammpsSurfaceReinsert::Rest;
 }
 
 std::vector<LammpsPourCell> lammps_pour_cells(const Scene& scene, const LammpsExportDef& def) {
   const int n = scene.silo.geometry.orifices;
   std::vector<LammpsPourCell> cells;
-  if (scene.run.feed == dem::FeedMode::SinglePass)
+  if (scene.run.feed == dem::FeedMode::SinglePass && def.surface_reinsert == LammpsSurfaceReinsert::Pour)
     for (int b = 0; b < n; ++b) cells.push_back({fmt::format("pour_{}", b), b, 0, 3 + b, b});
   if (surface_multipass(scene) && def.surface_reinsert == LammpsSurfaceReinsert::Pour)
     for (int k = 1; k <= n; ++k)
@@ -243,7 +333,7 @@ std::vector<std::pair<std::string, std::string>> lammps_deck_files(const Scene& 
   // Single pass: each colour band; multipass: each orifice's throat widened by
   // 2 d on either side (the pile above where its leavers go back).
   std::vector<std::pair<double, double>> surface_range;
-  if (run.feed == dem::FeedMode::SinglePass)
+  if (run.feed == dem::FeedMode::SinglePass && !at_rest)
     for (int b = 0; b < n; ++b) {
       const auto span = dem::color_band_span(g, b);
       surface_range.push_back({span.lo, span.hi});
@@ -292,7 +382,7 @@ std::vector<std::pair<std::string, std::string>> lammps_deck_files(const Scene& 
                       "set             group col_{0} type 1\n",
                       b, 3 + b);
   if (at_rest)
-    in << "# Leavers go back at rest on the pile by jamix's rule (feed.in calls it).\n"
+    in << "# The surface feed puts grains at rest on the pile by jamix's rule (feed.in calls it).\n"
           "python          reinsert input 1 SELF format p file reinsert.py\n";
   in << "fix             integrate free nve/sphere\nfix             hold held freeze\n";
   in << "fix             fall free gravity 1.0 vector 0 0 -1\n";
@@ -529,7 +619,15 @@ std::vector<std::pair<std::string, std::string>> lammps_deck_files(const Scene& 
       }
       ++j;
     }
-    if (at_rest) {
+    if (at_rest && run.feed == dem::FeedMode::SinglePass) {
+      // A new grain at rest on the pile for each leaver (reinsert.py puts them in `fresh`), then
+      // the leavers go. compress no: LAMMPS would renumber every atom otherwise.
+      f << "group           fresh clear\n";
+      f << "python          reinsert invoke\n";
+      f << "write_dump      fresh custom inserts.dump id type x y z radius i_color modify append yes\n";
+      f << "delete_atoms    group leave compress no\n";
+      f << "group           fresh clear\n";
+    } else if (at_rest) {
       // The leavers themselves, moved onto the pile (reinsert.py), written where they now lie.
       f << "python          reinsert invoke\n";
       f << "write_dump      leave custom inserts.dump id type x y z radius i_color modify append yes\n";
@@ -662,6 +760,27 @@ LammpsDeckPlan export_lammps(const Scene& scene, dem::Silo silo, const std::stri
   }
   {
     const double chunk_t = plan.check_steps * plan.dt;
+    const bool pours = !lammps_pour_cells(scene, def).empty(), at_rest = lammps_reinserts_at_rest(scene, def);
+    const bool single_pass = scene.run.feed == dem::FeedMode::SinglePass, multipass_surface = surface_multipass(scene);
+    std::ostringstream pour_notes;
+    pour_notes
+        << "- Replacement grains are poured (fix pour) into a slab " << def.pour_height << " d high whose bottom is "
+        << scene.silo.largest_diameter() << " d\n"
+        << "  + silo.insert_clearance above the free-surface estimate, and start with the speed of\n"
+        << "  a fall from the slab's top; jamix puts each one at rest on the pile. fix pour never\n"
+        << "  overlaps a grain; what a pour could not place by the next check is owed and poured\n"
+        << "  again with that check's leavers (protocol.csv's owed column; summary.json's\n"
+        << "  feed_missing is what was still owed at the end).\n"
+        << "- Free-surface estimate: the highest grain with at least one contact (compute\n"
+        << "  contact/atom) over the pour cell's x-range: the colour band (single pass) or the\n"
+        << "  orifice's throat +- 2 d (multipass), read at the check; jamix finds the resting\n"
+        << "  height under the grain's own x (within settle_search).\n"
+        << "- Replacement size: drawn uniform in [" << scene.silo.smallest_diameter() << ", "
+        << scene.silo.largest_diameter() << "] d (the scene's distribution); jamix's\n"
+        << "  replacement has its leaver's size.\n"
+        << (single_pass ? "- Single pass: a replacement's x is uniform in its band (as jamix) but its y too, and it\n"
+                          "  comes at the next check's first step. Its id is new (LAMMPS numbers it).\n"
+                        : "");
     std::ofstream f(fs::path(dir) / "README.txt");
     f << "LAMMPS version of scene '" << scene.name << "' (jamix export-lammps), feed "
       << dem::feed_mode_name(scene.run.feed) << ", protocol " << protocol_name(scene.protocol.kind) << ".\n\n"
@@ -678,9 +797,11 @@ LammpsDeckPlan export_lammps(const Scene& scene, dem::Silo silo, const std::stri
       << "What it does as jamix does: contact law, walls, time step, skin, gravity, valves (the\n"
       << "free grains in the valve region frozen at rest, released on opening), the mean drop\n"
       << "(<-v_z> over grains above the floor, sampled at each check and multiplied by the\n"
-      << "interval, as jamix samples every output.sample_every; a replacement falling from its\n"
-      << "pour slab, until it first touches something, is left out of that mean: jamix puts it\n"
-      << "at rest on the pile at once), the controlled switch rule\n"
+      << "interval, as jamix samples every output.sample_every"
+      << (pours ? "; a replacement falling from its\n"
+                  "pour slab, until it first touches something, is left out of that mean: jamix puts it\n"
+                  "at rest on the pile at once), the controlled switch rule\n"
+                : "), the controlled switch rule\n")
       << "(floor(drop / T), at most one switch per check), schedule entries, the run's end.\n\n"
       << "What it cannot express, and how it approximates it:\n"
       << "- Check interval: protocol, exits and feed act every " << plan.check_steps << " steps (" << chunk_t
@@ -688,23 +809,20 @@ LammpsDeckPlan export_lammps(const Scene& scene, dem::Silo silo, const std::stri
       << "  looks for exits every silo.exit_check_every = " << scene.run.exit_check_every
       << " steps. A leaver is found up to one\n"
       << "  interval late (it is then a little deeper; its x_exit is where it was found).\n"
-      << "- Replacement grains are poured (fix pour) into a slab " << def.pour_height << " d high whose bottom is "
-      << scene.silo.largest_diameter() << " d\n"
-      << "  + silo.insert_clearance above the free-surface estimate, and start with the speed of\n"
-      << "  a fall from the slab's top; jamix puts each one at rest on the pile. fix pour never\n"
-      << "  overlaps a grain; what a pour could not place by the next check is owed and poured\n"
-      << "  again with that check's leavers (protocol.csv's owed column; summary.json's\n"
-      << "  feed_missing is what was still owed at the end).\n"
-      << "- Free-surface estimate: the highest grain with at least one contact (compute\n"
-      << "  contact/atom) over the pour cell's x-range: the colour band (single pass) or the\n"
-      << "  orifice's throat +- 2 d (multipass), read at the check; jamix finds the resting\n"
-      << "  height under the grain's own x (within settle_search).\n"
-      << "- Replacement size: drawn uniform in [" << scene.silo.smallest_diameter() << ", "
-      << scene.silo.largest_diameter() << "] d (the scene's distribution); jamix's\n"
-      << "  replacement has its leaver's size.\n"
-      << "- Single pass: a replacement's x is uniform in its band (as jamix) but its y too, and it\n"
-      << "  comes at the next check's first step. Its id is new (LAMMPS numbers it).\n"
-      << (lammps_reinserts_at_rest(scene, def)
+      << (pours ? pour_notes.str() : std::string())
+      << (single_pass && !pours
+              ? "- Single pass: reinsert.py (LAMMPS's `python` command: LAMMPS built with the PYTHON\n"
+                "  package, and the `lammps` Python module importable, e.g. Debian's python3-lammps)\n"
+                "  makes each leaver's replacement as jamix does: a new grain with the leaver's size\n"
+                "  and mass, in its column's colour (silo.feed_color), at a uniform x in the column,\n"
+                "  at rest on the lowest of nine spots within silo.settle_search, at the check that\n"
+                "  found the leaver (jamix: within 10 steps); its id is new (LAMMPS numbers it), and\n"
+                "  its draws are not jamix's. Without PYTHON, export with --surface-reinsert pour\n"
+                "  (grains poured from a slab above the surface: the drop clock then ran 3.5 % slow\n"
+                "  against jamix's, docs/validation.md).\n"
+              : "")
+      << (!multipass_surface ? ""
+          : at_rest
               ? "- Multipass, reinsert = \"surface\": reinsert.py (LAMMPS's `python` command: LAMMPS built\n"
                 "  with the PYTHON package, and the `lammps` Python module importable, e.g. Debian's\n"
                 "  python3-lammps) puts each leaver itself back as jamix does: at rest, with its own\n"
@@ -712,19 +830,20 @@ LammpsDeckPlan export_lammps(const Scene& scene, dem::Silo silo, const std::stri
                 "  at the check that found it (jamix: within 10 steps). Leavers of one check are\n"
                 "  placed in id order (jamix: its slot order). Without PYTHON, export with\n"
                 "  --surface-reinsert pour (a grain poured above where it left: it mixes measurably\n"
-                "  less, docs/validation.md). reinsert = \"fall\" is exact: z is periodic as in jamix.\n"
+                "  less, docs/validation.md).\n"
               : "- Multipass, reinsert = \"surface\" (--surface-reinsert pour): the leaver is deleted and a\n"
                 "  grain of its colour is poured within silo.settle_search (at least half a diameter)\n"
                 "  of the x-range of that check's leavers of the same orifice and colour; ingest-lammps\n"
                 "  links the two (same colour, nearest x), so passes.csv follows one grain. It mixes\n"
-                "  measurably less than jamix's rule (docs/validation.md). reinsert = \"fall\" is exact:\n"
-                "  z is periodic as in jamix.\n")
+                "  measurably less than jamix's rule (docs/validation.md).\n")
+      << (plan.period_z > 0.0 ? "- Multipass, reinsert = \"fall\" is exact: z is periodic as in jamix.\n" : "")
       << "- A valve's grains keep the contact history they had among themselves (jamix drops\n"
       << "  frozen-frozen pairs from its list).\n"
       << "- Frames: ingest-lammps looks for jams and measures M at the frames, so at the scene's\n"
       << "  jamming.check_every and mixing.every rounded to whole frames (jamix: at its samples).\n"
-      << "- A poured grain keeps a type of its own (the deck's highest) until it first touches\n"
-      << "  something; in the frames it is a mobile grain like any other.\n"
+      << (pours ? "- A poured grain keeps a type of its own (the deck's highest) until it first touches\n"
+                  "  something; in the frames it is a mobile grain like any other.\n"
+                : "")
       << "- No fill here: the deck starts from jamix's fill (silo.data), plugs removed.\n"
       << "- Jams are not looked for in LAMMPS (jamix ends a run once every orifice is jammed);\n"
       << "  ingest-lammps finds them in the frames with jamix's own detector.\n";

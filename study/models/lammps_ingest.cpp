@@ -190,9 +190,12 @@ LammpsIngestReport ingest_lammps(const Scene& scene, const std::string& deck_dir
   const bool multipass = scene.run.feed == dem::FeedMode::Multipass;
   const bool fall = multipass && period_z > 0.0;
   const bool surface = multipass && !fall;
-  // surface_reinsert = rest: each leaver is moved back by the check that found it (same id, same
-  // step in inserts.dump); decks from before the option poured at the next check.
-  const bool at_rest = surface && plan.value("surface_reinsert", "pour") == "rest";
+  // surface_reinsert = rest: each leaver is moved back (multipass: same id), or replaced
+  // (single pass: a new id), by the check that found it, at the same step in inserts.dump.
+  // Decks from before the option poured at the next check, and single-pass decks from before
+  // reinsert.py was written for them poured whatever the option said.
+  const bool at_rest = plan.value("surface_reinsert", "pour") == "rest" &&
+                       (surface || (!multipass && fs::exists(deck / "reinsert.py")));
   const bool passes = multipass && scene.observe.passes;
 
   const auto protocol = read_protocol_csv((deck / "protocol.csv").string());

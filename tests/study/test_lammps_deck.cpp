@@ -307,6 +307,46 @@ TEST(LammpsDeck, MultipassLeaversGoBackAtRestUnlessPoursAreAskedFor) {
   EXPECT_NO_THROW(jamix::study::lammps_deck_plan(centred, rest));
 }
 
+// Single pass: by default the deck makes each replacement at rest itself (reinsert.py),
+// deleting the leavers and pouring nothing, and so it can follow every feed_color and
+// the centred bands; --surface-reinsert pour keeps the pours, which refuse both.
+TEST(LammpsDeck, SinglePassReplacementsAreMadeAtRestUnlessPoursAreAskedFor) {
+  const Scene scene = jamix::study::read_scene_file(data("single_pass_controlled.toml"));
+  const jamix::study::LammpsExportDef rest;
+  const auto files = jamix::study::lammps_deck_files(scene, jamix::study::lammps_deck_plan(scene, rest), rest);
+  const std::string feed = file_text(files, "feed.in");
+  EXPECT_TRUE(contains(file_text(files, "in.silo"), "python          reinsert input 1 SELF format p file reinsert.py"));
+  EXPECT_LT(feed.find("python          reinsert invoke"), feed.find("delete_atoms    group leave compress no")) << feed;
+  EXPECT_TRUE(contains(feed, "write_dump      fresh custom inserts.dump")) << feed;
+  EXPECT_FALSE(contains(feed, "fix pour")) << feed;
+  const std::string py = file_text(files, "reinsert.py");
+  EXPECT_TRUE(contains(py, "SINGLE_PASS = True")) << py;
+  EXPECT_TRUE(contains(py, "FEED_COLOR = \"leaver\"")) << py;
+  EXPECT_TRUE(contains(py, "COLUMNS = [(0, 0, 11), (1, 11, 22), ]")) << py;  // bands meet half-way, 6 + 5 d
+  jamix::study::LammpsExportDef pour;
+  pour.surface_reinsert = jamix::study::LammpsSurfaceReinsert::Pour;
+  const auto poured = jamix::study::lammps_deck_files(scene, jamix::study::lammps_deck_plan(scene, pour), pour);
+  EXPECT_TRUE(contains(file_text(poured, "feed.in"), "fix pour_0 free pour")) << file_text(poured, "feed.in");
+  for (const auto& [name, text] : poured) EXPECT_NE(name, "reinsert.py");
+  Scene lowest = scene;
+  lowest.run.feed_color = jamix::dem::FeedColor::Lowest;
+  EXPECT_NO_THROW(jamix::study::lammps_deck_plan(lowest, rest));
+  try {
+    jamix::study::lammps_deck_plan(lowest, pour);
+    FAIL() << "a pouring deck accepted feed_color = lowest";
+  } catch (const jamix::InputError& e) {
+    EXPECT_TRUE(contains(e.what(), "--surface-reinsert rest")) << e.what();
+  }
+  Scene centred = scene;
+  centred.silo.geometry.edge = 9.0;
+  centred.silo.geometry.band_layout = jamix::dem::BandLayout::Centered;
+  EXPECT_NO_THROW(jamix::study::lammps_deck_plan(centred, rest));
+  EXPECT_THROW(jamix::study::lammps_deck_plan(centred, pour), jamix::InputError);
+  const std::string centred_py =
+      file_text(jamix::study::lammps_deck_files(centred, jamix::study::lammps_deck_plan(centred, rest), rest), "reinsert.py");
+  EXPECT_TRUE(contains(centred_py, "(-1, 0, 4), (-1, 24, 28), ]")) << centred_py;  // the uncoloured strips
+}
+
 // reinsert.py against jamix's own rule, without LAMMPS: the deck's Python, run
 // by python3 with a stand-in `lammps` module that serves a jamix state (walls
 // with no force, as under fix freeze) and records the `set atom` commands,
@@ -314,21 +354,27 @@ TEST(LammpsDeck, MultipassLeaversGoBackAtRestUnlessPoursAreAskedFor) {
 // the other in id order (to 1e-9 d: the Python prints 17 digits). Leavers are
 // made by moving grains from the pile below the exit depth, so the spots they
 // go back to are holes and slopes, and the nine-spot search matters.
-TEST(LammpsDeck, ReinsertPyPutsLeaversWhereJamixWould) {
-  if (std::system("command -v python3 > /dev/null 2>&1") != 0) GTEST_SKIP() << "no python3 to run reinsert.py";
-  Scene scene = jamix::study::read_scene_file(data("multipass.toml"), {"seed=" + std::to_string(jamix::test::chaotic_seed(5))});
-  const fs::path dir = jamix::test::scratch_dir("lammps_reinsert_py");
+// A filled silo of `scene` after 0.2 tau of discharge (grains in flight over the
+// orifices) with twelve leavers: every 40th mobile grain, dropped below the exit
+// depth (in flight, as a leaver is). reinsert.py is then run on that state by
+// python3 with a stand-in `lammps` module, and its commands come back in order.
+struct StandIn {
+  jamix::dem::Silo silo;
+  std::vector<std::string> commands;
+};
+StandIn run_reinsert_py_on_a_jamix_state(const Scene& scene, const std::string& name) {
+  const fs::path dir = jamix::test::scratch_dir(name);
   jamix::study::RunConfig config;
   config.out = dir.string();
   config.fill_cache = jamix::test::fill_cache_dir();
   config.quiet = true;
   std::ostringstream log;
-  jamix::dem::Silo silo = jamix::study::filled_silo(scene, config, log);
+  StandIn out{jamix::study::filled_silo(scene, config, log), {}};
+  jamix::dem::Silo& silo = out.silo;
   silo.remove_plugs();
-  silo.run(1000);  // 0.2 tau: grains in flight over the orifices
+  silo.run(1000);
   jamix::dem::World& w = silo.mutable_world();
   const auto& st = w.state();
-  // Twelve leavers: every 40th mobile grain, dropped below the exit depth (in flight, as a leaver is).
   int moved = 0;
   for (std::uint32_t i = 0; i < w.size() && moved < 12; ++i)
     if (!w.info().wall[i] && i % 40 == 0) {
@@ -342,7 +388,8 @@ TEST(LammpsDeck, ReinsertPyPutsLeaversWhereJamixWould) {
       const auto& x = st.position[i];
       const jamix::Vec3 force = st.is_frozen(i) ? jamix::Vec3::Zero() : st.force[i];
       f << w.info().id[i] << " " << (w.info().wall[i] ? 2 : 1) << " " << x[0] << " " << x[1] << " " << x[2] << " "
-        << force[0] << " " << force[1] << " " << force[2] << " " << st.radius[i] << " " << st.mass[i] << "\n";
+        << force[0] << " " << force[1] << " " << force[2] << " " << st.radius[i] << " " << st.mass[i] << " "
+        << w.info().color[i] << "\n";
     }
   }
   std::ofstream(dir / "lammps.py") << R"PY(
@@ -351,7 +398,8 @@ class lammps:
         rows = [line.split() for line in open("state.txt")]
         self.cols = {"id": [int(r[0]) for r in rows], "type": [int(r[1]) for r in rows],
                      "x": [float(v) for r in rows for v in r[2:5]], "f": [float(v) for r in rows for v in r[5:8]],
-                     "radius": [float(r[8]) for r in rows], "rmass": [float(r[9]) for r in rows]}
+                     "radius": [float(r[8]) for r in rows], "rmass": [float(r[9]) for r in rows],
+                     "i_color": [int(r[10]) for r in rows]}
     def gather_atoms_concat(self, name, kind, count):
         return list(self.cols[name])
     def command(self, text):
@@ -361,7 +409,17 @@ class lammps:
   std::ofstream(dir / "reinsert.py") << file_text(jamix::study::lammps_deck_files(scene, jamix::study::lammps_deck_plan(scene, def), def), "reinsert.py");
   const std::string cmd = fmt::format("cd '{}' && python3 -c 'import reinsert; reinsert.reinsert(None)' > py.log 2>&1",
                                       dir.string());
-  ASSERT_EQ(std::system(cmd.c_str()), 0) << cmd << ": see " << (dir / "py.log").string();
+  EXPECT_EQ(std::system(cmd.c_str()), 0) << cmd << ": see " << (dir / "py.log").string();
+  if (fs::exists(dir / "commands.txt")) out.commands = lines_of(dir / "commands.txt");
+  return out;
+}
+
+TEST(LammpsDeck, ReinsertPyPutsLeaversWhereJamixWould) {
+  if (std::system("command -v python3 > /dev/null 2>&1") != 0) GTEST_SKIP() << "no python3 to run reinsert.py";
+  Scene scene = jamix::study::read_scene_file(data("multipass.toml"), {"seed=" + std::to_string(jamix::test::chaotic_seed(5))});
+  StandIn stand_in = run_reinsert_py_on_a_jamix_state(scene, "lammps_reinsert_py");
+  jamix::dem::World& w = stand_in.silo.mutable_world();
+  const auto& st = w.state();
 
   // jamix's rule on the same state, the leavers in id order.
   std::vector<std::uint32_t> leavers;
@@ -379,7 +437,7 @@ class lammps:
     expected[w.info().id[i]] = p;
   }
   std::size_t compared = 0, searched = 0;
-  for (const std::string& line : lines_of(dir / "commands.txt")) {
+  for (const std::string& line : stand_in.commands) {
     long long id = 0;
     double x = 0, y = 0, z = 0;
     ASSERT_EQ(std::sscanf(line.c_str(), "set atom %lld x %lf y %lf z %lf vx 0 vy 0 vz 0 omega 0 0 0", &id, &x, &y, &z), 4)
@@ -396,6 +454,79 @@ class lammps:
   EXPECT_GT(searched, 0u) << "every leaver went back at its own x: the nine-spot search went untested";
   std::printf("reinsert.py: %zu leavers placed as jamix places them, %zu of them moved sideways by the search\n",
               compared, searched);
+}
+
+// The single-pass half of reinsert.py, feed_color = "lowest", without LAMMPS:
+// each leaver (in id order) gets a new grain, numbered on from the highest id,
+// of its size and mass, in the colour of the column whose mean resting height
+// over four x (dem::resting_height, jamix's rule) is the lowest, inside that
+// column, at the resting height of the spot it chose: what jamix's
+// dem::resting_height gives there when the grains placed before it are in
+// place (1e-9 d: the Python prints 17 digits).
+TEST(LammpsDeck, ReinsertPyMakesSinglePassReplacementsOnTheLowestColumnAsJamixWould) {
+  if (std::system("command -v python3 > /dev/null 2>&1") != 0) GTEST_SKIP() << "no python3 to run reinsert.py";
+  Scene scene = jamix::study::read_scene_file(
+      data("single_pass_controlled.toml"),
+      {"seed=" + std::to_string(jamix::test::chaotic_seed(5)), "silo.feed_color=\"lowest\""});
+  StandIn stand_in = run_reinsert_py_on_a_jamix_state(scene, "lammps_reinsert_py_single_pass");
+  jamix::dem::World& w = stand_in.silo.mutable_world();
+  const auto& st = w.state();
+  const auto& g = scene.silo.geometry;
+  std::vector<std::uint32_t> leavers;
+  std::int64_t next_id = 0;
+  for (std::uint32_t i = 0; i < w.size(); ++i) {
+    next_id = std::max(next_id, w.info().id[i] + 1);
+    if (!w.info().wall[i] && st.position[i][2] < -scene.run.exit_depth) leavers.push_back(i);
+  }
+  std::sort(leavers.begin(), leavers.end(), [&](auto a, auto b) { return w.info().id[a] < w.info().id[b]; });
+  ASSERT_EQ(leavers.size(), 12u);
+  std::size_t k = 0, line = 0;
+  std::set<int> columns_used;
+  const auto& cmds = stand_in.commands;
+  for (; line < cmds.size(); ++line) {
+    double x = 0, y = 0, z = 0, diameter = 0, mass = 0;
+    if (std::sscanf(cmds[line].c_str(), "create_atoms 1 single %lf %lf %lf units box", &x, &y, &z) != 3) continue;
+    ASSERT_LT(k, leavers.size()) << "more replacements than leavers: " << cmds[line];
+    ASSERT_LT(line + 1, cmds.size());
+    long long id = 0;
+    int color = -2;
+    ASSERT_EQ(std::sscanf(cmds[line + 1].c_str(), "set atom %lld diameter %lf mass %lf i_color %d", &id, &diameter,
+                          &mass, &color),
+              4)
+        << cmds[line + 1];
+    const std::uint32_t slot = leavers[k++];
+    const double r = st.radius[slot];
+    EXPECT_EQ(id, next_id++) << "replacements are numbered on from the highest id";
+    EXPECT_NEAR(diameter, 2.0 * r, 1e-12);
+    EXPECT_NEAR(mass, st.mass[slot], 1e-12 * st.mass[slot]);
+    // The lowest column by jamix's measure, on the state with the earlier replacements in place.
+    double lowest = 1e300;
+    int expected = -1;
+    for (int b = 0; b < g.orifices; ++b) {
+      const auto span = jamix::dem::color_band_span(g, b);
+      double h = 0.0;
+      for (int q = 0; q < 4; ++q)
+        h += jamix::dem::resting_height(
+            w, scene.run, std::clamp(span.lo + (q + 0.5) * (span.hi - span.lo) / 4.0, span.lo + r, span.hi - r),
+            0.5 * g.thickness, r, slot);
+      if (h < lowest - 1e-9) lowest = h, expected = b;
+    }
+    EXPECT_EQ(color, expected) << "replacement " << id;
+    columns_used.insert(color);
+    const auto span = jamix::dem::color_band_span(g, std::max(color, 0));
+    EXPECT_GE(x, span.lo + r - 1e-12);
+    EXPECT_LE(x, span.hi - r + 1e-12);
+    bool supported = false;
+    const double rest = jamix::dem::resting_height(w, scene.run, x, y, r, slot, &supported);
+    const double z_expected = supported ? rest : jamix::dem::resting_height(w, scene.run, x, y, r, slot, nullptr, true);
+    EXPECT_NEAR(z, z_expected, 1e-9) << "replacement " << id << " at x = " << x;
+    // jamix renews the leaver's slot as the replacement: put it there for the next one.
+    w.place(slot, jamix::Vec3(x, y, z), jamix::Vec3::Zero());
+  }
+  EXPECT_EQ(k, leavers.size()) << "reinsert.py replaced " << k << " of " << leavers.size() << " leavers";
+  std::printf("reinsert.py, single pass: %zu replacements, each on the lowest column by jamix's measure (%zu columns "
+              "used)\n",
+              k, columns_used.size());
 }
 
 // ---- With LAMMPS ----
@@ -475,9 +606,12 @@ void expect_grains_conserved(const LammpsRun& r) {
   EXPECT_LE(max_owed, 3);
 }
 
+// The single-pass deck with pours (--surface-reinsert pour: LAMMPS needs no PYTHON package).
 TEST(LammpsDeck, SinglePassControlledRunsInLammpsAndComesBack) {
   if (lammps_binary().empty()) GTEST_SKIP() << "no `lmp` on PATH (nor JAMIX_LMP): the LAMMPS round trip needs LAMMPS";
-  const LammpsRun r = export_run_ingest("single_pass_controlled.toml", "lammps_single_pass");
+  jamix::study::LammpsExportDef pour;
+  pour.surface_reinsert = jamix::study::LammpsSurfaceReinsert::Pour;
+  const LammpsRun r = export_run_ingest("single_pass_controlled.toml", "lammps_single_pass", pour);
   ASSERT_TRUE(fs::exists(r.run / "summary.json"));
   expect_grains_conserved(r);
   // Every leaver but the last check's and those owed at the end was replaced.
@@ -676,6 +810,87 @@ TEST(LammpsDeck, MultipassPutsEachLeaverItselfBackAtRestAsJamixDoes) {
   std::printf("multipass, at rest: %ld grains put back, %ld of them checked in the frames\n", back, looked);
   std::ostringstream out;
   EXPECT_EQ(jamix::arches::jamstats_command({r.run.string()}, (r.run / "jamstats").string(), out), 0) << out.str();
+}
+
+// Single pass, surface_reinsert = rest (the default): each leaver's
+// replacement is made at the check that found it, as jamix makes it: a new
+// grain (an id no grain had before) of the leaver's size, in the leaver's
+// colour (feed_color = "leaver"), inside that colour's band, at rest on the
+// pile (its gap to the nearest grain in [0, insert_clearance] in the frame of
+// that step). Nothing is owed, so the silo holds the start's count at every
+// check once the leavers are deleted.
+TEST(LammpsDeck, SinglePassReplacementsGoOnThePileAtRestAsJamixMakesThem) {
+  if (lammps_binary().empty()) GTEST_SKIP() << "no `lmp` on PATH (nor JAMIX_LMP): the LAMMPS round trip needs LAMMPS";
+  if (!lammps_runs_python())
+    GTEST_SKIP() << "this LAMMPS cannot run the deck's reinsert.py (no PYTHON package, or no `lammps` Python module: "
+                    "Debian's python3-lammps)";
+  jamix::study::LammpsExportDef every_check;  // a frame at every check, so that frames meet the replacements
+  every_check.frame_every = 0.02;
+  const LammpsRun r = export_run_ingest("single_pass_controlled.toml", "lammps_single_pass_rest", every_check);
+  const auto rows = lines_of(r.deck / "protocol.csv");
+  ASSERT_GT(rows.size(), 100u);
+  for (std::size_t i = 1; i < rows.size(); ++i) {
+    long long step = 0, grains = 0;
+    ASSERT_EQ(std::sscanf(rows[i].c_str(), "%lld,%*f,%lld", &step, &grains), 2) << rows[i];
+    EXPECT_EQ(grains, r.grains) << "check at step " << step;
+  }
+  const auto exits = jamix::study::read_lammps_frames((r.deck / "exits.dump").string(), true);
+  const auto inserts = jamix::study::read_lammps_frames((r.deck / "inserts.dump").string(), true);
+  std::map<long long, std::multiset<std::pair<int, long>>> left_at;  // step -> (colour, radius in 1e-4 d)
+  for (const auto& e : exits)
+    for (std::size_t i = 0; i < e.size(); ++i)
+      left_at[e.timestep].insert({e.color[i], std::lround(e.radius[i] * 1e4)});
+  std::int64_t highest_id = 0;
+  {
+    const auto start = jamix::study::read_lammps_frames((r.deck / "frames" / "silo.0.dump").string(), true).at(0);
+    for (const std::int64_t id : start.id) highest_id = std::max(highest_id, id);
+  }
+  const auto& g = r.scene.silo.geometry;
+  const double dump_precision = 1e-4;  // dumps print 6 significant digits
+  long made = 0;
+  std::map<long long, const jamix::dem::Snapshot*> inserted_at;
+  for (const auto& ins : inserts) {
+    inserted_at[ins.timestep] = &ins;
+    std::multiset<std::pair<int, long>> made_here;
+    for (std::size_t i = 0; i < ins.size(); ++i) {
+      EXPECT_GT(ins.id[i], highest_id) << "step " << ins.timestep << ": a replacement must be a new grain";
+      highest_id = std::max(highest_id, ins.id[i]);
+      made_here.insert({ins.color[i], std::lround(ins.radius[i] * 1e4)});
+      ASSERT_GE(ins.color[i], 0);
+      const auto band = jamix::dem::color_band_span(g, ins.color[i]);
+      EXPECT_GE(ins.position[i][0], band.lo + ins.radius[i] - dump_precision) << "grain " << ins.id[i];
+      EXPECT_LE(ins.position[i][0], band.hi - ins.radius[i] + dump_precision) << "grain " << ins.id[i];
+      ++made;
+    }
+    EXPECT_EQ(made_here, left_at[ins.timestep]) << "step " << ins.timestep << ": colours and sizes of the replacements";
+  }
+  ASSERT_GT(made, 20) << "hardly any grain replaced in 4 tau";
+  EXPECT_EQ(r.report.inserts, made);
+  EXPECT_EQ(r.report.feed_missing, 0);
+  long looked = 0;
+  for (const auto& entry : fs::directory_iterator(r.deck / "frames")) {
+    const auto frame = jamix::study::read_lammps_frames(entry.path().string(), true).at(0);
+    const auto it = inserted_at.find(frame.timestep);
+    if (it == inserted_at.end()) continue;
+    for (std::size_t i = 0; i < it->second->size(); ++i) {
+      std::size_t self = frame.size();
+      for (std::size_t j = 0; j < frame.size(); ++j)
+        if (frame.id[j] == it->second->id[i]) self = j;
+      ASSERT_LT(self, frame.size());
+      double gap = 1e9;
+      for (std::size_t j = 0; j < frame.size(); ++j) {
+        if (j == self) continue;
+        jamix::Vec3 d = frame.position[j] - frame.position[self];
+        d[1] -= g.thickness * std::round(d[1] / g.thickness);
+        gap = std::min(gap, d.norm() - frame.radius[j] - frame.radius[self]);
+      }
+      EXPECT_GE(gap, -dump_precision) << "replacement " << frame.id[self] << " overlapping another grain";
+      EXPECT_LE(gap, r.scene.run.insert_clearance + dump_precision) << "replacement " << frame.id[self] << " touching nothing";
+      ++looked;
+    }
+  }
+  EXPECT_GT(looked, 0) << "no frame fell on a check with replacements";
+  std::printf("single pass, at rest: %ld replacements, %ld of them checked in the frames\n", made, looked);
 }
 
 }  // namespace

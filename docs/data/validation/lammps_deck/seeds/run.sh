@@ -10,6 +10,8 @@
 #   run.sh controlled3_pile  controlled3 again with the deck's mean drop over the grains on the pile only
 #                          (a pour in flight out of its count too); folders controlled3_pile_s<seed>. The
 #                          jamix side is controlled3_s<seed>'s when it is there (the engine did not change)
+#   run.sh controlled3_rest  controlled3 with the deck's single-pass replacements made at rest by jamix's rule
+#                          (reinsert.py; export-lammps's default since the build that wrote it), jamix side reused
 # Folders: runs/lammps_validation/<scene>[_fall[TAU]]_s<seed>; a folder with its compare.json is skipped.
 # Binary: runs/bin/jamix-9dcd785, the build that made the committed files of the first two modes
 # (JAMIX=... for another); rest: runs/bin/jamix-6083085 (the first build with the rule).
@@ -24,7 +26,8 @@ case $MODE in
   rest) SCENES="multipass"; SET=(); SUFFIX="_rest$([ "$TAU" = 40 ] || echo "$TAU")"; J=${JAMIX:-runs/bin/jamix-6083085} ;;
   controlled3) SCENES="controlled3"; SET=(); TAU=${2:-150}; SUFFIX="$([ "$TAU" = 150 ] || echo "_$TAU")"; J=${JAMIX:-runs/bin/jamix-6083085} ;;
   controlled3_pile) SCENES="controlled3"; SET=(); TAU=150; SUFFIX="_pile"; REUSE=1; J=${JAMIX:?controlled3_pile: give JAMIX=runs/bin/jamix-<the build with the pile-only mean>} ;;
-  *) echo "run.sh: mode '$MODE': must be surface, fall, rest, controlled3 or controlled3_pile"; exit 2 ;;
+  controlled3_rest) SCENES="controlled3"; SET=(); TAU=150; SUFFIX="_rest"; REUSE=1; J=${JAMIX:?controlled3_rest: give JAMIX=runs/bin/jamix-<a build with single-pass reinsert.py>} ;;
+  *) echo "run.sh: mode '$MODE': must be surface, fall, rest, controlled3, controlled3_pile or controlled3_rest"; exit 2 ;;
 esac
 for seed in 5 6 7 8; do
   for sc in $SCENES; do

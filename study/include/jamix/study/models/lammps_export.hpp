@@ -19,9 +19,12 @@
 //      by moving them back (valves.csv);
 //   4. exits (dem::Silo::stage_exits): grains whose centre is exit_depth
 //      below the floor top have left (exits.dump);
-//   5. the feed: single-pass deletes them and pours (`fix pour`, which never
-//      overlaps a grain) as many per colour on the free surface of that
-//      colour's band (or the band over the orifice, feed_color = "orifice");
+//   5. the feed: single pass makes each leaver's replacement at rest on the
+//      pile by jamix's rule (reinsert.py, below: a new grain of the leaver's
+//      size in its column's colour, feed_color leaver, orifice or lowest) and
+//      deletes the leavers, or, with surface_reinsert = pour, deletes them and
+//      pours (`fix pour`, which never overlaps a grain) as many per colour on
+//      the free surface of that colour's band (or the band over the orifice);
 //      multipass with reinsert = "surface" puts each leaver itself back at rest
 //      on the pile by jamix's rule (dem::Silo::insert_at_surface: the lowest of
 //      nine spots within settle_search of its exit x, its own size), in a
@@ -46,10 +49,13 @@
 
 namespace jamix::study {
 
-/// Multipass with reinsert = "surface": how the deck puts a leaver back.
+/// The surface feed (single pass, and multipass with reinsert = "surface"): how the deck puts a
+/// grain on the pile for each leaver.
 enum class LammpsSurfaceReinsert {
-  Rest,  ///< the leaver itself, at rest on the pile by jamix's rule (reinsert.py; needs LAMMPS's PYTHON package)
-  Pour,  ///< deleted, and a grain of its colour and a random size poured (fix pour) above where it left
+  Rest,  ///< at rest on the pile by jamix's rule (reinsert.py; needs LAMMPS's PYTHON package): multipass the
+         ///< leaver itself, single pass a new grain of its size in its column's colour
+  Pour,  ///< deleted, and a grain of its colour and a random size poured (fix pour) above its band (single
+         ///< pass) or where it left (multipass)
 };
 /// Option spelling: "rest", "pour".
 const char* surface_reinsert_name(LammpsSurfaceReinsert r);
@@ -59,7 +65,7 @@ struct LammpsExportDef {
   double frame_every = 0.0;  ///< [tau] interval of the frames; 0 = the smallest of mixing.every and jamming.check_every that the scene observes (0.5 if neither)
   double pour_height = 2.0;  ///< [d] height of the slab above the free surface that a replacement is poured into
   bool open_orifices = true; ///< remove the fill's plugs (false: the silo is exported as it is)
-  LammpsSurfaceReinsert surface_reinsert = LammpsSurfaceReinsert::Rest;  ///< multipass, reinsert = "surface": how a leaver goes back
+  LammpsSurfaceReinsert surface_reinsert = LammpsSurfaceReinsert::Rest;  ///< the surface feed: how a grain joins the pile for each leaver
   /// A timing deck (bench/bench_silo): one plain `run` of the scene's
   /// duration, with no checks, protocol, feed or dumps (-var steps N overrides it).
   bool steps_only = false;
@@ -76,9 +82,9 @@ struct LammpsDeckPlan {
   double period_z = 0.0;     ///< [d] reinsert = fall: the periodic height; 0 otherwise
 };
 
-/// Where the deck pours replacements: single pass, one cell per colour band
-/// (orifice 0); multipass with reinsert = "surface" and surface_reinsert =
-/// pour, one per (orifice, colour).
+/// Where the deck pours replacements (surface_reinsert = pour): single pass,
+/// one cell per colour band (orifice 0); multipass with reinsert = "surface",
+/// one per (orifice, colour). None with surface_reinsert = rest.
 /// A grain poured by a cell has the cell's atom type until the next check.
 struct LammpsPourCell {
   std::string name;  ///< its fix and region: pour_<b> or pour_<k>_<b>
@@ -91,8 +97,8 @@ std::vector<LammpsPourCell> lammps_pour_cells(const Scene& scene, const LammpsEx
 /// The atom type of a poured grain (its colour set) until it first touches something: it
 /// is left out of the mean drop meanwhile. The highest type of the deck.
 int lammps_falling_type(const Scene& scene, const LammpsExportDef& def);
-/// Multipass with reinsert = "surface" and surface_reinsert = rest: the deck moves its leavers
-/// back itself (reinsert.py) instead of pouring.
+/// surface_reinsert = rest with a surface feed (single pass, or multipass with reinsert = "surface"):
+/// the deck places the grains itself (reinsert.py) instead of pouring.
 bool lammps_reinserts_at_rest(const Scene& scene, const LammpsExportDef& def);
 
 /// Writes DIR/silo.data, DIR/in.silo (and the files it includes), DIR/jamix_deck.json,

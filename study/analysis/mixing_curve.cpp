@@ -22,31 +22,24 @@ double number(const std::string& text, const std::string& path, std::size_t line
   }
   throw InputError(fmt::format("'{}' line {}: '{}' is not a number", path, line, text));
 }
-}  // namespace
 
-MixingCurve read_mixing_csv(const std::string& path) {
+// The rows of a record file with a header: a cut last line (no newline) dropped, every field a number.
+struct CsvTable {
+  std::vector<std::string> columns;
+  std::vector<std::vector<double>> rows;
+};
+CsvTable read_numeric_csv(const std::string& path) {
   std::ifstream file(path);
   if (!file) throw InputError(fmt::format("cannot open '{}'", path));
   const std::string text((std::istreambuf_iterator<char>(file)), std::istreambuf_iterator<char>());
-  // A crash can cut the last line anywhere, even inside a number: a file that
-  // does not end in a newline has its last line dropped.
   std::stringstream in(text);
+  CsvTable table;
   std::string line;
   std::getline(in, line);
-  std::vector<std::string> cols;
   {
     std::stringstream h(line);
-    for (std::string name; std::getline(h, name, ',');) cols.push_back(name);
+    for (std::string name; std::getline(h, name, ',');) table.columns.push_back(name);
   }
-  if (cols.size() < 4 || cols[0] != "t" || cols[1] != "drop" || cols[2] != "M")
-    throw InputError(fmt::format("'{}': header '{}' is not a mixing.csv's (t,drop,M,M_z<h>...)", path, line));
-  MixingCurve c;
-  for (std::size_t k = 3; k < cols.size(); ++k) {
-    if (cols[k].rfind("M_z", 0) != 0)
-      throw InputError(fmt::format("'{}': column '{}' is not M_z<height>", path, cols[k]));
-    c.heights.push_back(number(cols[k].substr(3), path, 1));
-  }
-  c.M.resize(c.heights.size());
   std::vector<std::string> lines;
   for (; std::getline(in, line);) lines.push_back(line);
   if (!text.empty() && text.back() != '\n' && !lines.empty()) lines.pop_back();
@@ -55,11 +48,82 @@ MixingCurve read_mixing_csv(const std::string& path) {
     std::stringstream r(lines[row]);
     std::vector<double> v;
     for (std::string x; std::getline(r, x, ',');) v.push_back(number(x, path, row + 2));
-    if (v.size() != cols.size())
-      throw InputError(fmt::format("'{}' line {}: {} fields, the header has {}", path, row + 2, v.size(), cols.size()));
+    if (v.size() != table.columns.size())
+      throw InputError(fmt::format("'{}' line {}: {} fields, the header has {}", path, row + 2, v.size(),
+                                   table.columns.size()));
+    table.rows.push_back(std::move(v));
+  }
+  return table;
+}
+}  // namespace
+
+MixingCurve read_mixing_csv(const std::string& path) {
+  const CsvTable table = read_numeric_csv(path);
+  const auto& cols = table.columns;
+  if (cols.size() < 4 || cols[0] != "t" || cols[1] != "drop" || cols[2] != "M") {
+    std::string header;
+    for (const auto& name : cols) header += (header.empty() ? "" : ",") + name;
+    throw InputError(fmt::format("'{}': header '{}' is not a mixing.csv's (t,drop,M,M_z<h>...)", path, header));
+  }
+  MixingCurve c;
+  for (std::size_t k = 3; k < cols.size(); ++k) {
+    if (cols[k].rfind("M_z", 0) != 0)
+      throw InputError(fmt::format("'{}': column '{}' is not M_z<height>", path, cols[k]));
+    c.heights.push_back(number(cols[k].substr(3), path, 1));
+  }
+  c.M.resize(c.heights.size());
+  for (const auto& v : table.rows) {
     c.t.push_back(v[0]), c.drop.push_back(v[1]);
     for (std::size_t k = 0; k < c.heights.size(); ++k) c.M[k].push_back(v[3 + k]);
   }
+  return c;
+}
+
+MixingBoxes read_mixing_boxes_csv(const std::string& path) {
+  const CsvTable table = read_numeric_csv(path);
+  const auto& cols = table.columns;
+  if (cols.size() < 3 || cols[0] != "t" || cols[1] != "drop")
+    throw InputError(fmt::format("'{}': the header does not start 't,drop,phi_z<h>_o<k>': not a mixing_boxes.csv", path));
+  MixingBoxes b;
+  // phi_z<h>_o<k>: a new height starts at k = 1; within a height k counts up from 1.
+  int k_expected = 1;
+  for (std::size_t c = 2; c < cols.size(); ++c) {
+    const std::size_t o = cols[c].rfind("_o");
+    if (cols[c].rfind("phi_z", 0) != 0 || o == std::string::npos)
+      throw InputError(fmt::format("'{}': column '{}' is not phi_z<height>_o<orifice>", path, cols[c]));
+    const double h = number(cols[c].substr(5, o - 5), path, 1);
+    const int k = static_cast<int>(number(cols[c].substr(o + 2), path, 1));
+    if (k == 1 && c > 2) {
+      if (b.orifices == 0) b.orifices = k_expected - 1;
+      if (k_expected - 1 != b.orifices)
+        throw InputError(fmt::format("'{}': column '{}': each height must have the same boxes", path, cols[c]));
+      k_expected = 1;
+    }
+    if (k != k_expected)
+      throw InputError(fmt::format("'{}': column '{}': expected orifice {} next", path, cols[c], k_expected));
+    if (k == 1) b.heights.push_back(h);
+    ++k_expected;
+  }
+  if (b.orifices == 0) b.orifices = k_expected - 1;
+  if (k_expected - 1 != b.orifices)
+    throw InputError(fmt::format("'{}': the last height has {} boxes, the others {}", path, k_expected - 1, b.orifices));
+  b.phi.assign(b.heights.size(), std::vector<std::vector<double>>(static_cast<std::size_t>(b.orifices)));
+  for (const auto& v : table.rows) {
+    b.t.push_back(v[0]), b.drop.push_back(v[1]);
+    for (std::size_t h = 0; h < b.heights.size(); ++h)
+      for (int k = 0; k < b.orifices; ++k)
+        b.phi[h][static_cast<std::size_t>(k)].push_back(v[2 + h * static_cast<std::size_t>(b.orifices) + k]);
+  }
+  return b;
+}
+
+MixingCurve box_curve(const MixingBoxes& boxes, int orifice) {
+  if (orifice < 1 || orifice > boxes.orifices)
+    throw InputError(fmt::format("box curve: orifice {} but the file has boxes over orifices 1 to {}", orifice,
+                                 boxes.orifices));
+  MixingCurve c;
+  c.t = boxes.t, c.drop = boxes.drop, c.heights = boxes.heights;
+  for (const auto& at_height : boxes.phi) c.M.push_back(at_height[static_cast<std::size_t>(orifice - 1)]);
   return c;
 }
 

@@ -5,6 +5,7 @@
 #include <algorithm>
 #include <cmath>
 #include <filesystem>
+#include <optional>
 #include <fstream>
 #include <nlohmann/json.hpp>
 #include <ostream>
@@ -199,7 +200,7 @@ int beverloo_command(const std::vector<std::string>& runs, const std::string& pn
 }
 
 int compare_mixing_command(const std::vector<std::string>& runs, const std::vector<double>& heights, double from,
-                           double to, const std::vector<std::string>& labels, const std::string& png,
+                           double to, const std::vector<std::string>& labels, const std::string& png, bool boxes,
                            std::ostream& out) {
   namespace fs = std::filesystem;
   if (runs.empty()) throw InputError("compare-mixing: give at least one run folder");
@@ -247,6 +248,37 @@ int compare_mixing_command(const std::vector<std::string>& runs, const std::vect
       if (k == 0) first_mean[i] = w.mean;
     }
     out << "\n";
+  }
+  if (boxes) {
+    // Where M comes from: each box's phi = N_k(t) / N_k(0) over the same window (mixing_boxes.csv).
+    std::vector<std::optional<MixingBoxes>> per_run(runs.size());
+    int n_boxes = 0;
+    for (std::size_t i = 0; i < runs.size(); ++i) {
+      const fs::path dir = fs::is_directory(runs[i]) ? fs::path(runs[i]) : fs::path(runs[i]).parent_path();
+      if (!fs::exists(dir / "mixing_boxes.csv")) continue;
+      per_run[i] = read_mixing_boxes_csv((dir / "mixing_boxes.csv").string());
+      n_boxes = std::max(n_boxes, per_run[i]->orifices);
+    }
+    for (double h : hs) {
+      out << fmt::format("\nphi = N_k(t) / N_k(0) of the box over each orifice k at z = {:g} d, same window\n\n| run |", h);
+      for (int k = 1; k <= n_boxes; ++k) out << fmt::format(" box {} |", k);
+      out << "\n|---|";
+      for (int k = 1; k <= n_boxes; ++k) out << "---|";
+      out << "\n";
+      for (std::size_t i = 0; i < runs.size(); ++i) {
+        if (!per_run[i]) {
+          out << fmt::format("| {} | no mixing_boxes.csv (runs before it was written have none) |\n", label(i));
+          continue;
+        }
+        out << fmt::format("| {} |", label(i));
+        for (int k = 1; k <= per_run[i]->orifices; ++k) {
+          const MixingCurve c = box_curve(*per_run[i], k);
+          const MixingWindow w = mixing_window(c, index_of(c, h, runs[i]), from, to);
+          out << fmt::format(" {:.3f} +- {:.3f} |", w.mean, w.error);
+        }
+        out << "\n";
+      }
+    }
   }
   if (!png.empty()) {
     LinePlot plot;

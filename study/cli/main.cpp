@@ -150,6 +150,9 @@ int main(int argc, char** argv) {
   compare_mixing_cmd->add_option("--to", mixing_to, "Window end [d of mean drop] (default: each run's end)");
   compare_mixing_cmd->add_option("--label", mixing_labels, "A name per run for the table and the legend (repeatable)");
   compare_mixing_cmd->add_option("--png", mixing_png, "Also draw M at the first height against the drop");
+  bool mixing_boxes = false;
+  compare_mixing_cmd->add_flag("--boxes", mixing_boxes,
+                               "Also give each box's phi = N_k(t) / N_k(0) over the window (RUN/mixing_boxes.csv)");
 
   CLI::App* arches_cmd = app.add_subcommand("arches", "Detect blocking arches over each orifice in a dump");
   arches_cmd->add_option("--dump", dump, "LAMMPS-style text dump (ITEM: ATOMS id type x y z radius ...)")->required();
@@ -338,7 +341,7 @@ int main(int argc, char** argv) {
     if (*beverloo_cmd) return st::beverloo_command(run_dirs, png, std::cout);
     if (*compare_mixing_cmd)
       return st::compare_mixing_command(mixing_runs, mixing_heights, mixing_from, mixing_to, mixing_labels, mixing_png,
-                                        std::cout);
+                                        mixing_boxes, std::cout);
     if (*arches_cmd) return st::arches_command(dump, scene, std::cout);
     if (*steady_cmd) return st::steady_command(csv, std::cout);
     if (*overlaps_cmd) return st::overlaps_command(overlaps_dump, overlaps_layer, std::cout);

@@ -305,6 +305,7 @@ class KinematicRun final : public Valves {
   std::unique_ptr<Recorder> recorder_;
   std::unique_ptr<MixingMeter> mixer_;
   RecordFile mixing_file_;
+  RecordFile mixing_boxes_file_;  // not reopened when resuming a checkpoint from before it existed
   long next_mixing_k_ = 0;
   MixingReference mixing_initial_;
   std::unique_ptr<Controller> controller_;
@@ -432,10 +433,11 @@ void KinematicRun::write_mixing_row() {
   std::vector<int> color(points_.size());
   for (std::size_t i = 0; i < points_.size(); ++i)
     pos[i] = Vec3(points_[i].x, 0.5 * g_.thickness, points_[i].z), color[i] = points_[i].color;
-  const std::vector<double> M = mixer_->measure(pos, color);
-  std::string row = fmt::format("{:.8g},{:.8g},{:.8g}", t_, drop_, M.at(0));
-  for (double m : M) row += fmt::format(",{:.8g}", m);
+  const MixingMeasurement m = mixer_->measure_detail(pos, color);
+  std::string row = fmt::format("{:.8g},{:.8g},{:.8g}", t_, drop_, m.M.at(0));
+  for (double v : m.M) row += fmt::format(",{:.8g}", v);
   mixing_file_.write(row + "\n");
+  if (mixing_boxes_file_.is_open()) mixing_boxes_file_.write(mixing_boxes_csv_row(t_, drop_, m.phi));
   ++next_mixing_k_;
 }
 
@@ -472,6 +474,7 @@ void KinematicRun::start_fresh() {
       mixing_initial_.position.emplace_back(p.x, 0.5 * g_.thickness, p.z), mixing_initial_.color.push_back(p.color);
     mixer_ = mixing_initial_.meter(scene_);
     mixing_file_.create(path("mixing.csv"), mixing_csv_header(scene_));
+    mixing_boxes_file_.create(path("mixing_boxes.csv"), mixing_boxes_csv_header(scene_));
     write_mixing_row();
   }
   controller_->start(*this);
@@ -510,7 +513,8 @@ void KinematicRun::checkpoint(const std::string& phase) {
       {"jammed_since", jammed_since_},
       {"controller", controller_->save()},
       {"recorder", recorder_->save()},
-      {"mixing_file", mixing_file_.is_open() ? mixing_file_.flush() : 0}};
+      {"mixing_file", mixing_file_.is_open() ? mixing_file_.flush() : 0},
+      {"mixing_boxes_file", mixing_boxes_file_.is_open() ? mixing_boxes_file_.flush() : 0}};
   set_checkpoint_meta(c, meta);
   c.write_atomic(path("checkpoint.jck"));
   last_checkpoint_ = Clock::now();
@@ -555,6 +559,8 @@ std::string KinematicRun::restore_from(const dem::Checkpoint& c, const nlohmann:
     mixing_initial_ = MixingReference::restore(c.at("mixing_initial"), scene_.silo.geometry.orifices);
     mixer_ = mixing_initial_.meter(scene_);
     mixing_file_.reopen(path("mixing.csv"), meta.at("mixing_file"));
+    if (meta.contains("mixing_boxes_file"))
+      mixing_boxes_file_.reopen(path("mixing_boxes.csv"), meta.at("mixing_boxes_file"));
   }
   log_ << fmt::format("jamix: resuming {} (kinematic model) from its checkpoint at t = {:.2f} tau\n", config_.out, t_);
   return phase;
@@ -698,6 +704,7 @@ int KinematicRun::run() {
   recorder_->events.flush();
   if (recorder_->passes.is_open()) recorder_->passes.flush();
   if (mixing_file_.is_open()) mixing_file_.flush();
+  if (mixing_boxes_file_.is_open()) mixing_boxes_file_.flush();
   std::ofstream(path("summary.json")) << summary.dump(2) << "\n";
   checkpoint("done");  // a --resume of a finished run leaves it as it is
   log_ << fmt::format("jamix: kinematic model: {:.1f} tau, mean drop {:.1f} d in {:.2f} s; flow rate per orifice "
@@ -705,7 +712,8 @@ int KinematicRun::run() {
                       t_, drop_, wall_s, flow["flow_rate"].dump());
   if (!ended_because.empty()) log_ << "jamix: the run ended early: " << ended_because << "\n";
   log_ << fmt::format("jamix: wrote {}/summary.json, efflux.csv, events.jsonl{}{}\n", config_.out,
-                      mixer_ ? ", mixing.csv" : "", passes ? ", passes.csv" : "");
+                      mixer_ ? (mixing_boxes_file_.is_open() ? ", mixing.csv, mixing_boxes.csv" : ", mixing.csv") : "",
+                      passes ? ", passes.csv" : "");
   return 0;
 }
 

@@ -234,11 +234,12 @@ LammpsIngestReport ingest_lammps(const Scene& scene, const std::string& deck_dir
   const dem::Snapshot first = read_frame(frames.begin()->second);
   arches::require_dump_of_silo(first, scene.silo, arches::ArchDetectionDef{}, frames.begin()->second, scene.source);
   std::unique_ptr<MixingMeter> mixer;
-  RecordFile mixing_file;
+  RecordFile mixing_file, mixing_boxes_file;
   if (scene.observe.mixing) {
     mixer = std::make_unique<MixingMeter>(
         MixingMeterDef{scene.mixing.heights, scene.mixing.box_height, scene.mixing.box_width}, g, first);
     mixing_file.create(path("mixing.csv"), mixing_csv_header(scene));
+    mixing_boxes_file.create(path("mixing_boxes.csv"), mixing_boxes_csv_header(scene));
   }
   if (passes)
     for (std::size_t i = 0; i < first.size(); ++i)
@@ -353,12 +354,13 @@ LammpsIngestReport ingest_lammps(const Scene& scene, const std::string& deck_dir
       }
       const bool last = step == last_step || std::next(frames.find(step)) == frames.end();
       if (mixer && (t + 1e-9 >= next_mixing_k * scene.mixing.every || last) && t != t_last_row) {
-        const std::vector<double> M = mixer->measure(snap);
+        const MixingMeasurement m = mixer->measure_detail(snap);
         const auto d = drop_at.lower_bound(step);
-        std::string row = fmt::format("{:.8g},{:.8g},{:.8g}", t, d == drop_at.end() ? protocol.back().drop : d->second,
-                                      M.at(0));
-        for (double m : M) row += fmt::format(",{:.8g}", m);
+        const double drop = d == drop_at.end() ? protocol.back().drop : d->second;
+        std::string row = fmt::format("{:.8g},{:.8g},{:.8g}", t, drop, m.M.at(0));
+        for (double v : m.M) row += fmt::format(",{:.8g}", v);
         mixing_file.write(row + "\n");
+        mixing_boxes_file.write(mixing_boxes_csv_row(t, drop, m.phi));
         t_last_row = t;
         while (t + 1e-9 >= next_mixing_k * scene.mixing.every) ++next_mixing_k;
       }
@@ -419,6 +421,7 @@ LammpsIngestReport ingest_lammps(const Scene& scene, const std::string& deck_dir
   recorder.events.flush();
   if (recorder.passes.is_open()) recorder.passes.flush();
   if (mixing_file.is_open()) mixing_file.flush();
+  if (mixing_boxes_file.is_open()) mixing_boxes_file.flush();
   std::ofstream(path("summary.json")) << summary.dump(2) << "\n";
   std::string flows;
   for (std::size_t k = 0; k < summary["flow_rate"].size(); ++k)
@@ -432,7 +435,7 @@ LammpsIngestReport ingest_lammps(const Scene& scene, const std::string& deck_dir
                        "yet; see README.txt)\n",
                        report.feed_missing);
   log << fmt::format("jamix: wrote {}/summary.json, efflux.csv, events.jsonl{}{}\n", out_dir,
-                     mixer ? ", mixing.csv" : "", passes ? ", passes.csv" : "");
+                     mixer ? ", mixing.csv, mixing_boxes.csv" : "", passes ? ", passes.csv" : "");
   return report;
 }
 

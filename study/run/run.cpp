@@ -92,6 +92,7 @@ class Runner {
   std::unique_ptr<Controller> controller_;
   std::unique_ptr<MixingMeter> mixer_;
   RecordFile mixing_file_;
+  RecordFile mixing_boxes_file_;  // not reopened when resuming a checkpoint from before it existed
   MixingReference mixing_initial_;
 
   std::string phase_ = "fill";
@@ -278,6 +279,7 @@ void Runner::begin_discharge() {
     for (std::size_t i = 0; i < s.size(); ++i) mixing_initial_.mobile[i] = world.info().wall[i] ? 0 : 1;
     mixer_ = mixing_initial_.meter(scene_);
     mixing_file_.create(path("mixing.csv"), mixing_csv_header(scene_));
+    mixing_boxes_file_.create(path("mixing_boxes.csv"), mixing_boxes_csv_header(scene_));
   }
   controller_ = std::make_unique<Controller>(scene_.protocol);
   {
@@ -306,10 +308,11 @@ void Runner::write_mixing_row() {
   const auto& w = silo_->world();
   std::vector<std::uint8_t> mobile(w.size());
   for (std::size_t i = 0; i < w.size(); ++i) mobile[i] = w.info().wall[i] ? 0 : 1;
-  const std::vector<double> M = mixer_->measure(w.state().position, w.info().color, mobile);
-  std::string row = fmt::format("{:.8g},{:.8g},{:.8g}", w.time(), drop_, M.at(0));
-  for (double m : M) row += fmt::format(",{:.8g}", m);
+  const MixingMeasurement m = mixer_->measure_detail(w.state().position, w.info().color, mobile);
+  std::string row = fmt::format("{:.8g},{:.8g},{:.8g}", w.time(), drop_, m.M.at(0));
+  for (double v : m.M) row += fmt::format(",{:.8g}", v);
   mixing_file_.write(row + "\n");
+  if (mixing_boxes_file_.is_open()) mixing_boxes_file_.write(mixing_boxes_csv_row(w.time(), drop_, m.phi));
   ++next_mixing_k_;
 }
 
@@ -512,6 +515,7 @@ void Runner::finish() {
   recorder_->events.flush();
   if (recorder_->passes.is_open()) recorder_->passes.flush();
   if (mixing_file_.is_open()) mixing_file_.flush();
+  if (mixing_boxes_file_.is_open()) mixing_boxes_file_.flush();
   std::ofstream(path("summary.json")) << summary.dump(2) << "\n";
   checkpoint();  // phase "done": a --resume of a finished run only rewrites the summary
   log_ << fmt::format("jamix: discharged {:.1f} tau, mean drop {:.1f} d, {} grains left; {:.3g} grain-steps/s\n",
@@ -525,7 +529,8 @@ void Runner::finish() {
   if (!ended_because_.empty()) log_ << "jamix: the run ended early: " << ended_because_ << "\n";
   if (recorder_->jams > 0) log_ << fmt::format("jamix: {} jams (events.jsonl; statistics: jamix jamstats {})\n", recorder_->jams, out_);
   log_ << fmt::format("jamix: wrote {}/summary.json, efflux.csv, events.jsonl{}{}{}\n", out_,
-                      mixer_ ? ", mixing.csv" : "", recorder_->passes.is_open() ? ", passes.csv" : "",
+                      mixer_ ? (mixing_boxes_file_.is_open() ? ", mixing.csv, mixing_boxes.csv" : ", mixing.csv") : "",
+                      recorder_->passes.is_open() ? ", passes.csv" : "",
                       scene_.observe.snapshots ? ", snapshots/, pictures/" : "");
 }
 
@@ -562,7 +567,8 @@ void Runner::checkpoint() {
                       {"grain_steps", discharge_grain_steps_},
                       {"controller", controller_->save()},
                       {"recorder", recorder_->save()},
-                      {"mixing_file", mixing_file_.is_open() ? mixing_file_.flush() : 0}};
+                      {"mixing_file", mixing_file_.is_open() ? mixing_file_.flush() : 0},
+                      {"mixing_boxes_file", mixing_boxes_file_.is_open() ? mixing_boxes_file_.flush() : 0}};
   }
   set_checkpoint_meta(c, meta);
   c.write_atomic(path("checkpoint.jck"));
@@ -628,6 +634,9 @@ void Runner::restore_from(const dem::Checkpoint& c, const nlohmann::json& meta, 
   recorder_->restore(r.at("recorder"), out_);
   silo_->subscribe(recorder_.get());
   if (mixer_) mixing_file_.reopen(path("mixing.csv"), r.at("mixing_file"));
+  // A checkpoint from before mixing_boxes.csv: the resumed run goes on without it.
+  if (mixer_ && r.contains("mixing_boxes_file"))
+    mixing_boxes_file_.reopen(path("mixing_boxes.csv"), r.at("mixing_boxes_file"));
 }
 
 dem::Silo Runner::fill() {

@@ -84,7 +84,7 @@ TEST(MixingCurve, CompareMixingTabulatesEachRunAndDrawsThem) {
   const fs::path png = jamix::test::scratch_dir("mixing_curve_png") / "M.png";
   std::ostringstream out;
   ASSERT_EQ(jamix::study::compare_mixing_command({a.string(), b.string()}, {4.0}, 4.0, 19.0, {"contiguous", "centered"},
-                                                 png.string(), out),
+                                                 png.string(), false, out),
             0);
   const std::string t = out.str();
   EXPECT_NE(t.find("| contiguous | 19.0 | 0.200 +- 0.058 |"), std::string::npos) << t;
@@ -93,7 +93,7 @@ TEST(MixingCurve, CompareMixingTabulatesEachRunAndDrawsThem) {
   // Without labels, each run is named by its folder, given with a trailing slash or as its mixing.csv.
   std::ostringstream named;
   ASSERT_EQ(jamix::study::compare_mixing_command({a.string() + "/", (b / "mixing.csv").string()}, {4.0}, 4.0, 1e30, {},
-                                                 "", named),
+                                                 "", false, named),
             0);
   EXPECT_NE(named.str().find("| " + a.filename().string() + " | 19.0 |"), std::string::npos) << named.str();
   EXPECT_NE(named.str().find("| " + b.filename().string() + " | 19.0 |"), std::string::npos) << named.str();
@@ -101,10 +101,51 @@ TEST(MixingCurve, CompareMixingTabulatesEachRunAndDrawsThem) {
   // A height one run lacks is named, with the heights it has.
   try {
     std::ostringstream o;
-    jamix::study::compare_mixing_command({a.string()}, {6.0}, 4.0, 19.0, {}, "", o);
+    jamix::study::compare_mixing_command({a.string()}, {6.0}, 4.0, 19.0, {}, "", false, o);
     FAIL() << "a missing height was accepted";
   } catch (const jamix::InputError& e) {
     EXPECT_NE(std::string(e.what()).find("no boxes at z = 6 d (it has 4, 8)"), std::string::npos) << e.what();
+  }
+}
+
+// mixing_boxes.csv: two heights of three boxes; box k at z = 4 d holds phi = 1 - 0.1 k on
+// rows 0..11 and 1 - 0.2 k on 12..19, so over [4, 19] d its mean is 1 - 0.15 k with the
+// block error of a 0.1 k step (as M_z4 above: sqrt(4 (0.05 k)^2 / 3) / 2).
+TEST(MixingCurve, BoxFractionsAreReadPerBoxAndTabulated) {
+  const fs::path a = write_run("mixing_boxes_run");
+  {
+    std::ofstream f(a / "mixing_boxes.csv");
+    f << "t,drop,phi_z4_o1,phi_z4_o2,phi_z4_o3,phi_z8_o1,phi_z8_o2,phi_z8_o3\n";
+    for (int i = 0; i < 20; ++i) {
+      f << i * 10.0 << "," << i;
+      for (int k = 1; k <= 3; ++k) f << "," << (i < 12 ? 1.0 - 0.1 * k : 1.0 - 0.2 * k);
+      f << ",1,1,1\n";
+    }
+  }
+  const auto boxes = jamix::study::read_mixing_boxes_csv((a / "mixing_boxes.csv").string());
+  ASSERT_EQ(boxes.heights, (std::vector<double>{4.0, 8.0}));
+  ASSERT_EQ(boxes.orifices, 3);
+  for (int k = 1; k <= 3; ++k) {
+    const auto w = jamix::study::mixing_window(jamix::study::box_curve(boxes, k), 0, 4.0, 19.0);
+    EXPECT_NEAR(w.mean, 1.0 - 0.15 * k, 1e-12) << "box " << k;
+    EXPECT_NEAR(w.error, std::sqrt(4.0 * 0.0025 * k * k / 3.0) / 2.0, 1e-12) << "box " << k;
+  }
+  EXPECT_THROW(jamix::study::box_curve(boxes, 4), jamix::InputError);
+  const fs::path b = write_run("mixing_boxes_none");  // a run from before mixing_boxes.csv
+  std::ostringstream out;
+  ASSERT_EQ(jamix::study::compare_mixing_command({a.string(), b.string()}, {4.0}, 4.0, 19.0, {"with", "without"}, "",
+                                                 true, out),
+            0);
+  EXPECT_NE(out.str().find("| run | box 1 | box 2 | box 3 |\n|---|---|---|---|\n| with | 0.850 +- 0.029 | 0.700 +- 0.058 | 0.550 +- 0.087 |"), std::string::npos)
+      << out.str();
+  EXPECT_NE(out.str().find("| without | no mixing_boxes.csv"), std::string::npos) << out.str();
+  // Columns out of order are refused by name.
+  std::ofstream(b / "mixing_boxes.csv") << "t,drop,phi_z4_o1,phi_z4_o3\n0,0,1,1\n";
+  try {
+    jamix::study::read_mixing_boxes_csv((b / "mixing_boxes.csv").string());
+    FAIL() << "a file with orifice 2 missing was read";
+  } catch (const jamix::InputError& e) {
+    EXPECT_NE(std::string(e.what()).find("column 'phi_z4_o3': expected orifice 2 next"), std::string::npos) << e.what();
   }
 }
 

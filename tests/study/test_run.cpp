@@ -75,7 +75,7 @@ int run_in_process(const std::string& toml, const fs::path& out, bool resume = f
 
 // The outputs whose every byte must repeat (summary.json holds wall times).
 void expect_same_outputs(const fs::path& a, const fs::path& b) {
-  for (const char* f : {"efflux.csv", "events.jsonl", "mixing.csv", "snapshots/silo_final.dump"}) {
+  for (const char* f : {"efflux.csv", "events.jsonl", "mixing.csv", "mixing_boxes.csv", "snapshots/silo_final.dump"}) {
     ASSERT_TRUE(fs::exists(a / f)) << a / f;
     ASSERT_TRUE(fs::exists(b / f)) << b / f;
     EXPECT_TRUE(slurp(a / f) == slurp(b / f)) << f << " differs between " << a << " and " << b;
@@ -157,6 +157,33 @@ TEST_F(RunOutputs, WritesWhatUsersLookAt) {
   EXPECT_EQ(line, "t,drop,M,M_z3");
   std::getline(mixing, line);
   EXPECT_EQ(line.substr(0, 6), "0,0,0,");
+  // mixing_boxes.csv: the same rows box by box; each row's M is the paper's formula of its phi
+  // (M = (1 - mean phi) / (1 - 1/3) for three orifices), to the 8 digits both files print.
+  std::ifstream boxes(d / "mixing_boxes.csv");
+  std::getline(boxes, line);
+  EXPECT_EQ(line, "t,drop,phi_z3_o1,phi_z3_o2,phi_z3_o3");
+  mixing.clear();
+  mixing.seekg(0);
+  std::getline(mixing, line);
+  long rows = 0;
+  bool mixed = false;
+  for (std::string m_line, b_line; std::getline(mixing, m_line);) {
+    ASSERT_TRUE(std::getline(boxes, b_line)) << "mixing_boxes.csv has fewer rows than mixing.csv";
+    double t = 0, drop = 0, M = 0, Mz = 0, tb = 0, dropb = 0, p1 = 0, p2 = 0, p3 = 0;
+    ASSERT_EQ(std::sscanf(m_line.c_str(), "%lf,%lf,%lf,%lf", &t, &drop, &M, &Mz), 4) << m_line;
+    ASSERT_EQ(std::sscanf(b_line.c_str(), "%lf,%lf,%lf,%lf,%lf", &tb, &dropb, &p1, &p2, &p3), 5) << b_line;
+    EXPECT_EQ(t, tb);
+    EXPECT_EQ(drop, dropb);
+    if (rows == 0) {
+      EXPECT_EQ(b_line.substr(0, 10), "0,0,1,1,1") << "the boxes start with their own colour only";
+    }
+    EXPECT_NEAR(Mz, (1.0 - (p1 + p2 + p3) / 3.0) / (1.0 - 1.0 / 3.0), 1e-6) << "row " << rows + 2;
+    mixed = mixed || std::fabs(Mz) > 0.01;
+    ++rows;
+  }
+  EXPECT_FALSE(std::getline(boxes, line)) << "mixing_boxes.csv has more rows than mixing.csv";
+  EXPECT_GT(rows, 10);
+  EXPECT_TRUE(mixed) << "M never left 0: the comparison above compared nothing but zeros";
 }
 
 TEST_F(RunOutputs, StoppedAndResumedRunRepeatsTheUninterruptedOne) {
@@ -260,7 +287,7 @@ TEST(Cli, BadSceneGivesAMessageAndStatus2) {
 // header is enough (issue 17: flipped bits used to crash or resume wrong).
 TEST_F(RunOutputs, ADamagedCheckpointIsRefusedByName) {
   const fs::path d = scratch("damaged");
-  for (const char* f : {"summary.json", "efflux.csv", "events.jsonl", "mixing.csv", "checkpoint.jck"})
+  for (const char* f : {"summary.json", "efflux.csv", "events.jsonl", "mixing.csv", "mixing_boxes.csv", "checkpoint.jck"})
     fs::copy_file(*dir_ / f, d / f);
   std::string bytes = slurp(d / "checkpoint.jck");
   ASSERT_GT(bytes.size(), 10000u);
@@ -301,7 +328,7 @@ TEST_F(RunOutputs, ADamagedCheckpointIsRefusedByName) {
 // of "dischargX" used to finish the half-run with a summary saying "planned end".
 TEST_F(RunOutputs, ACheckpointWhoseContentNoJamixWroteIsRefusedByName) {
   const fs::path d = scratch("damaged_content");
-  for (const char* f : {"summary.json", "efflux.csv", "events.jsonl", "mixing.csv", "checkpoint.jck"})
+  for (const char* f : {"summary.json", "efflux.csv", "events.jsonl", "mixing.csv", "mixing_boxes.csv", "checkpoint.jck"})
     fs::copy_file(*dir_ / f, d / f);
   const auto good = jamix::dem::Checkpoint::read((d / "checkpoint.jck").string());
   const std::string meta(good.at("meta").begin(), good.at("meta").end());
@@ -396,7 +423,7 @@ TEST_F(RunOutputs, ADamagedSavedFillIsIgnoredAndRefilled) {
 // file; --resume continues it, and overwrite replaces it.
 TEST_F(RunOutputs, AFolderHoldingARunIsNeverOverwrittenSilently) {
   const fs::path d = scratch("occupied");
-  for (const char* f : {"summary.json", "efflux.csv", "events.jsonl", "mixing.csv", "checkpoint.jck"})
+  for (const char* f : {"summary.json", "efflux.csv", "events.jsonl", "mixing.csv", "mixing_boxes.csv", "checkpoint.jck"})
     fs::copy_file(*dir_ / f, d / f);
   const std::string efflux = slurp(d / "efflux.csv");
   try {
@@ -425,7 +452,7 @@ TEST_F(RunOutputs, AFolderHoldingARunIsNeverOverwrittenSilently) {
 // beside its own efflux.csv and checkpoint.
 TEST_F(RunOutputs, AnOverwrittenRunIsKeptUntilTheNewOnePassesItsChecks) {
   const fs::path d = scratch("overwrite");
-  for (const char* f : {"summary.json", "efflux.csv", "events.jsonl", "mixing.csv", "checkpoint.jck"})
+  for (const char* f : {"summary.json", "efflux.csv", "events.jsonl", "mixing.csv", "mixing_boxes.csv", "checkpoint.jck"})
     fs::copy_file(*dir_ / f, d / f);
   fs::create_directories(d / "snapshots");
   std::ofstream(d / "snapshots" / "silo_t00099.00.dump") << "the old run's\n";

@@ -20,6 +20,23 @@ struct MixingCurve {
 /// field that is not a number.
 MixingCurve read_mixing_csv(const std::string& path);
 
+/// A run's box fractions (RUN/mixing_boxes.csv: t,drop,phi_z<h>_o<k>..., the
+/// rows of mixing.csv box by box; run_state.hpp writes it).
+struct MixingBoxes {
+  std::vector<double> t;                             ///< [tau]
+  std::vector<double> drop;                          ///< [d] mean drop
+  std::vector<double> heights;                       ///< [d] box heights, in the file's order
+  int orifices = 0;                                  ///< boxes per height
+  std::vector<std::vector<std::vector<double>>> phi; ///< [-] phi[h][k - 1][row] = N_k(t) / N_k(0)
+};
+/// Reads a mixing_boxes.csv, as read_mixing_csv reads a mixing.csv (a cut last
+/// line dropped; InputError naming the file and line otherwise). Its columns
+/// must be phi_z<h>_o<k> with k = 1..n for each height in turn.
+MixingBoxes read_mixing_boxes_csv(const std::string& path);
+/// The boxes over orifice k (1-based) as a MixingCurve (M[h] = phi of that box
+/// at heights[h]), so that mixing_window gives a box's window mean.
+MixingCurve box_curve(const MixingBoxes& boxes, int orifice);
+
 /// Mean of M over the rows with drop in [from, to], and the error of that
 /// mean from `blocks` consecutive block means of equal length (sd / sqrt(blocks)):
 /// the rows are correlated, the blocks nearly independent once each spans

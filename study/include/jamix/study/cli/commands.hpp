@@ -46,8 +46,10 @@ int compare_flow_command(const std::string& a, const std::string& b, double max_
 /// error of 4 block means (analysis/mixing_curve.hpp), as a Markdown table;
 /// with --png, M at the first height against the drop, one line per run,
 /// each window mean dashed. `labels` (empty: the folder names) name the runs.
+/// With `boxes`, also each box's phi over the same window (RUN/mixing_boxes.csv;
+/// a run without the file is listed as such).
 int compare_mixing_command(const std::vector<std::string>& runs, const std::vector<double>& heights, double from,
-                           double to, const std::vector<std::string>& labels, const std::string& png,
+                           double to, const std::vector<std::string>& labels, const std::string& png, bool boxes,
                            std::ostream& out);
 /// `jamix beverloo RUN...`: the Beverloo fit W = C (D - k)^{3/2} of the mean
 /// flow rate per orifice against D over runs that differ in orifice width, as

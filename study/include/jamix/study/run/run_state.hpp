@@ -101,6 +101,24 @@ inline std::string mixing_csv_header(const Scene& scene) {
   return header + "\n";
 }
 
+/// mixing_boxes.csv: the rows of mixing.csv, box by box. phi_z<h>_o<k> is the
+/// paper's phi_i = N_i(t) / N_i(0) of the box over orifice k at height h, so
+/// M_z<h> = (1 - mean over k of phi_z<h>_o<k>) / (1 - 1/n_o) row by row.
+inline std::string mixing_boxes_csv_header(const Scene& scene) {
+  std::string header = "t,drop";
+  for (double h : scene.mixing.heights)
+    for (int k = 1; k <= scene.silo.geometry.orifices; ++k) header += fmt::format(",phi_z{:g}_o{}", h, k);
+  return header + "\n";
+}
+
+/// One row of mixing_boxes.csv from a measurement (MixingMeasurement::phi, per height then orifice).
+inline std::string mixing_boxes_csv_row(double t, double drop, const std::vector<std::vector<double>>& phi) {
+  std::string row = fmt::format("{:.8g},{:.8g}", t, drop);
+  for (const auto& at_height : phi)
+    for (double p : at_height) row += fmt::format(",{:.8g}", p);
+  return row + "\n";
+}
+
 /// The scene as a checkpoint records it: all of it but [output] (which a
 /// resumed run may change) and where it was read from.
 inline nlohmann::json checkpoint_scene_key(const Scene& scene) {

@@ -102,6 +102,9 @@ MixingBoxes read_mixing_boxes_csv(const std::string& path) {
     if (k != k_expected)
       throw InputError(fmt::format("'{}': column '{}': expected orifice {} next", path, cols[c], k_expected));
     if (k == 1) b.heights.push_back(h);
+    else if (h != b.heights.back())
+      throw InputError(fmt::format("'{}': column '{}': the boxes of z = {:g} d are not all together", path, cols[c],
+                                   b.heights.back()));
     ++k_expected;
   }
   if (b.orifices == 0) b.orifices = k_expected - 1;

@@ -492,7 +492,7 @@ void KinematicRun::checkpoint(const std::string& phase) {
   c.sections["mixing_initial"] = mixing_initial_.save();
   std::ostringstream streams;  // the engines and distributions print their whole state
   streams << rng_ << ' ' << normal_ << ' ' << uniform_;
-  const nlohmann::json meta = {
+  nlohmann::json meta = {
       {"version", kKinematicCheckpointVersion},
       {"model", "kinematic"},
       {"phase", phase},
@@ -513,8 +513,9 @@ void KinematicRun::checkpoint(const std::string& phase) {
       {"jammed_since", jammed_since_},
       {"controller", controller_->save()},
       {"recorder", recorder_->save()},
-      {"mixing_file", mixing_file_.is_open() ? mixing_file_.flush() : 0},
-      {"mixing_boxes_file", mixing_boxes_file_.is_open() ? mixing_boxes_file_.flush() : 0}};
+      {"mixing_file", mixing_file_.is_open() ? mixing_file_.flush() : 0}};
+  // Only when written: a run resumed from a checkpoint from before the file goes on without it.
+  if (mixing_boxes_file_.is_open()) meta["mixing_boxes_file"] = mixing_boxes_file_.flush();
   set_checkpoint_meta(c, meta);
   c.write_atomic(path("checkpoint.jck"));
   last_checkpoint_ = Clock::now();

@@ -126,9 +126,8 @@ CLEARANCE = {5}      # [d] silo.insert_clearance
 GRAVITY = 1.0        # [g] along -z
 BIN = {6}            # [d] x-bins at least the widest reach (two largest radii + the clearance)
 COLUMNS = [{9}]  # (colour, x lo, x hi) [d]: the bands, then any uncoloured strips
-ORIFICE_CENTERS = [{10}]  # [d]
-SPACING = {11}       # [d] orifice spacing: the exit zones' width
-RNG = random.Random({12})  # silo seed: the same draws on every rank
+ORIFICE_CENTERS = [{10}]  # [d] the nearest one is a leaver's orifice (dem::Silo::orifice_at)
+RNG = random.Random({11})  # silo seed: the same draws on every rank
 
 
 def reinsert(ptr):
@@ -138,7 +137,7 @@ def reinsert(ptr):
     ids = list(lmp.gather_atoms_concat("id", 0, 1))
     n = len(ids)
     kind = list(lmp.gather_atoms_concat("type", 0, 1))
-    color = list(lmp.gather_atoms_concat("i_color", 0, 1))
+    color = list(lmp.gather_atoms_concat("i_color", 0, 1)) if SINGLE_PASS else []
     xs = lmp.gather_atoms_concat("x", 1, 3)
     fs = list(lmp.gather_atoms_concat("f", 1, 3))
     rad = list(lmp.gather_atoms_concat("radius", 1, 1))
@@ -236,7 +235,8 @@ def reinsert(ptr):
         c = color[i]
         if c < 0 and len(COLUMNS) > len(ORIFICE_CENTERS):  # dem::feed_span: the strip on its side
             return COLUMNS[len(ORIFICE_CENTERS) + (1 if pos[i][0] >= 0.5 * WIDTH else 0)]
-        return COLUMNS[clamp(c, 0, len(ORIFICE_CENTERS) - 1)]
+        band = COLUMNS[clamp(c, 0, len(ORIFICE_CENTERS) - 1)]
+        return (c, band[1], band[2])  # the leaver's colour, uncoloured too (jamix renews it with its own)
 
     leavers = sorted((i for i in range(n) if kind[i] != 2 and pos[i][2] < EXIT_Z), key=lambda i: ids[i])
     next_id = max(ids) + 1 if ids else 1
@@ -278,7 +278,7 @@ def reinsert(ptr):
 )PY",
                      scene.name, num(g.width()), num(g.thickness), exit_z, num(run.settle_search),
                      num(run.insert_clearance), num(reach_max + 1e-6), single_pass ? "True" : "False", feed_color,
-                     columns, centers, num(g.spacing), scene.seed);
+                     columns, centers, scene.seed);
 }
 
 }  // namespace

@@ -567,8 +567,9 @@ void Runner::checkpoint() {
                       {"grain_steps", discharge_grain_steps_},
                       {"controller", controller_->save()},
                       {"recorder", recorder_->save()},
-                      {"mixing_file", mixing_file_.is_open() ? mixing_file_.flush() : 0},
-                      {"mixing_boxes_file", mixing_boxes_file_.is_open() ? mixing_boxes_file_.flush() : 0}};
+                      {"mixing_file", mixing_file_.is_open() ? mixing_file_.flush() : 0}};
+    // Only when written: a run resumed from a checkpoint from before the file goes on without it.
+    if (mixing_boxes_file_.is_open()) meta["runner"]["mixing_boxes_file"] = mixing_boxes_file_.flush();
   }
   set_checkpoint_meta(c, meta);
   c.write_atomic(path("checkpoint.jck"));

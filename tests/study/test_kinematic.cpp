@@ -334,7 +334,7 @@ TEST(KinematicRun, StoppedAndResumedRepeatsTheUninterruptedRun) {
   c.stop_after_samples = -1;
   ASSERT_EQ(run_kinematic(s, c, log), 0) << log.str();
   EXPECT_GT(whole["jams"].get<int>(), 0) << "no jam: the chains' state was not exercised";
-  for (const char* f : {"efflux.csv", "events.jsonl", "passes.csv", "mixing.csv"}) {
+  for (const char* f : {"efflux.csv", "events.jsonl", "passes.csv", "mixing.csv", "mixing_boxes.csv"}) {
     ASSERT_FALSE(slurp(a / f).empty()) << f;
     EXPECT_EQ(slurp(a / f), slurp(b / f)) << f << " differs after stop and resume";
   }

@@ -524,6 +524,8 @@ TEST(LammpsDeck, ReinsertPyMakesSinglePassReplacementsOnTheLowestColumnAsJamixWo
     w.place(slot, jamix::Vec3(x, y, z), jamix::Vec3::Zero());
   }
   EXPECT_EQ(k, leavers.size()) << "reinsert.py replaced " << k << " of " << leavers.size() << " leavers";
+  // Twelve replacements on two columns of similar height: a rule that always picked one would go untested.
+  EXPECT_EQ(columns_used.size(), 2u) << "every replacement went to one column";
   std::printf("reinsert.py, single pass: %zu replacements, each on the lowest column by jamix's measure (%zu columns "
               "used)\n",
               k, columns_used.size());

@@ -22,6 +22,7 @@
 #include <thread>
 
 #include "jamix/dem/checkpoint.hpp"
+#include "jamix/study/run/run_state.hpp"
 #include "jamix/dem/errors.hpp"
 #include "jamix/study/run/run.hpp"
 #include "jamix/study/run/scene.hpp"
@@ -201,6 +202,29 @@ TEST_F(RunOutputs, StoppedAndResumedRunRepeatsTheUninterruptedOne) {
   EXPECT_EQ(slurp(d / "efflux.csv"), efflux);
   EXPECT_EQ(slurp(d / "events.jsonl"), events);
   expect_same_outputs(*dir_, d);
+  fs::remove_all(d);
+}
+
+// A checkpoint written before mixing_boxes.csv existed (its meta has no
+// mixing_boxes_file) resumes without that file, and so does every later
+// resume of the same run: the run's other outputs are the uninterrupted run's.
+TEST_F(RunOutputs, ACheckpointFromBeforeMixingBoxesResumesWithoutThem) {
+  const fs::path d = scratch("before_boxes");
+  EXPECT_EQ(run_in_process(tiny_scene(kDuration, 1e9), d, false, 150), 4);  // stopped after 3 tau
+  {
+    auto c = jamix::dem::Checkpoint::read((d / "checkpoint.jck").string());
+    auto meta = nlohmann::json::parse(std::string(c.at("meta").begin(), c.at("meta").end()));
+    ASSERT_TRUE(meta["runner"].contains("mixing_boxes_file"));
+    meta["runner"].erase("mixing_boxes_file");
+    jamix::study::set_checkpoint_meta(c, meta);
+    c.write_atomic((d / "checkpoint.jck").string());
+  }
+  fs::remove(d / "mixing_boxes.csv");
+  EXPECT_EQ(run_in_process(tiny_scene(kDuration, 1e9), d, true), 0);
+  EXPECT_FALSE(fs::exists(d / "mixing_boxes.csv"));
+  EXPECT_EQ(run_in_process(tiny_scene(kDuration, 1e9), d, true), 0) << "a second resume of that run";
+  for (const char* f : {"efflux.csv", "events.jsonl", "mixing.csv"})
+    EXPECT_TRUE(slurp(*dir_ / f) == slurp(d / f)) << f << " differs from the uninterrupted run's";
   fs::remove_all(d);
 }
 

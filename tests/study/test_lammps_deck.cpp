@@ -743,6 +743,52 @@ TEST(LammpsDeck, MultipassPoursEachLeaverBackAboveWhereItLeft) {
   EXPECT_EQ(jamix::arches::jamstats_command({r.run.string()}, (r.run / "jamstats").string(), out), 0) << out.str();
 }
 
+// A deck that deletes nothing it does not replace at the same check: the
+// silo's count is the start's at every check of protocol.csv.
+void expect_count_kept_at_every_check(const LammpsRun& r) {
+  const auto rows = lines_of(r.deck / "protocol.csv");
+  ASSERT_GT(rows.size(), 100u);
+  for (std::size_t i = 1; i < rows.size(); ++i) {
+    long long step = 0, grains = 0;
+    ASSERT_EQ(std::sscanf(rows[i].c_str(), "%lld,%*f,%lld", &step, &grains), 2) << rows[i];
+    EXPECT_EQ(grains, r.grains) << "check at step " << step;
+  }
+}
+
+// Each grain placed at a check (inserted_at: step -> that check's inserts.dump
+// frame) rests on the pile in the frame of that step: its gap to the nearest
+// grain (floor and walls included) lies in [0, insert_clearance], to the dumps'
+// precision. Returns how many placed grains a frame showed.
+long expect_placed_at_rest(const LammpsRun& r, const std::map<long long, const jamix::dem::Snapshot*>& inserted_at) {
+  const double dump_precision = 1e-4;  // dumps print 6 significant digits
+  const double T = r.scene.silo.geometry.thickness;
+  long looked = 0;
+  for (const auto& entry : fs::directory_iterator(r.deck / "frames")) {
+    const auto frame = jamix::study::read_lammps_frames(entry.path().string(), true).at(0);
+    const auto it = inserted_at.find(frame.timestep);
+    if (it == inserted_at.end()) continue;
+    for (std::size_t i = 0; i < it->second->size(); ++i) {
+      const std::int64_t id = it->second->id[i];
+      std::size_t self = frame.size();
+      for (std::size_t j = 0; j < frame.size(); ++j)
+        if (frame.id[j] == id) self = j;
+      EXPECT_LT(self, frame.size()) << "grain " << id << " is not in the frame of its step";
+      if (self == frame.size()) continue;
+      double gap = 1e9;
+      for (std::size_t j = 0; j < frame.size(); ++j) {
+        if (j == self) continue;
+        jamix::Vec3 d = frame.position[j] - frame.position[self];
+        d[1] -= T * std::round(d[1] / T);
+        gap = std::min(gap, d.norm() - frame.radius[j] - frame.radius[self]);
+      }
+      EXPECT_GE(gap, -dump_precision) << "grain " << id << " placed overlapping another";
+      EXPECT_LE(gap, r.scene.run.insert_clearance + dump_precision) << "grain " << id << " placed touching nothing";
+      ++looked;
+    }
+  }
+  return looked;
+}
+
 // surface_reinsert = rest (the default): each leaver itself goes back, at the
 // check that found it, within settle_search of its exit x, at rest on the pile:
 // in the frames, its gap to the nearest grain (floor and walls included) lies
@@ -754,13 +800,7 @@ TEST(LammpsDeck, MultipassPutsEachLeaverItselfBackAtRestAsJamixDoes) {
     GTEST_SKIP() << "this LAMMPS cannot run the deck's reinsert.py (no PYTHON package, or no `lammps` Python module: "
                     "Debian's python3-lammps)";
   const LammpsRun r = export_run_ingest("multipass.toml", "lammps_multipass_rest");
-  const auto rows = lines_of(r.deck / "protocol.csv");
-  ASSERT_GT(rows.size(), 100u);
-  for (std::size_t i = 1; i < rows.size(); ++i) {
-    long long step = 0, grains = 0;
-    ASSERT_EQ(std::sscanf(rows[i].c_str(), "%lld,%*f,%lld", &step, &grains), 2) << rows[i];
-    EXPECT_EQ(grains, r.grains) << "check at step " << step;
-  }
+  expect_count_kept_at_every_check(r);
   const auto exits = jamix::study::read_lammps_frames((r.deck / "exits.dump").string(), true);
   const auto inserts = jamix::study::read_lammps_frames((r.deck / "inserts.dump").string(), true);
   std::map<long long, std::map<std::int64_t, std::pair<int, double>>> left_at;  // step -> id -> (colour, x_exit)
@@ -785,29 +825,7 @@ TEST(LammpsDeck, MultipassPutsEachLeaverItselfBackAtRestAsJamixDoes) {
   EXPECT_EQ(r.report.reinserts, back);
   EXPECT_EQ(r.report.feed_missing, 0);
   // At rest on the pile, in the frames written right after the moves.
-  long looked = 0;
-  for (const auto& entry : fs::directory_iterator(r.deck / "frames")) {
-    const auto frame = jamix::study::read_lammps_frames(entry.path().string(), true).at(0);
-    const auto it = inserted_at.find(frame.timestep);
-    if (it == inserted_at.end()) continue;
-    for (std::size_t i = 0; i < it->second->size(); ++i) {
-      const std::int64_t id = it->second->id[i];
-      std::size_t self = frame.size();
-      for (std::size_t j = 0; j < frame.size(); ++j)
-        if (frame.id[j] == id) self = j;
-      ASSERT_LT(self, frame.size());
-      double gap = 1e9;
-      for (std::size_t j = 0; j < frame.size(); ++j) {
-        if (j == self) continue;
-        jamix::Vec3 d = frame.position[j] - frame.position[self];
-        d[1] -= r.scene.silo.geometry.thickness * std::round(d[1] / r.scene.silo.geometry.thickness);
-        gap = std::min(gap, d.norm() - frame.radius[j] - frame.radius[self]);
-      }
-      EXPECT_GE(gap, -dump_precision) << "grain " << id << " put back overlapping another";
-      EXPECT_LE(gap, r.scene.run.insert_clearance + dump_precision) << "grain " << id << " put back touching nothing";
-      ++looked;
-    }
-  }
+  const long looked = expect_placed_at_rest(r, inserted_at);
   EXPECT_GT(looked, 0) << "no frame fell on a check with re-insertions";
   std::printf("multipass, at rest: %ld grains put back, %ld of them checked in the frames\n", back, looked);
   std::ostringstream out;
@@ -829,13 +847,7 @@ TEST(LammpsDeck, SinglePassReplacementsGoOnThePileAtRestAsJamixMakesThem) {
   jamix::study::LammpsExportDef every_check;  // a frame at every check, so that frames meet the replacements
   every_check.frame_every = 0.02;
   const LammpsRun r = export_run_ingest("single_pass_controlled.toml", "lammps_single_pass_rest", every_check);
-  const auto rows = lines_of(r.deck / "protocol.csv");
-  ASSERT_GT(rows.size(), 100u);
-  for (std::size_t i = 1; i < rows.size(); ++i) {
-    long long step = 0, grains = 0;
-    ASSERT_EQ(std::sscanf(rows[i].c_str(), "%lld,%*f,%lld", &step, &grains), 2) << rows[i];
-    EXPECT_EQ(grains, r.grains) << "check at step " << step;
-  }
+  expect_count_kept_at_every_check(r);
   const auto exits = jamix::study::read_lammps_frames((r.deck / "exits.dump").string(), true);
   const auto inserts = jamix::study::read_lammps_frames((r.deck / "inserts.dump").string(), true);
   std::map<long long, std::multiset<std::pair<int, long>>> left_at;  // step -> (colour, radius in 1e-4 d)
@@ -869,28 +881,7 @@ TEST(LammpsDeck, SinglePassReplacementsGoOnThePileAtRestAsJamixMakesThem) {
   ASSERT_GT(made, 20) << "hardly any grain replaced in 4 tau";
   EXPECT_EQ(r.report.inserts, made);
   EXPECT_EQ(r.report.feed_missing, 0);
-  long looked = 0;
-  for (const auto& entry : fs::directory_iterator(r.deck / "frames")) {
-    const auto frame = jamix::study::read_lammps_frames(entry.path().string(), true).at(0);
-    const auto it = inserted_at.find(frame.timestep);
-    if (it == inserted_at.end()) continue;
-    for (std::size_t i = 0; i < it->second->size(); ++i) {
-      std::size_t self = frame.size();
-      for (std::size_t j = 0; j < frame.size(); ++j)
-        if (frame.id[j] == it->second->id[i]) self = j;
-      ASSERT_LT(self, frame.size());
-      double gap = 1e9;
-      for (std::size_t j = 0; j < frame.size(); ++j) {
-        if (j == self) continue;
-        jamix::Vec3 d = frame.position[j] - frame.position[self];
-        d[1] -= g.thickness * std::round(d[1] / g.thickness);
-        gap = std::min(gap, d.norm() - frame.radius[j] - frame.radius[self]);
-      }
-      EXPECT_GE(gap, -dump_precision) << "replacement " << frame.id[self] << " overlapping another grain";
-      EXPECT_LE(gap, r.scene.run.insert_clearance + dump_precision) << "replacement " << frame.id[self] << " touching nothing";
-      ++looked;
-    }
-  }
+  const long looked = expect_placed_at_rest(r, inserted_at);
   EXPECT_GT(looked, 0) << "no frame fell on a check with replacements";
   std::printf("single pass, at rest: %ld replacements, %ld of them checked in the frames\n", made, looked);
 }

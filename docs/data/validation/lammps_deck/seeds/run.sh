@@ -12,6 +12,9 @@
 #                          jamix side is controlled3_s<seed>'s when it is there (the engine did not change)
 #   run.sh controlled3_rest  controlled3 with the deck's single-pass replacements made at rest by jamix's rule
 #                          (reinsert.py; export-lammps's default since the build that wrote it), jamix side reused
+#   run.sh controlled3_lowest  controlled3_lowest.toml beside this file: centred bands with uncoloured strips and
+#                          the lowest-column feed, which only the at-rest deck can run (150 tau)
+# NP=... sets the LAMMPS ranks (default 2).
 # Folders: runs/lammps_validation/<scene>[_fall[TAU]]_s<seed>; a folder with its compare.json is skipped.
 # Binary: runs/bin/jamix-9dcd785, the build that made the committed files of the first two modes
 # (JAMIX=... for another); rest: runs/bin/jamix-6083085 (the first build with the rule).
@@ -27,12 +30,13 @@ case $MODE in
   controlled3) SCENES="controlled3"; SET=(); TAU=${2:-150}; SUFFIX="$([ "$TAU" = 150 ] || echo "_$TAU")"; J=${JAMIX:-runs/bin/jamix-6083085} ;;
   controlled3_pile) SCENES="controlled3"; SET=(); TAU=150; SUFFIX="_pile"; REUSE=1; J=${JAMIX:?controlled3_pile: give JAMIX=runs/bin/jamix-<the build with the pile-only mean>} ;;
   controlled3_rest) SCENES="controlled3"; SET=(); TAU=150; SUFFIX="_rest"; REUSE=1; J=${JAMIX:?controlled3_rest: give JAMIX=runs/bin/jamix-<a build with single-pass reinsert.py>} ;;
-  *) echo "run.sh: mode '$MODE': must be surface, fall, rest, controlled3, controlled3_pile or controlled3_rest"; exit 2 ;;
+  controlled3_lowest) SCENES="controlled3_lowest"; SET=(); TAU=150; SUFFIX=""; J=${JAMIX:?controlled3_lowest: give JAMIX=runs/bin/jamix-<a build with single-pass reinsert.py>} ;;
+  *) echo "run.sh: mode '$MODE': must be surface, fall, rest, controlled3, controlled3_pile, controlled3_rest or controlled3_lowest"; exit 2 ;;
 esac
 for seed in 5 6 7 8; do
   for sc in $SCENES; do
     S=tests/data/lammps_deck/$sc.toml
-    [ "$sc" = controlled3 ] && S=docs/data/validation/lammps_deck/seeds/controlled3.toml
+    [ "$sc" = controlled3 ] || [ "$sc" = controlled3_lowest ] && S=docs/data/validation/lammps_deck/seeds/$sc.toml
     T=$O/${sc}${SUFFIX}_s$seed
     [ -f $T/compare.json ] && continue
     mkdir -p $T
@@ -44,7 +48,7 @@ for seed in 5 6 7 8; do
     fi
     nice -n 5 $J export-lammps $S $T/deck --fill-cache runs/fills "${KEYS[@]}" > $T/export.log 2>&1 || { echo "$T export failed"; continue; }
     start=$(date +%s)
-    (cd $T/deck && nice -n 5 mpirun --allow-run-as-root -np 2 lmp -in in.silo -log log.lammps -screen none) > $T/lmp.log 2>&1 || { echo "$T lmp failed"; continue; }
+    (cd $T/deck && nice -n 5 mpirun --allow-run-as-root -np ${NP:-2} lmp -in in.silo -log log.lammps -screen none) > $T/lmp.log 2>&1 || { echo "$T lmp failed"; continue; }
     echo "lammps_wall_s $(( $(date +%s) - start ))" >> $T/lmp.log
     nice -n 5 $J ingest-lammps $T/deck --scene $S "${KEYS[@]}" --out $T/lammps > $T/ingest.log 2>&1 || { echo "$T ingest failed"; continue; }
     $J compare-flow $T/jamix $T/lammps > $T/compare.json 2>&1

@@ -30,7 +30,7 @@ def mean_se(xs):
 
 
 for scene in ("single_pass_controlled", "multipass", "multipass_fall", "multipass_fall150", "multipass_rest",
-              "multipass_rest150", "controlled3", "controlled3_pile", "controlled3_rest"):
+              "multipass_rest150", "controlled3", "controlled3_pile", "controlled3_rest", "controlled3_lowest"):
     if not glob.glob(os.path.join(here, f"compare_{scene}_s*.json")):
         continue
     seeds = sorted(int(re.search(r"_s(\d+)\.json$", f).group(1))

@@ -434,9 +434,7 @@ void KinematicRun::write_mixing_row() {
   for (std::size_t i = 0; i < points_.size(); ++i)
     pos[i] = Vec3(points_[i].x, 0.5 * g_.thickness, points_[i].z), color[i] = points_[i].color;
   const MixingMeasurement m = mixer_->measure_detail(pos, color);
-  std::string row = fmt::format("{:.8g},{:.8g},{:.8g}", t_, drop_, m.M.at(0));
-  for (double v : m.M) row += fmt::format(",{:.8g}", v);
-  mixing_file_.write(row + "\n");
+  mixing_file_.write(mixing_csv_row(t_, drop_, m.M));
   if (mixing_boxes_file_.is_open()) mixing_boxes_file_.write(mixing_boxes_csv_row(t_, drop_, m.phi));
   ++next_mixing_k_;
 }

@@ -357,9 +357,7 @@ LammpsIngestReport ingest_lammps(const Scene& scene, const std::string& deck_dir
         const MixingMeasurement m = mixer->measure_detail(snap);
         const auto d = drop_at.lower_bound(step);
         const double drop = d == drop_at.end() ? protocol.back().drop : d->second;
-        std::string row = fmt::format("{:.8g},{:.8g},{:.8g}", t, drop, m.M.at(0));
-        for (double v : m.M) row += fmt::format(",{:.8g}", v);
-        mixing_file.write(row + "\n");
+        mixing_file.write(mixing_csv_row(t, drop, m.M));
         mixing_boxes_file.write(mixing_boxes_csv_row(t, drop, m.phi));
         t_last_row = t;
         while (t + 1e-9 >= next_mixing_k * scene.mixing.every) ++next_mixing_k;

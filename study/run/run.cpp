@@ -309,9 +309,7 @@ void Runner::write_mixing_row() {
   std::vector<std::uint8_t> mobile(w.size());
   for (std::size_t i = 0; i < w.size(); ++i) mobile[i] = w.info().wall[i] ? 0 : 1;
   const MixingMeasurement m = mixer_->measure_detail(w.state().position, w.info().color, mobile);
-  std::string row = fmt::format("{:.8g},{:.8g},{:.8g}", w.time(), drop_, m.M.at(0));
-  for (double v : m.M) row += fmt::format(",{:.8g}", v);
-  mixing_file_.write(row + "\n");
+  mixing_file_.write(mixing_csv_row(w.time(), drop_, m.M));
   if (mixing_boxes_file_.is_open()) mixing_boxes_file_.write(mixing_boxes_csv_row(w.time(), drop_, m.phi));
   ++next_mixing_k_;
 }

@@ -234,7 +234,10 @@ int single_pass_study(const SinglePassStudyDef& def, std::ostream& log) {
                          : vs[i].T == 0 ? "all orifices open"
                                         : "random mechanism",
                          c.resume ? ", resuming" : "");
-      run_resolved(resolve_fidelity(vs[i].scene, log), c, log);  // a scene may name its fidelity level
+      // A scene may name its fidelity level. A variant stopped by a signal (4, checkpointed) or failed ends the
+      // study here, with that status: the next variant must not start, and the report waits for the next call.
+      const int status = run_resolved(resolve_fidelity(vs[i].scene, log), c, log);
+      if (status != 0) return status;
     }
   }
   report(def, vs, log);

@@ -91,4 +91,31 @@ TEST(SinglePassStudy, RunsReportsAndSkipsFinishedVariants) {
   fs::remove_all(dir);
 }
 
+TEST(SinglePassStudy, AVariantStoppedBySignalEndsTheStudyAndResumesOnTheNextCall) {
+  const fs::path dir = jamix::test::scratch_dir("single_pass_study_stop");
+  std::ofstream(dir / "base.toml") << kBase;
+  jamix::study::SinglePassStudyDef def;
+  def.base_scene = (dir / "base.toml").string();
+  def.T = {0.0, 1.0};
+  def.out = (dir / "study").string();
+  def.run.quiet = true;
+  def.run.stop_after_samples = 3;  // the first variant checkpoints and returns 4 after 3 samples, as if killed
+
+  std::ostringstream log1;
+  EXPECT_EQ(jamix::study::single_pass_study(def, log1), 4) << log1.str();
+  EXPECT_TRUE(fs::exists(dir / "study/T0/checkpoint.jck"));
+  EXPECT_FALSE(fs::exists(dir / "study/T0/summary.json"));
+  EXPECT_FALSE(fs::exists(dir / "study/T1")) << "the next variant started after a stop";
+  EXPECT_FALSE(fs::exists(dir / "study/table.md")) << "a report was written after a stop";
+
+  def.run.stop_after_samples = -1;
+  std::ostringstream log2;
+  ASSERT_EQ(jamix::study::single_pass_study(def, log2), 0) << log2.str();
+  EXPECT_NE(log2.str().find("T0 (all orifices open), resuming"), std::string::npos) << log2.str();
+  for (const char* f : {"T0/summary.json", "T1/summary.json", "table.md"}) EXPECT_TRUE(fs::exists(dir / "study" / f)) << f;
+  std::ifstream in(dir / "study/T0/summary.json");
+  EXPECT_GE(nlohmann::json::parse(in)["drop"].get<double>(), 3.0);  // the resumed variant reached the common drop
+  fs::remove_all(dir);
+}
+
 }  // namespace

@@ -101,6 +101,13 @@ inline std::string mixing_csv_header(const Scene& scene) {
   return header + "\n";
 }
 
+/// One row of mixing.csv: t, drop, M (the lowest height's, as `jamix steady` reads it), then M at each height.
+inline std::string mixing_csv_row(double t, double drop, const std::vector<double>& M) {
+  std::string row = fmt::format("{:.8g},{:.8g},{:.8g}", t, drop, M.at(0));
+  for (double v : M) row += fmt::format(",{:.8g}", v);
+  return row + "\n";
+}
+
 /// mixing_boxes.csv: the rows of mixing.csv, box by box. phi_z<h>_o<k> is the
 /// paper's phi_i = N_i(t) / N_i(0) of the box over orifice k at height h, so
 /// M_z<h> = (1 - mean over k of phi_z<h>_o<k>) / (1 - 1/n_o) row by row.

@@ -35,6 +35,8 @@ struct SinglePassStudyDef {
 
 /// Runs (or resumes) the variants of this shard, then writes the report from
 /// all finished variants: DIR/steady.csv, DIR/table.md, DIR/fig*.png.
+/// Returns 0, or the status of the variant that stopped it (4: stopped by a
+/// signal and checkpointed; call again to resume), without the report.
 int single_pass_study(const SinglePassStudyDef& def, std::ostream& log);
 
 }  // namespace jamix::study

@@ -3,6 +3,7 @@
 #include <fmt/format.h>
 
 #include <algorithm>
+#include <chrono>
 #include <cmath>
 #include <limits>
 #include <sstream>
@@ -100,7 +101,9 @@ void Silo::run(std::uint64_t steps) {
   const auto every = static_cast<std::uint64_t>(run_.exit_check_every);
   while (steps > 0) {
     const std::uint64_t piece = std::min(steps, every - world_.step_count() % every);
+    const auto start = std::chrono::steady_clock::now();  // two clock reads per exit check: ~50 ns in ~1 ms of steps
     world_.run(piece);
+    stepping_s_ += std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
     steps -= piece;
     if (world_.step_count() % every == 0) stage_exits();
   }

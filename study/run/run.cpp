@@ -111,6 +111,11 @@ class Runner {
   double jam_check_s_ = 0.0;  // [s] wall time spent in check_jams: the detection's overhead
   double discharge_wall_s_ = 0.0;
   double discharge_grain_steps_ = 0.0;
+  // [s] Where the discharge's wall time went (summary.json's "discharge_time"): the bare stepping (World::run, what
+  // bench_silo times), the silo's exit stage, sample() (outputs, mixing, jam checks, pictures), checkpoints. Counted
+  // from discharge wall time time_split_from_s_ on (nonzero when resumed from a checkpoint that did not count them).
+  double stepping_s_ = 0.0, exit_stage_s_ = 0.0, sampling_s_ = 0.0, checkpoint_s_ = 0.0, time_split_from_s_ = 0.0;
+  nlohmann::json discharge_time() const;
   Clock::time_point segment_start_ = Clock::now(), last_checkpoint_ = Clock::now();
   std::unique_ptr<Progress> progress_;
 };
@@ -412,8 +417,15 @@ bool Runner::discharge_phase() {
   const std::uint64_t steps_at_start = world.step_count();
   std::uint64_t last_steps = steps_at_start;
   while (!done()) {
+    const double stepped_before = silo_->stepping_seconds();
+    const auto run_start = Clock::now();
     silo_->run(sample_steps);
+    const double stepped = silo_->stepping_seconds() - stepped_before;
+    stepping_s_ += stepped;
+    exit_stage_s_ += seconds_since(run_start) - stepped;
+    const auto sample_start = Clock::now();
     sample();
+    sampling_s_ += seconds_since(sample_start);
     if (!config_.quiet) {
       const auto& ex = silo_->exits();
       std::string flows;
@@ -427,6 +439,7 @@ bool Runner::discharge_phase() {
       segment_start_ = Clock::now();
       last_steps = world.step_count();
       checkpoint();
+      checkpoint_s_ += seconds_since(segment_start_);
     }
     if ((config_.stop_after_samples >= 0 && samples_ >= config_.stop_after_samples) || stop_requested()) {
       discharge_grain_steps_ += static_cast<double>(world.step_count() - last_steps) * world.mobile_count();
@@ -458,6 +471,20 @@ nlohmann::json orifices_as_built(const Scene& scene) {
                      {"valve_width", dem::valve_width(scene.silo, scene.run, k)}});
   }
   return built;
+}
+
+nlohmann::json Runner::discharge_time() const {
+  const double wall = discharge_wall_s_ - time_split_from_s_;
+  const double rest = wall - stepping_s_ - exit_stage_s_ - sampling_s_ - checkpoint_s_;  // progress lines, the loop
+  return {{"wall_s", wall},
+          {"stepping_s", stepping_s_},
+          {"exit_stage_s", exit_stage_s_},
+          {"sampling_s", sampling_s_},
+          {"checkpoint_s", checkpoint_s_},
+          {"rest_s", rest},
+          {"overhead", wall > 0.0 ? 1.0 - stepping_s_ / wall : 0.0},
+          {"note", "wall_s of the discharge counted here (from_wall_s on, for a run resumed from an older checkpoint); "
+                   "stepping_s is World::run, the bare stepping bench_silo times; overhead = 1 - stepping_s / wall_s"}};
 }
 
 void Runner::finish() {
@@ -495,6 +522,7 @@ void Runner::finish() {
       {"jam_checks", jam_checks_},
       {"arch_detections", arch_detections_},
       {"jam_check_s", jam_check_s_},
+      {"discharge_time", discharge_time()},
       {"ended_because", ended_because_.empty() ? "planned end" : ended_because_},
       {"t_start", 0.0},
       {"t_end", t_end},
@@ -563,6 +591,12 @@ void Runner::checkpoint() {
                       {"ended_because", ended_because_},
                       {"wall_s", discharge_wall_s_},
                       {"grain_steps", discharge_grain_steps_},
+                      {"time_split",
+                       {{"from_wall_s", time_split_from_s_},
+                        {"stepping_s", stepping_s_},
+                        {"exit_stage_s", exit_stage_s_},
+                        {"sampling_s", sampling_s_},
+                        {"checkpoint_s", checkpoint_s_}}},
                       {"controller", controller_->save()},
                       {"recorder", recorder_->save()},
                       {"mixing_file", mixing_file_.is_open() ? mixing_file_.flush() : 0}};
@@ -620,6 +654,14 @@ void Runner::restore_from(const dem::Checkpoint& c, const nlohmann::json& meta, 
   ended_because_ = r.at("ended_because");
   discharge_wall_s_ = r.at("wall_s");
   discharge_grain_steps_ = r.at("grain_steps");
+  if (r.contains("time_split")) {
+    const auto& ts = r.at("time_split");
+    time_split_from_s_ = ts.at("from_wall_s");
+    stepping_s_ = ts.at("stepping_s"), exit_stage_s_ = ts.at("exit_stage_s");
+    sampling_s_ = ts.at("sampling_s"), checkpoint_s_ = ts.at("checkpoint_s");
+  } else {
+    time_split_from_s_ = discharge_wall_s_;  // a checkpoint from before the split: count from here on
+  }
 
   const int n = scene_.silo.geometry.orifices;
   controller_ = std::make_unique<Controller>(scene_.protocol);

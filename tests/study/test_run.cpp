@@ -86,6 +86,21 @@ void expect_same_outputs(const fs::path& a, const fs::path& b) {
     EXPECT_EQ(sa[k], sb[k]) << k;
 }
 
+// summary.json's discharge_time: the parts are times (>= 0), the stepping is most of a run that only steps and
+// samples, and the parts add up to the counted wall time (the rest, progress lines and the loop, is small and >= 0).
+// from_wall_s is where the count began: 0 unless the run was resumed from a checkpoint that did not count.
+void expect_discharge_time_adds_up(const nlohmann::json& summary, double from_wall_s) {
+  ASSERT_TRUE(summary.contains("discharge_time"));
+  const auto& t = summary["discharge_time"];
+  const double wall = t["wall_s"], stepping = t["stepping_s"], rest = t["rest_s"];
+  EXPECT_NEAR(wall, summary["wall_s"].get<double>() - from_wall_s, 1e-9);
+  EXPECT_GT(stepping, 0.0);
+  for (const char* k : {"exit_stage_s", "sampling_s", "checkpoint_s"}) EXPECT_GE(t[k].get<double>(), 0.0) << k;
+  EXPECT_GE(rest, -1e-6) << "the parts add up to more than the wall time they were measured in";
+  EXPECT_LT(rest, 0.2 * wall) << "a fifth of the discharge's wall time is in none of the parts";
+  EXPECT_NEAR(t["overhead"].get<double>(), 1.0 - stepping / wall, 1e-12);
+}
+
 class RunOutputs : public ::testing::Test {
  protected:
   static void SetUpTestSuite() {
@@ -109,6 +124,7 @@ TEST_F(RunOutputs, WritesWhatUsersLookAt) {
   const auto summary = nlohmann::json::parse(slurp(d / "summary.json"));
   for (const char* k : {"grains", "steps", "wall_s", "grain_steps_per_s", "flow_rate", "flow_rate_err", "mean_vz"})
     EXPECT_TRUE(summary.contains(k)) << k;
+  expect_discharge_time_adds_up(summary, 0.0);
   // efflux.csv agrees with the summary's exit counts, row by row.
   std::ifstream efflux(d / "efflux.csv");
   std::string line;
@@ -193,6 +209,7 @@ TEST_F(RunOutputs, StoppedAndResumedRunRepeatsTheUninterruptedOne) {
   EXPECT_FALSE(fs::exists(d / "summary.json"));
   EXPECT_EQ(run_in_process(tiny_scene(kDuration, 1e9), d, true), 0);
   expect_same_outputs(*dir_, d);
+  expect_discharge_time_adds_up(nlohmann::json::parse(slurp(d / "summary.json")), 0.0);  // both segments counted
   // Resuming the finished run, twice, changes no output (each resume used to append the last
   // row of mixing.csv again).
   const std::string mixing = slurp(d / "mixing.csv"), efflux = slurp(d / "efflux.csv"),
@@ -211,17 +228,22 @@ TEST_F(RunOutputs, StoppedAndResumedRunRepeatsTheUninterruptedOne) {
 TEST_F(RunOutputs, ACheckpointFromBeforeMixingBoxesResumesWithoutThem) {
   const fs::path d = scratch("before_boxes");
   EXPECT_EQ(run_in_process(tiny_scene(kDuration, 1e9), d, false, 150), 4);  // stopped after 3 tau
+  double from_wall_s = 0.0;
   {
     auto c = jamix::dem::Checkpoint::read((d / "checkpoint.jck").string());
     auto meta = nlohmann::json::parse(std::string(c.at("meta").begin(), c.at("meta").end()));
     ASSERT_TRUE(meta["runner"].contains("mixing_boxes_file"));
     meta["runner"].erase("mixing_boxes_file");
+    ASSERT_TRUE(meta["runner"].contains("time_split"));
+    meta["runner"].erase("time_split");  // nor did such a checkpoint split the wall time
+    from_wall_s = meta["runner"]["wall_s"];
     jamix::study::set_checkpoint_meta(c, meta);
     c.write_atomic((d / "checkpoint.jck").string());
   }
   fs::remove(d / "mixing_boxes.csv");
   EXPECT_EQ(run_in_process(tiny_scene(kDuration, 1e9), d, true), 0);
   EXPECT_FALSE(fs::exists(d / "mixing_boxes.csv"));
+  expect_discharge_time_adds_up(nlohmann::json::parse(slurp(d / "summary.json")), from_wall_s);  // counted on resume
   EXPECT_EQ(run_in_process(tiny_scene(kDuration, 1e9), d, true), 0) << "a second resume of that run";
   for (const char* f : {"efflux.csv", "events.jsonl", "mixing.csv"})
     EXPECT_TRUE(slurp(*dir_ / f) == slurp(d / f)) << f << " differs from the uninterrupted run's";

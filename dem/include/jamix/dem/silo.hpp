@@ -176,6 +176,10 @@ class Silo {
   int orifice_at(double x) const;
   /// Total grains that have left, per orifice (index k-1).
   const std::vector<std::uint64_t>& exits() const { return exits_; }
+  /// [s] Wall time spent in World::run by run() since this Silo was made: the
+  /// bare stepping, as the benchmark times it. The rest of run() is the exit
+  /// stage. Not checkpointed (a caller sums the differences over its pieces).
+  double stepping_seconds() const { return stepping_s_; }
 
   /// Throws SimulationError naming the step, the grain, its position and the
   /// likely cause when a position or velocity is not finite or two grains
@@ -218,6 +222,7 @@ class Silo {
   std::vector<std::uint64_t> exits_;
   std::vector<std::int64_t> below_;  // reinsert = fall: leavers already counted, still below the floor
   std::vector<SiloObserver*> observers_;
+  double stepping_s_ = 0.0;  // [s] see stepping_seconds()
 };
 
 }  // namespace jamix::dem

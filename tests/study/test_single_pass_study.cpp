@@ -43,14 +43,20 @@ every = 0.2
 picture_width = 300
 )";
 
-TEST(SinglePassStudy, RunsReportsAndSkipsFinishedVariants) {
-  const fs::path dir = jamix::test::scratch_dir("single_pass_study");
+// The study of T = 0 and T = 1 on the tiny silo, in dir/study.
+jamix::study::SinglePassStudyDef tiny_study(const fs::path& dir) {
   std::ofstream(dir / "base.toml") << kBase;
   jamix::study::SinglePassStudyDef def;
   def.base_scene = (dir / "base.toml").string();
   def.T = {0.0, 1.0};
   def.out = (dir / "study").string();
   def.run.quiet = true;
+  return def;
+}
+
+TEST(SinglePassStudy, RunsReportsAndSkipsFinishedVariants) {
+  const fs::path dir = jamix::test::scratch_dir("single_pass_study");
+  jamix::study::SinglePassStudyDef def = tiny_study(dir);
 
   // Shard 1 of 2 runs only the second variant (T = 1).
   def.shard_index = 1, def.shard_count = 2;
@@ -93,12 +99,7 @@ TEST(SinglePassStudy, RunsReportsAndSkipsFinishedVariants) {
 
 TEST(SinglePassStudy, AVariantStoppedBySignalEndsTheStudyAndResumesOnTheNextCall) {
   const fs::path dir = jamix::test::scratch_dir("single_pass_study_stop");
-  std::ofstream(dir / "base.toml") << kBase;
-  jamix::study::SinglePassStudyDef def;
-  def.base_scene = (dir / "base.toml").string();
-  def.T = {0.0, 1.0};
-  def.out = (dir / "study").string();
-  def.run.quiet = true;
+  jamix::study::SinglePassStudyDef def = tiny_study(dir);
   def.run.stop_after_samples = 3;  // the first variant checkpoints and returns 4 after 3 samples, as if killed
 
   std::ostringstream log1;

@@ -85,13 +85,19 @@ void report(const SinglePassStudyDef& def, const std::vector<Variant>& vs, std::
     MixingCurve curve;
     std::vector<SteadyStateResult> steady;  // per height
     std::string ended_early;                // why the run stopped short of the study's drop (empty: it did not)
+    std::string running;                    // not finished yet: how far it is (empty: finished)
   };
   std::vector<Done> done;
   for (const Variant& v : vs) {
     const fs::path dir = fs::path(def.out) / v.name;
-    if (!fs::exists(dir / "summary.json") || !fs::exists(dir / "mixing.csv")) continue;
-    Done d{&v, read_mixing_csv((dir / "mixing.csv").string()), {}, {}};
-    {
+    if (!fs::exists(dir / "mixing.csv")) continue;
+    Done d{&v, read_mixing_csv((dir / "mixing.csv").string()), {}, {}, {}};
+    if (!fs::exists(dir / "summary.json")) {
+      // Still running (or stopped, checkpointed): reported from its rows so far, marked so, never as final.
+      if (d.curve.drop.size() < 3) continue;
+      d.running = fmt::format("running: at {:.1f} d of drop of {:g} (mixing.csv as last flushed)", d.curve.drop.back(),
+                              v.scene.drop.value_or(0.0));
+    } else {
       std::ifstream in(dir / "summary.json");
       const auto summary = nlohmann::json::parse(in);
       const double drop = summary.value("drop", 0.0), target = v.scene.drop.value_or(0.0);
@@ -122,10 +128,15 @@ void report(const SinglePassStudyDef& def, const std::vector<Variant>& vs, std::
     log << "jamix study: no finished variant yet; nothing to report\n";
     return;
   }
+  std::string written = "steady.csv, table.md";
+  const auto write_figure = [&](const LinePlot& p, const char* name) {
+    p.write_png((fs::path(def.out) / name).string());
+    written += std::string(", ") + name;
+  };
   // steady.csv and table.md
   {
     std::ofstream csv(fs::path(def.out) / "steady.csv");
-    csv << "variant,T,height,M_s,M_s_error,window_from,window_to,points\n";
+    csv << "variant,T,height,M_s,M_s_error,window_from,window_to,points,final\n";
     std::ofstream md(fs::path(def.out) / "table.md");
     md << "| variant | T [d] |";
     for (double h : done.front().curve.heights) md << fmt::format(" M_s z{:g} |", h);
@@ -136,20 +147,24 @@ void report(const SinglePassStudyDef& def, const std::vector<Variant>& vs, std::
       md << "| " << d.v->name << " | " << (d.v->T >= 0 ? fmt::format("{:g}", d.v->T) : "random") << " |";
       for (std::size_t k = 0; k < d.steady.size(); ++k) {
         const auto& r = d.steady[k];
-        csv << fmt::format("{},{},{},{},{},{},{},{}\n", d.v->name, d.v->T >= 0 ? fmt::format("{:g}", d.v->T) : "random",
+        csv << fmt::format("{},{},{},{},{},{},{},{},{}\n", d.v->name, d.v->T >= 0 ? fmt::format("{:g}", d.v->T) : "random",
                            fmt::format("{:g}", d.curve.heights[k]), r.M_s ? fmt::format("{:.5f}", *r.M_s) : "",
                            r.M_s_error ? fmt::format("{:.5f}", *r.M_s_error) : "",
                            r.window_from ? fmt::format("{:.1f}", *r.window_from) : "",
-                           r.window_to ? fmt::format("{:.1f}", *r.window_to) : "", r.points);
+                           r.window_to ? fmt::format("{:.1f}", *r.window_to) : "", r.points, d.running.empty() ? 1 : 0);
+        const char* so_far = d.running.empty() ? "" : " *";
         md << (!d.ended_early.empty() ? std::string(" (ended early) |")
-               : !r.M_s         ? std::string(" (no steady state) |")
-               : r.M_s_error ? fmt::format(" {:.3f} ± {:.3f} |", *r.M_s, *r.M_s_error)
-                             : fmt::format(" {:.3f} |", *r.M_s));
+               : !r.M_s         ? fmt::format(" (no steady state{}) |", d.running.empty() ? "" : " yet")
+               : r.M_s_error ? fmt::format(" {:.3f} ± {:.3f}{} |", *r.M_s, *r.M_s_error, so_far)
+                             : fmt::format(" {:.3f}{} |", *r.M_s, so_far));
       }
       md << "\n";
     }
     for (const Done& d : done)
       if (!d.ended_early.empty()) md << "\n" << d.v->name << ": " << d.ended_early << "\n";
+    for (const Done& d : done)
+      if (!d.running.empty())
+        md << "\n* " << d.v->name << " is " << d.running << ": its M_s is from the rows so far, not final.\n";
   }
   // Fig. 2c / 4: M at the lowest height against the mean drop, with the fits dashed.
   {
@@ -160,7 +175,7 @@ void report(const SinglePassStudyDef& def, const std::vector<Variant>& vs, std::
     int c = 0;
     for (const Done& d : done) {
       const Rgb col = kSeriesPalette[c++ % kSeriesPalette.size()];
-      p.add({d.v->name, d.curve.drop, d.curve.M[0], col});
+      p.add({d.running.empty() ? d.v->name : d.v->name + " (running)", d.curve.drop, d.curve.M[0], col});
       if (d.steady[0].points > 0 && d.curve.drop.size() > 2) {
         std::vector<double> fy;
         for (double x : d.curve.drop) fy.push_back(d.steady[0].fit(x));
@@ -170,7 +185,7 @@ void report(const SinglePassStudyDef& def, const std::vector<Variant>& vs, std::
         p.add(fit);
       }
     }
-    p.write_png((fs::path(def.out) / "fig2c_M_vs_drop.png").string());
+    write_figure(p, "fig2c_M_vs_drop.png");
   }
   // Fig. 3a: M against the number of switchings n = drop / T.
   {
@@ -183,10 +198,11 @@ void report(const SinglePassStudyDef& def, const std::vector<Variant>& vs, std::
       if (!(d.v->T > 0.0)) continue;
       std::vector<double> x;
       for (double dr : d.curve.drop) x.push_back(dr / d.v->T);
-      p.add({d.v->name, x, d.curve.M[0], kSeriesPalette[c++ % kSeriesPalette.size()]});
+      p.add({d.running.empty() ? d.v->name : d.v->name + " (running)", x, d.curve.M[0],
+             kSeriesPalette[c++ % kSeriesPalette.size()]});
       ++n;
     }
-    if (n > 0) p.write_png((fs::path(def.out) / "fig3a_M_vs_n.png").string());
+    if (n > 0) write_figure(p, "fig3a_M_vs_n.png");
   }
   // Fig. 3b: M_s against T, one series per height.
   {
@@ -200,14 +216,15 @@ void report(const SinglePassStudyDef& def, const std::vector<Variant>& vs, std::
       s.marker = markers[k % 5];
       s.marker_size = 5.0;
       for (const Done& d : done)
-        if (d.v->T >= 0.0 && k < d.steady.size() && d.steady[k].M_s) s.x.push_back(d.v->T), s.y.push_back(*d.steady[k].M_s);
+        if (d.v->T >= 0.0 && d.running.empty() && k < d.steady.size() && d.steady[k].M_s)  // final values only
+          s.x.push_back(d.v->T), s.y.push_back(*d.steady[k].M_s);
       if (!s.x.empty()) p.add(s);
     }
-    if (!p.series().empty()) p.write_png((fs::path(def.out) / "fig3b_Ms_vs_T.png").string());
+    if (!p.series().empty()) write_figure(p, "fig3b_Ms_vs_T.png");  // only once some variant has a final M_s
   }
-  log << fmt::format("jamix study: report of {} finished variants in {}: steady.csv, table.md, fig2c_M_vs_drop.png, "
-                     "fig3a_M_vs_n.png, fig3b_Ms_vs_T.png\n",
-                     done.size(), def.out);
+  const auto running = std::count_if(done.begin(), done.end(), [](const Done& d) { return !d.running.empty(); });
+  log << fmt::format("jamix study: report of {} finished and {} running variants in {}: {}\n", done.size() - running,
+                     running, def.out, written);
 }
 
 }  // namespace

@@ -78,6 +78,7 @@ TEST(SinglePassStudy, RunsReportsAndSkipsFinishedVariants) {
   EXPECT_NE(t.str().find("| T0 | 0 |"), std::string::npos) << t.str();
   EXPECT_NE(t.str().find("| T1 | 1 |"), std::string::npos) << t.str();
   EXPECT_EQ(fs::exists(dir / "study/fig3b_Ms_vs_T.png"), t.str().find("| 0.") != std::string::npos);
+  EXPECT_EQ(t.str().find(" *"), std::string::npos) << "a finished variant is marked as running: " << t.str();
   // Both variants ran to the same mean drop; the controlled one switched valves, the open one did not.
   for (const char* v : {"T0", "T1"}) {
     std::ifstream in(dir / "study" / v / "summary.json");
@@ -100,7 +101,7 @@ TEST(SinglePassStudy, RunsReportsAndSkipsFinishedVariants) {
 TEST(SinglePassStudy, AVariantStoppedBySignalEndsTheStudyAndResumesOnTheNextCall) {
   const fs::path dir = jamix::test::scratch_dir("single_pass_study_stop");
   jamix::study::SinglePassStudyDef def = tiny_study(dir);
-  def.run.stop_after_samples = 3;  // the first variant checkpoints and returns 4 after 3 samples, as if killed
+  def.run.stop_after_samples = 40;  // the first variant checkpoints and returns 4 after 40 samples, as if killed
 
   std::ostringstream log1;
   EXPECT_EQ(jamix::study::single_pass_study(def, log1), 4) << log1.str();
@@ -108,6 +109,24 @@ TEST(SinglePassStudy, AVariantStoppedBySignalEndsTheStudyAndResumesOnTheNextCall
   EXPECT_FALSE(fs::exists(dir / "study/T0/summary.json"));
   EXPECT_FALSE(fs::exists(dir / "study/T1")) << "the next variant started after a stop";
   EXPECT_FALSE(fs::exists(dir / "study/table.md")) << "a report was written after a stop";
+
+  // A report asked for meanwhile shows the stopped variant from its rows so far, marked as not final.
+  def.report_only = true;
+  std::ostringstream log_report;
+  ASSERT_EQ(jamix::study::single_pass_study(def, log_report), 0) << log_report.str();
+  EXPECT_NE(log_report.str().find("0 finished and 1 running"), std::string::npos) << log_report.str();
+  std::ifstream table(dir / "study/table.md");
+  std::stringstream t;
+  t << table.rdbuf();
+  EXPECT_NE(t.str().find("| T0 | 0 |"), std::string::npos) << t.str();
+  EXPECT_NE(t.str().find("T0 is running: at "), std::string::npos) << t.str();
+  std::ifstream steady(dir / "study/steady.csv");
+  std::string header, row;
+  std::getline(steady, header), std::getline(steady, row);
+  EXPECT_EQ(header.substr(header.rfind(',') + 1), "final");
+  EXPECT_EQ(row.substr(row.rfind(',') + 1), "0") << row;
+  EXPECT_FALSE(fs::exists(dir / "study/T1")) << "a report-only call ran a variant";
+  def.report_only = false;
 
   def.run.stop_after_samples = -1;
   std::ostringstream log2;

@@ -223,12 +223,31 @@ int compare_mixing_command(const std::vector<std::string>& runs, const std::vect
     for (double x : c.heights) have += fmt::format("{}{:g}", have.empty() ? "" : ", ", x);
     throw InputError(fmt::format("compare-mixing: '{}' has no boxes at z = {:g} d (it has {})", run, h, have));
   };
-  auto label = [&](std::size_t i) {
-    if (!labels.empty()) return labels[i];
+  // A run's folder, and its name: the folder's own name, with as many parent folders as it takes to tell it from
+  // every other run given ("sp_a/H80_s1" beside "sp_b/H80_s1").
+  auto folder = [&](std::size_t i) {
     fs::path p = fs::path(runs[i]).lexically_normal();
     if (p.filename().empty()) p = p.parent_path();            // "runs/a/"
     if (!fs::is_directory(runs[i])) p = p.parent_path();       // "runs/a/mixing.csv"
-    return p.filename().string();
+    return p;
+  };
+  auto tail = [](fs::path p, int parts) {
+    std::string name = p.filename().string();
+    for (int k = 1; k < parts && p.has_parent_path() && !p.parent_path().filename().empty(); ++k) {
+      p = p.parent_path();
+      name = p.filename().string() + "/" + name;
+    }
+    return name;
+  };
+  auto label = [&](std::size_t i) {
+    if (!labels.empty()) return labels[i];
+    for (int parts = 1;; ++parts) {
+      const std::string mine = tail(folder(i), parts);
+      bool unique = true;
+      for (std::size_t j = 0; j < runs.size() && unique; ++j)
+        unique = j == i || folder(j) == folder(i) || tail(folder(j), parts) != mine;
+      if (unique || parts > 16) return mine;
+    }
   };
   const std::string end = to >= 1e29 ? "end" : fmt::format("{:g}", to);
   out << fmt::format("M over mean drop [{:g} d, {}]: the mean of 4 equal blocks of rows, +- their standard error\n\n",

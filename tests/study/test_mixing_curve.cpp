@@ -98,6 +98,19 @@ TEST(MixingCurve, CompareMixingTabulatesEachRunAndDrawsThem) {
   EXPECT_NE(named.str().find("| " + a.filename().string() + " | 19.0 |"), std::string::npos) << named.str();
   EXPECT_NE(named.str().find("| " + b.filename().string() + " | 19.0 |"), std::string::npos) << named.str();
   EXPECT_NE(named.str().find("each run's end"), std::string::npos) << named.str();
+  // Two runs of one folder name under different parents are named with their parents, to tell them apart.
+  const fs::path twins = jamix::test::scratch_dir("mixing_curve_twins");
+  for (const char* parent : {"sp_a", "sp_b"}) {
+    fs::create_directories(twins / parent / "H80_s1");
+    fs::copy_file(a / "mixing.csv", twins / parent / "H80_s1" / "mixing.csv");
+  }
+  std::ostringstream twin_names;
+  ASSERT_EQ(jamix::study::compare_mixing_command({(twins / "sp_a/H80_s1").string(), (twins / "sp_b/H80_s1").string()},
+                                                 {4.0}, 4.0, 19.0, {}, "", false, twin_names),
+            0);
+  EXPECT_NE(twin_names.str().find("| sp_a/H80_s1 | 19.0 |"), std::string::npos) << twin_names.str();
+  EXPECT_NE(twin_names.str().find("| sp_b/H80_s1 | 19.0 |"), std::string::npos) << twin_names.str();
+  fs::remove_all(twins);
   // A height one run lacks is named, with the heights it has.
   try {
     std::ostringstream o;

@@ -113,7 +113,7 @@ class Runner {
   double discharge_grain_steps_ = 0.0;
   // [s] Where the discharge's wall time went (summary.json's "discharge_time"): the bare stepping (World::run, what
   // bench_silo times), the silo's exit stage, sample() (outputs, mixing, jam checks, pictures), checkpoints. Counted
-  // from discharge wall time time_split_from_s_ on (nonzero when resumed from a checkpoint that did not count them).
+  // from the discharge wall time time_split_from_s_ on (nonzero when resumed from a checkpoint that did not count them).
   double stepping_s_ = 0.0, exit_stage_s_ = 0.0, sampling_s_ = 0.0, checkpoint_s_ = 0.0, time_split_from_s_ = 0.0;
   nlohmann::json discharge_time() const;
   Clock::time_point segment_start_ = Clock::now(), last_checkpoint_ = Clock::now();
@@ -475,6 +475,8 @@ nlohmann::json orifices_as_built(const Scene& scene) {
 
 nlohmann::json Runner::discharge_time() const {
   const double wall = discharge_wall_s_ - time_split_from_s_;
+  if (!(wall > 0.0))  // a finished run from before the split, resumed: nothing was timed
+    return {{"note", "not measured: the discharge ran before jamix split its wall time (an older checkpoint)"}};
   const double rest = wall - stepping_s_ - exit_stage_s_ - sampling_s_ - checkpoint_s_;  // progress lines, the loop
   return {{"wall_s", wall},
           {"stepping_s", stepping_s_},
@@ -482,7 +484,7 @@ nlohmann::json Runner::discharge_time() const {
           {"sampling_s", sampling_s_},
           {"checkpoint_s", checkpoint_s_},
           {"rest_s", rest},
-          {"overhead", wall > 0.0 ? 1.0 - stepping_s_ / wall : 0.0},
+          {"overhead", 1.0 - stepping_s_ / wall},
           {"note", "wall_s of the discharge counted here (from_wall_s on, for a run resumed from an older checkpoint); "
                    "stepping_s is World::run, the bare stepping bench_silo times; overhead = 1 - stepping_s / wall_s"}};
 }

@@ -16,6 +16,7 @@
 #include "jamix/study/analysis/steady_state.hpp"
 #include "jamix/study/models/fidelity.hpp"
 #include "jamix/study/plot/plot.hpp"
+#include "jamix/study/run/stop_request.hpp"
 
 namespace jamix::study {
 
@@ -85,18 +86,31 @@ void report(const SinglePassStudyDef& def, const std::vector<Variant>& vs, std::
     MixingCurve curve;
     std::vector<SteadyStateResult> steady;  // per height
     std::string ended_early;                // why the run stopped short of the study's drop (empty: it did not)
-    std::string running;                    // not finished yet: how far it is (empty: finished)
+    std::string unfinished;                 // no summary yet (running, or stopped): how far it is (empty: finished)
   };
   std::vector<Done> done;
   for (const Variant& v : vs) {
     const fs::path dir = fs::path(def.out) / v.name;
     if (!fs::exists(dir / "mixing.csv")) continue;
-    Done d{&v, read_mixing_csv((dir / "mixing.csv").string()), {}, {}, {}};
-    if (!fs::exists(dir / "summary.json")) {
-      // Still running (or stopped, checkpointed): reported from its rows so far, marked so, never as final.
+    const bool finished = fs::exists(dir / "summary.json");
+    Done d{&v, {}, {}, {}, {}};
+    try {
+      d.curve = read_mixing_csv((dir / "mixing.csv").string());
+    } catch (const InputError& e) {
+      if (finished) throw;
+      // A variant that has just begun has not flushed its header yet.
+      log << fmt::format("jamix study: {} is unfinished and its mixing.csv has no rows yet ({}); left out\n", v.name,
+                         e.what());
+      continue;
+    }
+    if (!finished) {
+      // Running, or stopped (with a checkpoint: it resumes; without one, it failed): reported from its rows so far,
+      // marked so, never as final.
       if (d.curve.drop.size() < 3) continue;
-      d.running = fmt::format("running: at {:.1f} d of drop of {:g} (mixing.csv as last flushed)", d.curve.drop.back(),
-                              v.scene.drop.value_or(0.0));
+      d.unfinished = fmt::format("unfinished ({}): at {:.1f} d of drop of {:g}, as mixing.csv was last flushed",
+                                 fs::exists(dir / "checkpoint.jck") ? "running, or stopped with a checkpoint"
+                                                                    : "no checkpoint: it failed or was killed early",
+                                 d.curve.drop.back(), v.scene.drop.value_or(0.0));
     } else {
       std::ifstream in(dir / "summary.json");
       const auto summary = nlohmann::json::parse(in);
@@ -125,7 +139,7 @@ void report(const SinglePassStudyDef& def, const std::vector<Variant>& vs, std::
     done.push_back(std::move(d));
   }
   if (done.empty()) {
-    log << "jamix study: no finished variant yet; nothing to report\n";
+    log << "jamix study: no variant has a summary or 3 rows of mixing.csv yet; nothing to report\n";
     return;
   }
   std::string written = "steady.csv, table.md";
@@ -151,10 +165,10 @@ void report(const SinglePassStudyDef& def, const std::vector<Variant>& vs, std::
                            fmt::format("{:g}", d.curve.heights[k]), r.M_s ? fmt::format("{:.5f}", *r.M_s) : "",
                            r.M_s_error ? fmt::format("{:.5f}", *r.M_s_error) : "",
                            r.window_from ? fmt::format("{:.1f}", *r.window_from) : "",
-                           r.window_to ? fmt::format("{:.1f}", *r.window_to) : "", r.points, d.running.empty() ? 1 : 0);
-        const char* so_far = d.running.empty() ? "" : " *";
+                           r.window_to ? fmt::format("{:.1f}", *r.window_to) : "", r.points, d.unfinished.empty() ? 1 : 0);
+        const char* so_far = d.unfinished.empty() ? "" : " *";
         md << (!d.ended_early.empty() ? std::string(" (ended early) |")
-               : !r.M_s         ? fmt::format(" (no steady state{}) |", d.running.empty() ? "" : " yet")
+               : !r.M_s         ? fmt::format(" (no steady state{}) |", d.unfinished.empty() ? "" : " yet")
                : r.M_s_error ? fmt::format(" {:.3f} ± {:.3f}{} |", *r.M_s, *r.M_s_error, so_far)
                              : fmt::format(" {:.3f}{} |", *r.M_s, so_far));
       }
@@ -163,8 +177,8 @@ void report(const SinglePassStudyDef& def, const std::vector<Variant>& vs, std::
     for (const Done& d : done)
       if (!d.ended_early.empty()) md << "\n" << d.v->name << ": " << d.ended_early << "\n";
     for (const Done& d : done)
-      if (!d.running.empty())
-        md << "\n* " << d.v->name << " is " << d.running << ": its M_s is from the rows so far, not final.\n";
+      if (!d.unfinished.empty())
+        md << "\n* " << d.v->name << " is " << d.unfinished << ": its M_s is from the rows so far, not final.\n";
   }
   // Fig. 2c / 4: M at the lowest height against the mean drop, with the fits dashed.
   {
@@ -175,7 +189,7 @@ void report(const SinglePassStudyDef& def, const std::vector<Variant>& vs, std::
     int c = 0;
     for (const Done& d : done) {
       const Rgb col = kSeriesPalette[c++ % kSeriesPalette.size()];
-      p.add({d.running.empty() ? d.v->name : d.v->name + " (running)", d.curve.drop, d.curve.M[0], col});
+      p.add({d.unfinished.empty() ? d.v->name : d.v->name + " (unfinished)", d.curve.drop, d.curve.M[0], col});
       if (d.steady[0].points > 0 && d.curve.drop.size() > 2) {
         std::vector<double> fy;
         for (double x : d.curve.drop) fy.push_back(d.steady[0].fit(x));
@@ -198,7 +212,7 @@ void report(const SinglePassStudyDef& def, const std::vector<Variant>& vs, std::
       if (!(d.v->T > 0.0)) continue;
       std::vector<double> x;
       for (double dr : d.curve.drop) x.push_back(dr / d.v->T);
-      p.add({d.running.empty() ? d.v->name : d.v->name + " (running)", x, d.curve.M[0],
+      p.add({d.unfinished.empty() ? d.v->name : d.v->name + " (unfinished)", x, d.curve.M[0],
              kSeriesPalette[c++ % kSeriesPalette.size()]});
       ++n;
     }
@@ -216,15 +230,16 @@ void report(const SinglePassStudyDef& def, const std::vector<Variant>& vs, std::
       s.marker = markers[k % 5];
       s.marker_size = 5.0;
       for (const Done& d : done)
-        if (d.v->T >= 0.0 && d.running.empty() && k < d.steady.size() && d.steady[k].M_s)  // final values only
+        if (d.v->T >= 0.0 && d.unfinished.empty() && k < d.steady.size() && d.steady[k].M_s)  // final values only
           s.x.push_back(d.v->T), s.y.push_back(*d.steady[k].M_s);
       if (!s.x.empty()) p.add(s);
     }
     if (!p.series().empty()) write_figure(p, "fig3b_Ms_vs_T.png");  // only once some variant has a final M_s
   }
-  const auto running = std::count_if(done.begin(), done.end(), [](const Done& d) { return !d.running.empty(); });
-  log << fmt::format("jamix study: report of {} finished and {} running variants in {}: {}\n", done.size() - running,
-                     running, def.out, written);
+  const auto unfinished =
+      std::count_if(done.begin(), done.end(), [](const Done& d) { return !d.unfinished.empty(); });
+  log << fmt::format("jamix study: report of {} finished and {} unfinished variants in {}: {}\n",
+                     done.size() - unfinished, unfinished, def.out, written);
 }
 
 }  // namespace
@@ -236,6 +251,7 @@ int single_pass_study(const SinglePassStudyDef& def, std::ostream& log) {
   if (!def.report_only) {
     for (std::size_t i = 0; i < vs.size(); ++i) {
       if (static_cast<int>(i % def.shard_count) != def.shard_index) continue;
+      if (stop_requested()) return 4;  // a signal after the last variant's discharge loop: start no other
       const fs::path dir = fs::path(def.out) / vs[i].name;
       if (fs::exists(dir / "summary.json")) {
         log << fmt::format("jamix study: variant {}/{} {} is finished; skipped\n", i + 1, vs.size(), vs[i].name);

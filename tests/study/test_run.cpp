@@ -222,6 +222,17 @@ TEST_F(RunOutputs, StoppedAndResumedRunRepeatsTheUninterruptedOne) {
   fs::remove_all(d);
 }
 
+// Checkpoints every 10 ms of wall time: their time is counted apart from the stepping and the sampling, and the
+// parts still add up to the wall time (the other runs here never checkpoint before the end).
+TEST(Run, CheckpointTimeIsCountedApartInTheDischargeTime) {
+  const fs::path d = scratch("checkpoint_time");
+  ASSERT_EQ(run_in_process(tiny_scene(kDuration, 0.01), d), 0);
+  const auto summary = nlohmann::json::parse(slurp(d / "summary.json"));
+  expect_discharge_time_adds_up(summary, 0.0);
+  EXPECT_GT(summary["discharge_time"]["checkpoint_s"].get<double>(), 0.0);
+  fs::remove_all(d);
+}
+
 // A checkpoint written before mixing_boxes.csv existed (its meta has no
 // mixing_boxes_file) resumes without that file, and so does every later
 // resume of the same run: the run's other outputs are the uninterrupted run's.

@@ -78,7 +78,7 @@ TEST(SinglePassStudy, RunsReportsAndSkipsFinishedVariants) {
   EXPECT_NE(t.str().find("| T0 | 0 |"), std::string::npos) << t.str();
   EXPECT_NE(t.str().find("| T1 | 1 |"), std::string::npos) << t.str();
   EXPECT_EQ(fs::exists(dir / "study/fig3b_Ms_vs_T.png"), t.str().find("| 0.") != std::string::npos);
-  EXPECT_EQ(t.str().find(" *"), std::string::npos) << "a finished variant is marked as running: " << t.str();
+  EXPECT_EQ(t.str().find(" *"), std::string::npos) << "a finished variant is marked as unfinished: " << t.str();
   // Both variants ran to the same mean drop; the controlled one switched valves, the open one did not.
   for (const char* v : {"T0", "T1"}) {
     std::ifstream in(dir / "study" / v / "summary.json");
@@ -110,22 +110,28 @@ TEST(SinglePassStudy, AVariantStoppedBySignalEndsTheStudyAndResumesOnTheNextCall
   EXPECT_FALSE(fs::exists(dir / "study/T1")) << "the next variant started after a stop";
   EXPECT_FALSE(fs::exists(dir / "study/table.md")) << "a report was written after a stop";
 
-  // A report asked for meanwhile shows the stopped variant from its rows so far, marked as not final.
+  // A report asked for meanwhile shows the stopped variant from its rows so far, marked as not final, and leaves
+  // out a variant that has just begun (its mixing.csv not flushed yet: empty).
+  fs::create_directories(dir / "study/T1");
+  std::ofstream(dir / "study/T1/mixing.csv").close();
   def.report_only = true;
   std::ostringstream log_report;
   ASSERT_EQ(jamix::study::single_pass_study(def, log_report), 0) << log_report.str();
-  EXPECT_NE(log_report.str().find("0 finished and 1 running"), std::string::npos) << log_report.str();
+  EXPECT_NE(log_report.str().find("0 finished and 1 unfinished"), std::string::npos) << log_report.str();
   std::ifstream table(dir / "study/table.md");
   std::stringstream t;
   t << table.rdbuf();
   EXPECT_NE(t.str().find("| T0 | 0 |"), std::string::npos) << t.str();
-  EXPECT_NE(t.str().find("T0 is running: at "), std::string::npos) << t.str();
+  EXPECT_NE(t.str().find("T0 is unfinished (running, or stopped with a checkpoint): at "), std::string::npos) << t.str();
   std::ifstream steady(dir / "study/steady.csv");
   std::string header, row;
   std::getline(steady, header), std::getline(steady, row);
   EXPECT_EQ(header.substr(header.rfind(',') + 1), "final");
   EXPECT_EQ(row.substr(row.rfind(',') + 1), "0") << row;
-  EXPECT_FALSE(fs::exists(dir / "study/T1")) << "a report-only call ran a variant";
+  EXPECT_NE(log_report.str().find("T1 is unfinished and its mixing.csv has no rows yet"), std::string::npos)
+      << log_report.str();
+  EXPECT_FALSE(fs::exists(dir / "study/T1/checkpoint.jck")) << "a report-only call ran a variant";
+  fs::remove_all(dir / "study/T1");
   def.report_only = false;
 
   def.run.stop_after_samples = -1;

@@ -27,14 +27,15 @@ struct SinglePassStudyDef {
   double drop = 0.0;                    ///< [d] mean drop of every run; 0 = the base scene's drop, else max(T) x switches
   std::string out;                      ///< study folder
   int shard_index = 0, shard_count = 1; ///< run variants with index % count == index
-  bool report_only = false;             ///< only gather finished variants into the report
+  bool report_only = false;             ///< only write the report (finished variants, and unfinished ones marked)
   RunConfig run{};                      ///< threads, fill cache, quiet (out and resume are set per variant)
 
   void validate() const;
 };
 
-/// Runs (or resumes) the variants of this shard, then writes the report from
-/// all finished variants: DIR/steady.csv, DIR/table.md, DIR/fig*.png.
+/// Runs (or resumes) the variants of this shard, then writes the report:
+/// DIR/steady.csv, DIR/table.md, DIR/fig*.png, from the finished variants and
+/// from the unfinished ones' mixing.csv so far (marked, never as final).
 /// Returns 0, or the status of the variant that stopped it (4: stopped by a
 /// signal and checkpointed; call again to resume), without the report.
 int single_pass_study(const SinglePassStudyDef& def, std::ostream& log);

@@ -199,10 +199,9 @@ int beverloo_command(const std::vector<std::string>& runs, const std::string& pn
   return 0;
 }
 
-int compare_mixing_command(const std::vector<std::string>& runs, const std::vector<double>& heights, double from,
-                           double to, const std::vector<std::string>& labels, const std::string& png, bool boxes,
-                           std::ostream& out) {
+int compare_mixing_command(const CompareMixingDef& def, std::ostream& out) {
   namespace fs = std::filesystem;
+  const auto& [runs, heights, from, to, labels, png, profile_png, boxes] = def;
   if (runs.empty()) throw InputError("compare-mixing: give at least one run folder");
   if (!labels.empty() && labels.size() != runs.size())
     throw InputError(fmt::format("compare-mixing: {} labels for {} runs: give one per run, or none", labels.size(),
@@ -318,6 +317,28 @@ int compare_mixing_command(const std::vector<std::string>& runs, const std::vect
     }
     plot.write_png(png);
     out << fmt::format("\nwrote {}\n", png);
+  }
+  if (!profile_png.empty()) {
+    // The height profile (the paper's M_s falling with z): every height each run has, not only the table's.
+    LinePlot plot;
+    plot.title = fmt::format("M against the box height, mean over {:g} d - {} of drop (bars: block error)", from,
+                             to >= 1e29 ? "end" : end + " d");
+    plot.x_axis.label = "box height z [d]";
+    plot.y_axis.label = "M";
+    plot.legend_corner = LegendCorner::TopRight;
+    for (std::size_t i = 0; i < runs.size(); ++i) {
+      const MixingCurve& c = curves[i];
+      Series s{label(i), {}, {}, kSeriesPalette[i % kSeriesPalette.size()]};
+      s.marker = Marker::Circle;
+      s.marker_size = 4.0;
+      for (std::size_t k = 0; k < c.heights.size(); ++k) {
+        const MixingWindow w = mixing_window(c, k, from, to);
+        s.x.push_back(c.heights[k]), s.y.push_back(w.mean), s.y_err.push_back(w.error);
+      }
+      plot.add(s);
+    }
+    plot.write_png(profile_png);
+    out << fmt::format("\nwrote {}\n", profile_png);
   }
   return 0;
 }

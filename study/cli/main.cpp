@@ -140,18 +140,18 @@ int main(int argc, char** argv) {
 
   CLI::App* compare_mixing_cmd =
       app.add_subcommand("compare-mixing", "M of several runs over a window of mean drop, with errors and a plot");
-  std::vector<std::string> mixing_runs, mixing_labels;
-  std::vector<double> mixing_heights;
-  double mixing_from = 10.0, mixing_to = 1e30;
-  std::string mixing_png;
-  compare_mixing_cmd->add_option("runs", mixing_runs, "Run folders (or their mixing.csv)")->required();
-  compare_mixing_cmd->add_option("--height", mixing_heights, "Box height z [d] (repeatable; default: every height of the first run)");
-  compare_mixing_cmd->add_option("--from", mixing_from, "Window start [d of mean drop] (default 10)");
-  compare_mixing_cmd->add_option("--to", mixing_to, "Window end [d of mean drop] (default: each run's end)");
-  compare_mixing_cmd->add_option("--label", mixing_labels, "A name per run for the table and the legend (repeatable)");
-  compare_mixing_cmd->add_option("--png", mixing_png, "Also draw M at the first height against the drop");
-  bool mixing_boxes = false;
-  compare_mixing_cmd->add_flag("--boxes", mixing_boxes,
+  jamix::study::CompareMixingDef compare_mixing;
+  compare_mixing_cmd->add_option("runs", compare_mixing.runs, "Run folders (or their mixing.csv)")->required();
+  compare_mixing_cmd->add_option("--height", compare_mixing.heights,
+                                 "Box height z [d] (repeatable; default: every height of the first run)");
+  compare_mixing_cmd->add_option("--from", compare_mixing.from, "Window start [d of mean drop] (default 10)");
+  compare_mixing_cmd->add_option("--to", compare_mixing.to, "Window end [d of mean drop] (default: each run's end)");
+  compare_mixing_cmd->add_option("--label", compare_mixing.labels,
+                                 "A name per run for the table and the legend (repeatable)");
+  compare_mixing_cmd->add_option("--png", compare_mixing.png, "Also draw M at the first height against the drop");
+  compare_mixing_cmd->add_option("--profile-png", compare_mixing.profile_png,
+                                 "Also draw each run's window mean against the box height, at every height it has");
+  compare_mixing_cmd->add_flag("--boxes", compare_mixing.boxes,
                                "Also give each box's phi = N_k(t) / N_k(0) over the window (RUN/mixing_boxes.csv)");
 
   CLI::App* arches_cmd = app.add_subcommand("arches", "Detect blocking arches over each orifice in a dump");
@@ -340,8 +340,7 @@ int main(int argc, char** argv) {
     if (*compare_cmd) return st::compare_flow_command(a, b, max_relative, std::cout);
     if (*beverloo_cmd) return st::beverloo_command(run_dirs, png, std::cout);
     if (*compare_mixing_cmd)
-      return st::compare_mixing_command(mixing_runs, mixing_heights, mixing_from, mixing_to, mixing_labels, mixing_png,
-                                        mixing_boxes, std::cout);
+      return st::compare_mixing_command(compare_mixing, std::cout);
     if (*arches_cmd) return st::arches_command(dump, scene, std::cout);
     if (*steady_cmd) return st::steady_command(csv, std::cout);
     if (*overlaps_cmd) return st::overlaps_command(overlaps_dump, overlaps_layer, std::cout);

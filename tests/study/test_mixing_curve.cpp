@@ -79,21 +79,33 @@ TEST(MixingCurve, ACutLastLineIsDroppedButABrokenRowIsRefused) {
   }
 }
 
+// compare-mixing's definition, with the arguments these tests vary.
+jamix::study::CompareMixingDef compare(std::vector<std::string> runs, std::vector<double> heights, double from, double to,
+                                       std::vector<std::string> labels = {}) {
+  jamix::study::CompareMixingDef def;
+  def.runs = std::move(runs), def.heights = std::move(heights), def.from = from, def.to = to;
+  def.labels = std::move(labels);
+  return def;
+}
+
 TEST(MixingCurve, CompareMixingTabulatesEachRunAndDrawsThem) {
   const fs::path a = write_run("mixing_curve_run_a"), b = write_run("mixing_curve_run_b", 0.2, 0.2);
   const fs::path png = jamix::test::scratch_dir("mixing_curve_png") / "M.png";
+  const fs::path profile = png.parent_path() / "profile.png";
   std::ostringstream out;
-  ASSERT_EQ(jamix::study::compare_mixing_command({a.string(), b.string()}, {4.0}, 4.0, 19.0, {"contiguous", "centered"},
-                                                 png.string(), false, out),
-            0);
+  auto def = compare({a.string(), b.string()}, {4.0}, 4.0, 19.0, {"contiguous", "centered"});
+  def.png = png.string(), def.profile_png = profile.string();
+  ASSERT_EQ(jamix::study::compare_mixing_command(def, out), 0);
   const std::string t = out.str();
   EXPECT_NE(t.find("| contiguous | 19.0 | 0.200 +- 0.058 |"), std::string::npos) << t;
   EXPECT_NE(t.find("| centered | 19.0 | 0.200 +- 0.000 |"), std::string::npos) << t;
   EXPECT_GT(fs::file_size(png), 1000u);
+  EXPECT_GT(fs::file_size(profile), 1000u);
+  EXPECT_NE(t.find("wrote " + profile.string()), std::string::npos) << t;
   // Without labels, each run is named by its folder, given with a trailing slash or as its mixing.csv.
   std::ostringstream named;
-  ASSERT_EQ(jamix::study::compare_mixing_command({a.string() + "/", (b / "mixing.csv").string()}, {4.0}, 4.0, 1e30, {},
-                                                 "", false, named),
+  ASSERT_EQ(jamix::study::compare_mixing_command(compare({a.string() + "/", (b / "mixing.csv").string()}, {4.0}, 4.0, 1e30),
+                                                 named),
             0);
   EXPECT_NE(named.str().find("| " + a.filename().string() + " | 19.0 |"), std::string::npos) << named.str();
   EXPECT_NE(named.str().find("| " + b.filename().string() + " | 19.0 |"), std::string::npos) << named.str();
@@ -105,8 +117,9 @@ TEST(MixingCurve, CompareMixingTabulatesEachRunAndDrawsThem) {
     fs::copy_file(a / "mixing.csv", twins / parent / "H80_s1" / "mixing.csv");
   }
   std::ostringstream twin_names;
-  ASSERT_EQ(jamix::study::compare_mixing_command({(twins / "sp_a/H80_s1").string(), (twins / "sp_b/H80_s1").string()},
-                                                 {4.0}, 4.0, 19.0, {}, "", false, twin_names),
+  ASSERT_EQ(jamix::study::compare_mixing_command(
+                compare({(twins / "sp_a/H80_s1").string(), (twins / "sp_b/H80_s1").string()}, {4.0}, 4.0, 19.0),
+                twin_names),
             0);
   EXPECT_NE(twin_names.str().find("| sp_a/H80_s1 | 19.0 |"), std::string::npos) << twin_names.str();
   EXPECT_NE(twin_names.str().find("| sp_b/H80_s1 | 19.0 |"), std::string::npos) << twin_names.str();
@@ -114,7 +127,7 @@ TEST(MixingCurve, CompareMixingTabulatesEachRunAndDrawsThem) {
   // A height one run lacks is named, with the heights it has.
   try {
     std::ostringstream o;
-    jamix::study::compare_mixing_command({a.string()}, {6.0}, 4.0, 19.0, {}, "", false, o);
+    jamix::study::compare_mixing_command(compare({a.string()}, {6.0}, 4.0, 19.0), o);
     FAIL() << "a missing height was accepted";
   } catch (const jamix::InputError& e) {
     EXPECT_NE(std::string(e.what()).find("no boxes at z = 6 d (it has 4, 8)"), std::string::npos) << e.what();
@@ -146,9 +159,9 @@ TEST(MixingCurve, BoxFractionsAreReadPerBoxAndTabulated) {
   EXPECT_THROW(jamix::study::box_curve(boxes, 4), jamix::InputError);
   const fs::path b = write_run("mixing_boxes_none");  // a run from before mixing_boxes.csv
   std::ostringstream out;
-  ASSERT_EQ(jamix::study::compare_mixing_command({a.string(), b.string()}, {4.0}, 4.0, 19.0, {"with", "without"}, "",
-                                                 true, out),
-            0);
+  auto def = compare({a.string(), b.string()}, {4.0}, 4.0, 19.0, {"with", "without"});
+  def.boxes = true;
+  ASSERT_EQ(jamix::study::compare_mixing_command(def, out), 0);
   EXPECT_NE(out.str().find("| run | box 1 | box 2 | box 3 |\n|---|---|---|---|\n| with | 0.850 +- 0.029 | 0.700 +- 0.058 | 0.550 +- 0.087 |"), std::string::npos)
       << out.str();
   EXPECT_NE(out.str().find("| without | no mixing_boxes.csv"), std::string::npos) << out.str();

@@ -41,16 +41,23 @@ int lammps_efflux_command(const std::string& dump, const std::string& scene, con
 /// their difference against the combined error, as JSON. Returns 0 when every
 /// orifice agrees within 2 combined standard errors and `max_relative`, else 1.
 int compare_flow_command(const std::string& a, const std::string& b, double max_relative, std::ostream& out);
-/// `jamix compare-mixing RUN... [--height H]... [--from D] [--to D] [--png F]`:
+/// What `jamix compare-mixing` compares and draws.
+struct CompareMixingDef {
+  std::vector<std::string> runs;    ///< run folders, or their mixing.csv
+  std::vector<double> heights;      ///< [d] box heights for the table; empty = every height of the first run
+  double from = 10.0;               ///< [d of mean drop] window start
+  double to = 1e30;                 ///< [d of mean drop] window end; >= 1e29 = each run's end
+  std::vector<std::string> labels;  ///< one name per run; empty = the folder names (with parents where they collide)
+  std::string png;                  ///< empty, or M at the first height against the drop, window means dashed
+  std::string profile_png;          ///< empty, or each run's window mean against the box height, at all its heights
+  bool boxes = false;               ///< also each box's phi over the window (RUN/mixing_boxes.csv)
+};
+/// `jamix compare-mixing RUN... [--height H]... [--from D] [--to D] [--png F] [--profile-png F] [--boxes]`:
 /// each run's M at each height, its mean over a window of mean drop with the
-/// error of 4 block means (analysis/mixing_curve.hpp), as a Markdown table;
-/// with --png, M at the first height against the drop, one line per run,
-/// each window mean dashed. `labels` (empty: the folder names) name the runs.
-/// With `boxes`, also each box's phi over the same window (RUN/mixing_boxes.csv;
-/// a run without the file is listed as such).
-int compare_mixing_command(const std::vector<std::string>& runs, const std::vector<double>& heights, double from,
-                           double to, const std::vector<std::string>& labels, const std::string& png, bool boxes,
-                           std::ostream& out);
+/// error of 4 block means (analysis/mixing_curve.hpp), as a Markdown table,
+/// and the figures `def` asks for. With `boxes`, each box's phi over the
+/// same window too (a run without mixing_boxes.csv is listed as such).
+int compare_mixing_command(const CompareMixingDef& def, std::ostream& out);
 /// `jamix beverloo RUN...`: the Beverloo fit W = C (D - k)^{3/2} of the mean
 /// flow rate per orifice against D over runs that differ in orifice width, as
 /// JSON; a PNG of the points and the curve when `png` is not empty.

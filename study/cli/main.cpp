@@ -192,7 +192,11 @@ int main(int argc, char** argv) {
   single_cmd->add_option("--drop", study.drop, "Mean drop of every run [d]");
   single_cmd->add_option("--out", study.out, "Study folder")->required();
   single_cmd->add_option("--shard", shard, "i/n: run the variants with index % n == i (default 0/1)");
-  single_cmd->add_flag("--report-only", study.report_only, "Only write the report from finished variants");
+  single_cmd->add_option("--set", study.set,
+                         "Override a key of both scenes before the variants are made: --set silo.fill_height=80 "
+                         "(repeatable)");
+  single_cmd->add_flag("--report-only", study.report_only,
+                       "Only write the report (finished variants, and unfinished ones marked)");
   single_cmd->add_option("--threads", study.run.threads, "Engine threads per run")->check(CLI::Range(1, 256));
   single_cmd->add_option("--fill-cache", study.run.fill_cache, "Folder of saved fills (variants share one fill)");
   single_cmd->add_flag("--quiet", study.run.quiet, "No progress lines");

@@ -43,7 +43,7 @@ struct Variant {
 std::string t_name(double T) { return fmt::format("T{:g}", T); }
 
 std::vector<Variant> variants(const SinglePassStudyDef& def) {
-  const Scene base = read_scene_file(def.base_scene);
+  const Scene base = read_scene_file(def.base_scene, def.set);
   const double t_max = *std::max_element(def.T.begin(), def.T.end());
   const double drop = def.drop > 0.0  ? def.drop
                       : base.drop     ? *base.drop
@@ -69,7 +69,7 @@ std::vector<Variant> variants(const SinglePassStudyDef& def) {
     v.push_back({t_name(T), T, s});
   }
   if (!def.random_scene.empty()) {
-    Scene s = read_scene_file(def.random_scene);
+    Scene s = read_scene_file(def.random_scene, def.set);
     s.duration.reset();
     s.drop = drop;
     s.protocol = ProtocolDef{};

@@ -9,6 +9,7 @@
 #include <nlohmann/json.hpp>
 #include <sstream>
 
+#include "jamix/dem/errors.hpp"
 #include "jamix/study/sweeps/single_pass_study.hpp"
 #include "scratch.hpp"
 
@@ -95,6 +96,31 @@ TEST(SinglePassStudy, RunsReportsAndSkipsFinishedVariants) {
   std::ostringstream log3;
   ASSERT_EQ(jamix::study::single_pass_study(def, log3), 0);
   EXPECT_NE(log3.str().find("T0 is finished; skipped"), std::string::npos);
+  fs::remove_all(dir);
+}
+
+// --set changes the base scene before the variants are made (the study at another column, say); a misspelt key
+// fails before any variant runs, naming the key.
+TEST(SinglePassStudy, SetOverridesTheSceneOfEveryVariant) {
+  const fs::path dir = jamix::test::scratch_dir("single_pass_study_set");
+  jamix::study::SinglePassStudyDef def = tiny_study(dir);
+  def.T = {0.0};
+  def.set = {"silo.fill_height=6.0"};
+  std::ostringstream log;
+  ASSERT_EQ(jamix::study::single_pass_study(def, log), 0) << log.str();
+  std::ifstream in(dir / "study/T0/summary.json");
+  EXPECT_EQ(nlohmann::json::parse(in)["scene"]["silo"]["fill_height"].get<double>(), 6.0);  // the base has 8
+
+  def.set = {"silo.fill_hieght=6.0"};
+  def.out = (dir / "study_misspelt").string();
+  try {
+    std::ostringstream o;
+    jamix::study::single_pass_study(def, o);
+    FAIL() << "a misspelt key was accepted";
+  } catch (const jamix::InputError& e) {
+    EXPECT_NE(std::string(e.what()).find("fill_hieght"), std::string::npos) << e.what();
+  }
+  EXPECT_FALSE(fs::exists(dir / "study_misspelt/T0")) << "a variant ran with a misspelt key";
   fs::remove_all(dir);
 }
 

@@ -23,6 +23,7 @@ namespace jamix::study {
 struct SinglePassStudyDef {
   std::string base_scene;               ///< controlled-geometry scene (its protocol is replaced per variant)
   std::string random_scene;             ///< random-mechanism scene (D = 2 d); empty = none
+  std::vector<std::string> set;         ///< scene-key overrides ("silo.fill_height=80") applied to both scenes
   std::vector<double> T{0.0, 38.4};     ///< [d] switching periods (0 = all open)
   double drop = 0.0;                    ///< [d] mean drop of every run; 0 = the base scene's drop, else max(T) x switches
   std::string out;                      ///< study folder

@@ -121,7 +121,14 @@ void report(const SinglePassStudyDef& def, const std::vector<Variant>& vs, std::
         d.ended_early = fmt::format("ended at drop {:.3g} d of {:g}: {}", drop, target,
                                     summary.value("ended_because", std::string("?")));
     }
+    // An unfinished variant short of a tenth of the common drop has no fit worth showing, even marked.
+    const double target = v.scene.drop.value_or(0.0);
+    const bool too_early = !d.unfinished.empty() && target > 0.0 && d.curve.drop.back() < 0.1 * target;
     for (const auto& M : d.curve.M) {
+      if (too_early) {
+        d.steady.push_back(SteadyStateResult{});  // "(no steady state yet)" in the table
+        continue;
+      }
       if (!d.ended_early.empty()) {
         SteadyStateResult none;
         none.reason = d.ended_early;

@@ -1,0 +1,53 @@
+#!/bin/sh
+# The long science runs of issues 19 and 20, one task after another on one core.
+#   sh tools/queue.sh TASK [TASK...]     (from the repository root; runs in the foreground)
+#   nohup sh tools/queue.sh cb_H160 > runs/queue/A.out 2>&1 &
+# Each task runs `jamix run` into its own folder under runs/ and resumes it from its
+# checkpoint when the folder is already there, so stopping (SIGTERM) and starting again
+# loses nothing. The binary is copied to runs/bin/jamix-<commit> on first use, so a
+# rebuild in the middle of a run does not change the engine under it.
+# Kept in the repository, not in runs/, because runs/ does not always come back.
+set -eu
+cd "$(dirname "$0")/.."
+mkdir -p runs/bin runs/fills runs/queue
+commit=$(git rev-parse --short HEAD)
+JAMIX=${JAMIX:-runs/bin/jamix-$commit}
+[ -x "$JAMIX" ] || cp build/bin/jamix "$JAMIX"
+
+# run_or_resume OUT ARGS...: a fresh run, or --resume of the one already in OUT.
+run_or_resume() {
+  out=$1; shift
+  if [ -f "$out/summary.json" ]; then  # written only when a run ends
+    echo "queue: $out has finished; skipped"; return 0
+  fi
+  if [ -d "$out" ]; then
+    "$JAMIX" run "$@" --out "$out" --resume --threads 1 --fill-cache runs/fills
+  else
+    "$JAMIX" run "$@" --out "$out" --threads 1 --fill-cache runs/fills
+  fi
+}
+
+# The standing reading of the paper (issue 19): centred bands, leaver feed, all open.
+leaver() { out=$1; shift; run_or_resume "$out" scenes/study_single_pass_centered_leaver.toml --set 'protocol.kind="open"' "$@"; }
+
+task() {
+  case "$1" in
+    # The column: 160 d under the standing reading (20, 40 and 80 d are in
+    # docs/data/reproduction/centered_leaver/).
+    cb_H160) leaver runs/sp_centered_leaver/H160_s1 --set silo.fill_height=160 --set integration.drop=100 \
+        --set 'mixing.heights=[4.0,6.0,8.0,14.0,30.0,60.0,120.0]' ;;
+    # One cause at a time under the standing reading, 40 d column, 60 d of drop.
+    cl_mu02) leaver runs/sp_causes_leaver/mu02 --set integration.drop=60 --set contact.mu=0.2 ;;
+    cl_mu08) leaver runs/sp_causes_leaver/mu08 --set integration.drop=60 --set contact.mu=0.8 ;;
+    # k_n = 2e5 with e = 0.96 kept: gamma_n = 50 sqrt(2e5/2e6).
+    cl_kn2e5) leaver runs/sp_causes_leaver/kn2e5 --set integration.drop=60 --set contact.kn=2e5 --set contact.gamma_n=15.811 ;;
+    *) echo "queue: no task '$1'; known: cb_H160 cl_mu02 cl_mu08 cl_kn2e5" >&2; return 2 ;;
+  esac
+}
+
+for t in "$@"; do
+  echo "queue: $(date -u +%FT%TZ) start $t ($JAMIX)"
+  rc=0; task "$t" || rc=$?
+  echo "queue: $(date -u +%FT%TZ) end $t rc=$rc"
+  [ "$rc" -eq 4 ] && { echo "queue: stopped by a signal; the rest not started"; exit 4; }
+done

@@ -11,6 +11,7 @@
 #include <ostream>
 #include <sstream>
 
+#include "jamix/arches/jamstats.hpp"
 #include "jamix/dem/errors.hpp"
 #include "jamix/study/analysis/mixing_curve.hpp"
 #include "jamix/study/analysis/steady_state.hpp"
@@ -33,6 +34,24 @@ void SinglePassStudyDef::validate() const {
 }
 
 namespace {
+
+/// A variant's exit times [tau, since its first mixing row] from RUN/efflux.csv, sorted, up to t_last (its last
+/// mixing row: a running variant's efflux may be flushed further). A last line cut by a crash or by a run still
+/// writing is dropped, as read_mixing_csv drops one.
+std::vector<double> exit_times(const fs::path& file, double t_first, double t_last) {
+  std::ifstream in(file);
+  if (!in) throw InputError(fmt::format("cannot open '{}'", file.string()));
+  std::stringstream text;
+  text << in.rdbuf();
+  std::string whole = text.str();
+  whole.erase(whole.rfind('\n') == std::string::npos ? 0 : whole.rfind('\n') + 1);
+  std::istringstream lines(whole);
+  std::vector<double> t;
+  for (const arches::EffluxRecord& e : arches::read_efflux_csv(lines, file.string()))
+    if (e.t <= t_last) t.push_back(e.t - t_first);
+  std::sort(t.begin(), t.end());
+  return t;
+}
 
 struct Variant {
   std::string name;   // folder name
@@ -87,13 +106,15 @@ void report(const SinglePassStudyDef& def, const std::vector<Variant>& vs, std::
     std::vector<SteadyStateResult> steady;  // per height
     std::string ended_early;                // why the run stopped short of the study's drop (empty: it did not)
     std::string unfinished;                 // no summary yet (running, or stopped): how far it is (empty: finished)
+    std::vector<double> exits;              // [tau since the discharge began] sorted exit times (efflux.csv)
+    std::string no_efflux;                  // why exits is not known (empty: it is)
   };
   std::vector<Done> done;
   for (const Variant& v : vs) {
     const fs::path dir = fs::path(def.out) / v.name;
     if (!fs::exists(dir / "mixing.csv")) continue;
     const bool finished = fs::exists(dir / "summary.json");
-    Done d{&v, {}, {}, {}, {}};
+    Done d{&v, {}, {}, {}, {}, {}, {}};
     try {
       d.curve = read_mixing_csv((dir / "mixing.csv").string());
     } catch (const InputError& e) {
@@ -120,6 +141,15 @@ void report(const SinglePassStudyDef& def, const std::vector<Variant>& vs, std::
       if (target > 0.0 && drop < 0.9 * target)
         d.ended_early = fmt::format("ended at drop {:.3g} d of {:g}: {}", drop, target,
                                     summary.value("ended_because", std::string("?")));
+    }
+    if (d.curve.t.empty()) {
+      d.no_efflux = "mixing.csv has no rows";
+    } else {
+      try {
+        d.exits = exit_times(dir / "efflux.csv", d.curve.t.front(), d.curve.t.back());
+      } catch (const InputError& e) {
+        d.no_efflux = e.what();
+      }
     }
     // An unfinished variant short of a tenth of the common drop has no fit worth showing, even marked.
     const double target = v.scene.drop.value_or(0.0);
@@ -186,6 +216,57 @@ void report(const SinglePassStudyDef& def, const std::vector<Variant>& vs, std::
     for (const Done& d : done)
       if (!d.unfinished.empty())
         md << "\n* " << d.v->name << " is " << d.unfinished << ": its M_s is from the rows so far, not final.\n";
+  }
+  // The efflux of each variant (the paper, Sec. 3.1, beside its Fig. 4: over the run time "the total number of
+  // particle efflux is the least for the random mechanism while it is the most for T = 0"). Every variant runs to
+  // the same mean drop, not the same time, so both are given: the efflux to the common drop, and the efflux by the
+  // earliest end time of the variants (a common time, where the paper's ordering is a statement about flow rate).
+  {
+    double common_t = 1e300;
+    for (const Done& d : done)
+      if (d.no_efflux.empty()) common_t = std::min(common_t, d.curve.t.back() - d.curve.t.front());
+    const bool any = common_t < 1e300;
+    std::ofstream csv(fs::path(def.out) / "efflux_totals.csv");
+    csv << "variant,T,t_end,drop_end,efflux,common_t,efflux_by_common_t,final\n";
+    std::ofstream md(fs::path(def.out) / "table.md", std::ios::app);
+    md << "\nEfflux (grains out of the silo; t counted from the start of the discharge):\n\n";
+    md << fmt::format("| variant | T [d] | t at the end [tau] | mean drop at the end [d] | efflux | efflux by t = {} tau |\n",
+                      any ? fmt::format("{:.1f}", common_t) : std::string("-"));
+    md << "|---|---|---|---|---|---|\n";
+    for (const Done& d : done) {
+      const std::string T = d.v->T >= 0 ? fmt::format("{:g}", d.v->T) : "random";
+      const double t_end = d.curve.t.back() - d.curve.t.front();
+      const std::string so_far = d.unfinished.empty() ? "" : " *";
+      if (!d.no_efflux.empty()) {
+        md << fmt::format("| {} | {} | {:.1f}{} | {:.1f} | (no efflux.csv: {}) | |\n", d.v->name, T, t_end, so_far,
+                          d.curve.drop.back(), d.no_efflux);
+        continue;
+      }
+      const auto by_common = std::upper_bound(d.exits.begin(), d.exits.end(), common_t) - d.exits.begin();
+      csv << fmt::format("{},{},{:.4f},{:.4f},{},{:.4f},{},{}\n", d.v->name, T, t_end, d.curve.drop.back(),
+                         d.exits.size(), common_t, by_common, d.unfinished.empty() ? 1 : 0);
+      md << fmt::format("| {} | {} | {:.1f}{} | {:.1f}{} | {}{} | {} |\n", d.v->name, T, t_end, so_far,
+                        d.curve.drop.back(), so_far, d.exits.size(), so_far, by_common);
+    }
+    if (any) {
+      LinePlot p;
+      p.title = "Total efflux against time (the paper: least for random, most for T = 0)";
+      p.x_axis.label = "t since the discharge began [tau]";
+      p.y_axis.label = "grains out";
+      int c = 0;
+      for (const Done& d : done) {
+        const Rgb col = kSeriesPalette[c++ % kSeriesPalette.size()];
+        if (d.exits.empty()) continue;
+        // At most ~2000 points per curve: the count is a staircase too fine to see grain by grain.
+        const std::size_t stride = std::max<std::size_t>(1, d.exits.size() / 2000);
+        Series s{d.unfinished.empty() ? d.v->name : d.v->name + " (unfinished)", {0.0}, {0.0}, col};
+        for (std::size_t i = stride - 1; i < d.exits.size(); i += stride)
+          s.x.push_back(d.exits[i]), s.y.push_back(static_cast<double>(i + 1));
+        p.add(s);
+      }
+      if (!p.series().empty()) write_figure(p, "fig4_efflux_vs_t.png");  // none before the first grain leaves
+    }
+    written += ", efflux_totals.csv";
   }
   // Fig. 2c / 4: M at the lowest height against the mean drop, with the fits dashed.
   {

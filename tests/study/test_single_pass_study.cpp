@@ -4,10 +4,13 @@
 #include <gtest/gtest.h>
 #include <unistd.h>
 
+#include <algorithm>
 #include <filesystem>
 #include <fstream>
 #include <nlohmann/json.hpp>
 #include <sstream>
+#include <string>
+#include <vector>
 
 #include "jamix/dem/errors.hpp"
 #include "jamix/study/sweeps/single_pass_study.hpp"
@@ -92,6 +95,48 @@ TEST(SinglePassStudy, RunsReportsAndSkipsFinishedVariants) {
   e0 << ev0.rdbuf(), e1 << ev1.rdbuf();
   EXPECT_EQ(e0.str().find("valve_close"), std::string::npos);
   EXPECT_NE(e1.str().find("valve_close"), std::string::npos);
+  // The efflux table counts each variant's exits: the rows of its efflux.csv, counted here apart from the reader,
+  // all of them to the common drop, and those up to the earliest end time (the common time) by then.
+  {
+    std::ifstream totals(dir / "study/efflux_totals.csv");
+    std::string line;
+    std::getline(totals, line);
+    EXPECT_EQ(line, "variant,T,t_end,drop_end,efflux,common_t,efflux_by_common_t,final");
+    int variants = 0;
+    double common_t = -1.0;
+    std::vector<double> t_ends;
+    while (std::getline(totals, line)) {
+      std::vector<std::string> f;
+      std::stringstream ls(line);
+      for (std::string x; std::getline(ls, x, ',');) f.push_back(x);
+      ASSERT_EQ(f.size(), 8u) << line;
+      // An independent count: efflux.csv's data lines, and those with t - (the first mixing row's t) <= common_t.
+      std::ifstream mix(dir / "study" / f[0] / "mixing.csv");
+      std::string mline;
+      std::getline(mix, mline);
+      std::getline(mix, mline);
+      const double t0 = std::stod(mline.substr(0, mline.find(',')));
+      std::ifstream ef(dir / "study" / f[0] / "efflux.csv");
+      std::string eline;
+      std::getline(ef, eline);
+      long rows = 0, by_common = 0;
+      common_t = std::stod(f[5]);
+      while (std::getline(ef, eline)) {
+        ++rows;
+        if (std::stod(eline.substr(0, eline.find(','))) - t0 <= common_t) ++by_common;
+      }
+      EXPECT_GT(rows, 0) << f[0];
+      EXPECT_EQ(std::stol(f[4]), rows) << f[0];
+      EXPECT_EQ(std::stol(f[6]), by_common) << f[0];
+      EXPECT_EQ(f[7], "1") << f[0];
+      t_ends.push_back(std::stod(f[2]));
+      ++variants;
+    }
+    EXPECT_EQ(variants, 2);
+    ASSERT_FALSE(t_ends.empty());
+    EXPECT_NEAR(common_t, *std::min_element(t_ends.begin(), t_ends.end()), 1e-3);  // 4 decimals written
+    EXPECT_TRUE(fs::exists(dir / "study/fig4_efflux_vs_t.png"));
+  }
   // A third call with nothing left to run only reports.
   std::ostringstream log3;
   ASSERT_EQ(jamix::study::single_pass_study(def, log3), 0);

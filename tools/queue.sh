@@ -35,7 +35,8 @@ task() {
     # The column: 160 d under the standing reading (20, 40 and 80 d are in
     # docs/data/reproduction/centered_leaver/).
     cb_H160) leaver runs/sp_centered_leaver/H160_s1 --set silo.fill_height=160 --set integration.drop=100 \
-        --set 'mixing.heights=[4.0,6.0,8.0,14.0,30.0,60.0,120.0]' ;;
+        --set 'mixing.heights=[4.0,6.0,8.0,14.0,30.0,60.0,120.0]' \
+        --set output.snapshot_every=100 ;;  # dumps for `jamix overlaps` before the run's end ([output] may change on --resume)
     # One cause at a time under the standing reading, 40 d column, 60 d of drop.
     cl_mu02) leaver runs/sp_causes_leaver/mu02 --set integration.drop=60 --set contact.mu=0.2 ;;
     cl_mu08) leaver runs/sp_causes_leaver/mu08 --set integration.drop=60 --set contact.mu=0.8 ;;

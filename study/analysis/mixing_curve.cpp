@@ -138,9 +138,9 @@ MixingWindow mixing_window(const MixingCurve& curve, std::size_t height_index, d
   MixingWindow w;
   w.from = from;
   w.to = curve.drop.empty() ? to : std::min(to, curve.drop.back());
-  std::vector<double> m;
+  std::vector<double> m, at;  // M and the drop [d] of the window's rows
   for (std::size_t i = 0; i < curve.drop.size(); ++i)
-    if (curve.drop[i] >= from && curve.drop[i] <= to) m.push_back(curve.M[height_index][i]);
+    if (curve.drop[i] >= from && curve.drop[i] <= to) m.push_back(curve.M[height_index][i]), at.push_back(curve.drop[i]);
   w.rows = static_cast<int>(m.size());
   if (w.rows < 2 * blocks)
     throw InputError(fmt::format("mixing window [{}, {}] d of drop holds {} rows: need at least {} for {} blocks", from,
@@ -160,7 +160,50 @@ MixingWindow mixing_window(const MixingCurve& curve, std::size_t height_index, d
   for (double x : means) ss += (x - mu) * (x - mu);
   w.mean = mu;
   w.error = std::sqrt(ss / (blocks - 1)) / std::sqrt(static_cast<double>(blocks));
+  // The same rows' correlation along the drop (all of the window's rows, not only the blocks').
+  const Autocorrelation a = integrated_autocorrelation(m);
+  double var = 0.0, mean_all = 0.0;
+  for (double x : m) mean_all += x;
+  mean_all /= static_cast<double>(m.size());
+  for (double x : m) var += (x - mean_all) * (x - mean_all);
+  var /= static_cast<double>(m.size() - 1);
+  const double spacing = (at.back() - at.front()) / static_cast<double>(m.size() - 1);  // [d per row]
+  w.correlation = a.tau * spacing;
+  w.error_correlated = std::sqrt(var * 2.0 * a.tau / static_cast<double>(m.size()));
+  w.correlation_converged = a.converged;
   return w;
+}
+
+Autocorrelation integrated_autocorrelation(const std::vector<double>& x, double c) {
+  const std::size_t n = x.size();
+  if (n < 8) throw InputError(fmt::format("autocorrelation: {} values: need at least 8", n));
+  double mean = 0.0;
+  for (double v : x) mean += v;
+  mean /= static_cast<double>(n);
+  // C(k) = 1/N sum (x_i - mean)(x_{i+k} - mean): the biased estimate, whose sum over k is better behaved.
+  auto cov = [&](std::size_t k) {
+    double s = 0.0;
+    for (std::size_t i = 0; i + k < n; ++i) s += (x[i] - mean) * (x[i + k] - mean);
+    return s / static_cast<double>(n);
+  };
+  const double c0 = cov(0);
+  Autocorrelation a;
+  if (!(c0 > 0.0)) {  // a constant series: nothing to correlate
+    a.converged = true;
+    return a;
+  }
+  const std::size_t w_max = n / 4;
+  double tau = 0.5;
+  for (std::size_t w = 1; w <= w_max; ++w) {
+    tau += cov(w) / c0;
+    a.window = static_cast<int>(w);
+    if (static_cast<double>(w) >= c * tau) {
+      a.converged = true;
+      break;
+    }
+  }
+  a.tau = std::max(tau, 0.5);  // a negative sum (anticorrelated noise) is not a reason to shrink the error below iid
+  return a;
 }
 
 }  // namespace jamix::study

@@ -267,6 +267,26 @@ int compare_mixing_command(const CompareMixingDef& def, std::ostream& out) {
     }
     out << "\n";
   }
+  // The rows of one run are correlated along the drop (M drifts over several d), so 4 blocks of a short window are
+  // not independent: say how far, and the error that follows from it.
+  out << "\nCorrelation along the drop: tau, the integrated autocorrelation time of the window's rows (Sokal's "
+         "window, c = 5), in d of drop, and the error of the mean from it, sd sqrt(2 tau / N). Where the window spans "
+         "fewer than about 10 tau the block error above is too small: quote this one. '>=' marks a window too short "
+         "to find tau (both are then lower bounds).\n\n| run |";
+  for (double h : hs) out << fmt::format(" z = {:g} d: tau, error |", h);
+  out << "\n|---|";
+  for (std::size_t k = 0; k < hs.size(); ++k) out << "---|";
+  out << "\n";
+  for (std::size_t i = 0; i < runs.size(); ++i) {
+    const MixingCurve& c = curves[i];
+    out << fmt::format("| {} |", label(i));
+    for (std::size_t k = 0; k < hs.size(); ++k) {
+      const MixingWindow w = mixing_window(c, index_of(c, hs[k], runs[i]), from, to);
+      const char* bound = w.correlation_converged ? "" : ">= ";
+      out << fmt::format(" {}{:.2g} d, {}+- {:.3f} |", bound, w.correlation, bound, w.error_correlated);
+    }
+    out << "\n";
+  }
   if (boxes) {
     // Where M comes from: each box's phi = N_k(t) / N_k(0) over the same window (mixing_boxes.csv).
     std::vector<std::optional<MixingBoxes>> per_run(runs.size());

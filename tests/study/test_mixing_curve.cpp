@@ -6,7 +6,9 @@
 #include <cmath>
 #include <filesystem>
 #include <fstream>
+#include <random>
 #include <sstream>
+#include <vector>
 
 #include "jamix/dem/errors.hpp"
 #include "jamix/study/analysis/mixing_curve.hpp"
@@ -176,3 +178,81 @@ TEST(MixingCurve, BoxFractionsAreReadPerBoxAndTabulated) {
 }
 
 }  // namespace
+
+namespace {
+
+// An AR(1) series x_{i+1} = phi x_i + e_i with unit normal e: tau_int = (1 + phi) / (2 (1 - phi)) rows exactly, and
+// the variance of x is 1 / (1 - phi^2). Started from its stationary distribution.
+std::vector<double> ar1(double phi, std::size_t n, std::mt19937_64& rng) {
+  std::normal_distribution<double> e(0.0, 1.0);
+  std::vector<double> x(n);
+  x[0] = e(rng) / std::sqrt(1.0 - phi * phi);
+  for (std::size_t i = 1; i < n; ++i) x[i] = phi * x[i - 1] + e(rng);
+  return x;
+}
+
+}  // namespace
+
+// The estimator against the exact tau_int of AR(1) series, and the error of the mean it gives against the spread of
+// the means of many independent series. The naive error sd / sqrt(N), which a broken estimator would reduce to,
+// must fail the same comparison.
+TEST(MixingCurve, AutocorrelationTimeOfAr1SeriesAndTheErrorOfTheirMean) {
+  const double phi = 0.9, tau_exact = (1.0 + phi) / (2.0 * (1.0 - phi));  // 9.5 rows
+  const std::size_t n = 2000, series = 200;
+  std::mt19937_64 rng(12345);
+  double tau_sum = 0.0, mean_sum = 0.0, mean_sq = 0.0;
+  int converged = 0;
+  for (std::size_t s = 0; s < series; ++s) {
+    const std::vector<double> x = ar1(phi, n, rng);
+    const auto a = jamix::study::integrated_autocorrelation(x);
+    tau_sum += a.tau;
+    converged += a.converged;
+    double m = 0.0;
+    for (double v : x) m += v;
+    m /= static_cast<double>(n);
+    mean_sum += m, mean_sq += m * m;
+  }
+  EXPECT_EQ(converged, static_cast<int>(series));
+  // One series' tau has a relative sd of about sqrt(2 (2 W + 1) / N) = 0.31 (W ~ 47 rows); over 200 series 2.2 %, so
+  // 10 % is over 4 sd, and wide enough for the window's bias (~ exp(-5)).
+  EXPECT_NEAR(tau_sum / series, tau_exact, 0.10 * tau_exact);
+  const double spread = std::sqrt((mean_sq - mean_sum * mean_sum / series) / (series - 1));
+  const double var_x = 1.0 / (1.0 - phi * phi);
+  const double predicted = std::sqrt(2.0 * tau_exact * var_x / n);  // 0.224
+  const double naive = std::sqrt(var_x / n);                         // 0.051: rows taken as independent
+  // The spread of 200 means has a relative sd of 1 / sqrt(2 x 199) = 5 %: 15 % is 3 sd.
+  EXPECT_NEAR(spread, predicted, 0.15 * predicted);
+  EXPECT_GT(std::fabs(spread - naive), 0.15 * naive) << "the must-fail case: iid errors are 4.4x too small";
+  // White noise: tau = 1/2.
+  std::normal_distribution<double> e(0.0, 1.0);
+  std::vector<double> white(n);
+  for (double& v : white) v = e(rng);
+  const auto w = jamix::study::integrated_autocorrelation(white);
+  EXPECT_TRUE(w.converged);
+  EXPECT_NEAR(w.tau, 0.5, 0.15);  // one series: sd ~ 0.5 sqrt(2 (2 W + 1) / N) ~ 0.05 for W ~ 3
+  // A series much shorter than its correlation: not converged, and tau is a lower bound.
+  const auto short_run = jamix::study::integrated_autocorrelation(ar1(0.99, 200, rng));
+  EXPECT_FALSE(short_run.converged);
+  EXPECT_LT(short_run.tau, 99.5);
+  EXPECT_THROW(jamix::study::integrated_autocorrelation(std::vector<double>(7, 1.0)), jamix::InputError);
+}
+
+// mixing_window gives the correlation in d of drop: tau_int (rows) times the rows' spacing, here 0.25 d.
+TEST(MixingCurve, WindowCorrelationIsInDOfDrop) {
+  std::mt19937_64 rng(7);
+  const std::vector<double> x = ar1(0.8, 4000, rng);  // tau_int = 4.5 rows = 1.125 d
+  MixingCurve c;
+  c.heights = {4.0};
+  c.M.resize(1);
+  for (std::size_t i = 0; i < x.size(); ++i) {
+    c.t.push_back(static_cast<double>(i));
+    c.drop.push_back(0.25 * static_cast<double>(i));
+    c.M[0].push_back(0.2 + 0.01 * x[i]);
+  }
+  const auto w = jamix::study::mixing_window(c, 0, 0.0, 1e30);
+  EXPECT_TRUE(w.correlation_converged);
+  // One series of 4000 rows: tau's relative sd ~ sqrt(2 x 47 / 4000) = 15 %; 35 % is over 2 sd.
+  EXPECT_NEAR(w.correlation, 1.125, 0.35 * 1.125);
+  // Its error: 0.01 sd(x) sqrt(2 tau / N), sd(x) = 1 / sqrt(1 - 0.64).
+  EXPECT_NEAR(w.error_correlated, 0.01 / std::sqrt(0.36) * std::sqrt(9.0 / 4000.0), 0.35 * 0.01 / 0.6 * 0.0474);
+}

@@ -46,7 +46,25 @@ struct MixingWindow {
   double mean = 0.0;            ///< [-]
   double error = 0.0;           ///< [-] standard error from the block means
   int rows = 0;                 ///< rows used: blocks x floor(rows in the window / blocks)
+  /// How far apart along the drop two rows must be to be independent: the integrated autocorrelation time of the
+  /// window's rows (integrated_autocorrelation) times their mean spacing. Blocks shorter than a few of these are
+  /// correlated, and then `error` is too small.
+  double correlation = 0.0;            ///< [d of drop]
+  double error_correlated = 0.0;       ///< [-] standard error of the mean from it: sd sqrt(2 tau_int / N), N rows
+  bool correlation_converged = false;  ///< false: the window is too short to find tau_int; both are lower bounds
 };
+/// The integrated autocorrelation time of a series, tau_int = 1/2 + sum_{k=1..W} rho(k), with Sokal's
+/// self-consistent window: the smallest W >= c tau_int(W) (A. Sokal, "Monte Carlo methods in statistical
+/// mechanics", 1996, sec. 3; c = 5 there for nearly exponential decay). The variance of the mean of N rows is then
+/// 2 tau_int sigma^2 / N. For an AR(1) series of coefficient phi, tau_int = (1 + phi) / (2 (1 - phi)).
+struct Autocorrelation {
+  double tau = 0.5;        ///< [rows] 0.5: uncorrelated
+  int window = 0;          ///< [rows] the W the sum stopped at
+  bool converged = false;  ///< false: W reached N / 4 first, so tau is a lower bound
+};
+/// Throws InputError for fewer than 8 values.
+Autocorrelation integrated_autocorrelation(const std::vector<double>& x, double c = 5.0);
+
 /// Throws InputError when the window holds fewer than 2 x blocks rows, or
 /// blocks < 2, or height_index is out of range.
 MixingWindow mixing_window(const MixingCurve& curve, std::size_t height_index, double from, double to, int blocks = 4);

@@ -6,7 +6,8 @@
 # checkpoint when the folder is already there, so stopping (SIGTERM) and starting again
 # loses nothing. The binary is copied to runs/bin/jamix-<commit> on first use, so a
 # rebuild in the middle of a run does not change the engine under it.
-# Kept in the repository, not in runs/, because runs/ does not always come back.
+# Kept in the repository, not in runs/, because runs/ does not always come back. Edit it by writing a new
+# file and renaming it over this one: sh reads a running script as it goes.
 set -eu
 cd "$(dirname "$0")/.."
 mkdir -p runs/bin runs/fills runs/queue
@@ -37,12 +38,15 @@ task() {
     cb_H160) leaver runs/sp_centered_leaver/H160_s1 --set silo.fill_height=160 --set integration.drop=100 \
         --set 'mixing.heights=[4.0,6.0,8.0,14.0,30.0,60.0,120.0]' \
         --set output.snapshot_every=100 ;;  # dumps for `jamix overlaps` before the run's end ([output] may change on --resume)
+    # A second seed of the 80 d column.
+    cb_H80s2) leaver runs/sp_centered_leaver/H80_s2 --set silo.fill_height=80 --set integration.drop=100 --set seed=2 \
+        --set 'mixing.heights=[4.0,6.0,8.0,14.0,30.0,60.0]' --set output.snapshot_every=100 ;;
     # One cause at a time under the standing reading, 40 d column, 60 d of drop.
     cl_mu02) leaver runs/sp_causes_leaver/mu02 --set integration.drop=60 --set contact.mu=0.2 ;;
     cl_mu08) leaver runs/sp_causes_leaver/mu08 --set integration.drop=60 --set contact.mu=0.8 ;;
     # k_n = 2e5 with e = 0.96 kept: gamma_n = 50 sqrt(2e5/2e6).
     cl_kn2e5) leaver runs/sp_causes_leaver/kn2e5 --set integration.drop=60 --set contact.kn=2e5 --set contact.gamma_n=15.811 ;;
-    *) echo "queue: no task '$1'; known: cb_H160 cl_mu02 cl_mu08 cl_kn2e5" >&2; return 2 ;;
+    *) echo "queue: no task '$1'; known: cb_H160 cb_H80s2 cl_mu02 cl_mu08 cl_kn2e5" >&2; return 2 ;;
   esac
 }
 

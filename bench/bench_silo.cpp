@@ -2,7 +2,7 @@
 // measured in one run with the two engines alternating (docs/performance.md).
 //
 //   build/bin/bench_silo [--steps 20000] [--repeats 3] [--warmup 10] [--threads 1,2]
-//                        [--lammps lmp] [--mpi 2] [--skin 0.1,0.2] [--newton on,off] [--jamix-skin 0.1] [--no-lammps] [--2d]
+//                        [--lammps lmp] [--mpi 2] [--skin 0.1,0.2] [--newton on,off] [--jamix-skin 0.1,0.2] [--no-lammps] [--2d]
 //                        [--state-cache FILE]
 //
 // The scene (scenes/validation_flow.toml unless --scene): five orifices,
@@ -50,7 +50,7 @@ struct Options {
   int mpi = 0;
   std::vector<double> skins{};
   std::vector<std::string> newton{"on"};  // LAMMPS's newton setting(s) to try
-  double jamix_skin = 0.0;  // 0: the scene's
+  std::vector<double> jamix_skins{0.0};  // [d] jamix's skin(s), alternated within each repeat; 0: the scene's
   bool run_lammps = true;
   bool two_d = false;
   std::string state_cache;  // checkpoint of the flowing state; empty = warm up every time
@@ -90,7 +90,7 @@ Options parse(int argc, char** argv) {
         if (item != "on" && item != "off") throw std::runtime_error("--newton: '" + item + "' is not on or off");
         o.newton.push_back(item);
       }
-    } else if (a == "--jamix-skin") o.jamix_skin = std::stod(next());
+    } else if (a == "--jamix-skin") o.jamix_skins = parse_list(next());
     else if (a == "--no-lammps") o.run_lammps = false;
     else if (a == "--2d") o.two_d = true;
     else if (a == "--state-cache") o.state_cache = next();
@@ -121,15 +121,26 @@ double time_jamix(const jamix::dem::Silo& flowing, long steps, int threads, doub
   silo.mutable_world().set_threads(threads);
   if (skin > 0.0) silo.mutable_world().set_skin(skin);
   const std::uint64_t builds0 = silo.world().neighbors().builds();
+  std::uint64_t exits0 = 0;  // each exit re-inserts (or removes) a grain, and that forces a full list rebuild
+  for (auto e : silo.exits()) exits0 += e;
   const auto t0 = std::chrono::steady_clock::now();
   silo.run(static_cast<std::uint64_t>(steps));
   const double s = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
-  static std::vector<int> told;  // thread counts whose first run was reported
-  if (std::find(told.begin(), told.end(), threads) == told.end()) {
+  static std::vector<std::pair<int, double>> told;  // (thread count, skin) whose first run was reported
+  if (std::find(told.begin(), told.end(), std::pair{threads, skin}) == told.end()) {
     const std::uint64_t builds = silo.world().neighbors().builds() - builds0;
-    if (told.empty())
-      std::fprintf(stderr, "neighbour list rebuilt %llu times in %ld steps (every %.0f steps)\n",
-                   static_cast<unsigned long long>(builds), steps, builds ? static_cast<double>(steps) / builds : 0.0);
+    if (std::none_of(told.begin(), told.end(), [&](const auto& p) { return p.second == skin; }))
+    {
+      std::uint64_t exits = 0;
+      for (auto e : silo.exits()) exits += e;
+      std::fprintf(stderr,
+                   "skin %g d: neighbour list rebuilt %llu times in %ld steps (every %.0f steps), %.2f entries per "
+                   "particle; %llu grains left and were put back meanwhile\n",
+                   silo.world().neighbors().def().skin, static_cast<unsigned long long>(builds), steps,
+                   builds ? static_cast<double>(steps) / builds : 0.0,
+                   static_cast<double>(silo.world().neighbors().entries()) / silo.world().size(),
+                   static_cast<unsigned long long>(exits - exits0));
+    }
     // The state after the timed steps, as bits: two builds of the same
     // physics must print the same checksum (an A/B that changed the
     // arithmetic shows here), and so must every thread count (the sums are
@@ -141,10 +152,11 @@ double time_jamix(const jamix::dem::Silo& flowing, long steps, int threads, doub
         std::memcpy(&bits, &x[a], sizeof bits);
         sum = sum * 1099511628211ull + bits;
       }
-    std::fprintf(stderr, "state checksum after %ld steps on %d thread%s: %016llx\n", steps, threads,
-                 threads > 1 ? "s" : "", static_cast<unsigned long long>(sum));
-    memory_after_run.emplace_back(threads, static_cast<double>(silo.world().memory_bytes()) / silo.world().size());
-    told.push_back(threads);
+    std::fprintf(stderr, "state checksum after %ld steps on %d thread%s, skin %g d: %016llx\n", steps, threads,
+                 threads > 1 ? "s" : "", silo.world().neighbors().def().skin, static_cast<unsigned long long>(sum));
+    if (std::none_of(told.begin(), told.end(), [&](const auto& p) { return p.first == threads; }))
+      memory_after_run.emplace_back(threads, static_cast<double>(silo.world().memory_bytes()) / silo.world().size());
+    told.emplace_back(threads, skin);
   }
   return static_cast<double>(flowing.world().size()) * steps / s;
 }
@@ -233,10 +245,14 @@ int main(int argc, char** argv) try {
   std::vector<Setting> settings;
   for (double skin : o.skins.empty() ? std::vector<double>{scene.skin} : o.skins)
     for (const std::string& newton : o.newton) settings.push_back({skin, newton});
-  std::vector<Stats> ours(o.threads.size());
+  // ours[t * skins + k]: thread count t, jamix skin k (alternated within each repeat, as the engines are).
+  const std::size_t n_skins = o.jamix_skins.size();
+  std::vector<Stats> ours(o.threads.size() * n_skins);
   std::vector<Stats> theirs(settings.size()), theirs_mpi(settings.size());
   for (int r = 0; r < o.repeats; ++r) {
-    for (std::size_t t = 0; t < o.threads.size(); ++t) ours[t].v.push_back(time_jamix(silo, o.steps, o.threads[t], o.jamix_skin));
+    for (std::size_t t = 0; t < o.threads.size(); ++t)
+      for (std::size_t k = 0; k < n_skins; ++k)
+        ours[t * n_skins + k].v.push_back(time_jamix(silo, o.steps, o.threads[t], o.jamix_skins[k]));
     if (lammps)
       for (std::size_t k = 0; k < settings.size(); ++k) {
         const Setting& c = settings[k];
@@ -247,8 +263,13 @@ int main(int argc, char** argv) try {
     std::fprintf(stderr, "repeat %d/%d done\n", r + 1, o.repeats);
   }
   std::printf("\nparticle-steps per second, median over %d alternating repeats of %ld steps:\n", o.repeats, o.steps);
+  auto skin_text = [&](std::size_t k) {
+    return o.jamix_skins[k] > 0.0 ? fmt::format(", skin {:g} d", o.jamix_skins[k]) : std::string();
+  };
   for (std::size_t t = 0; t < o.threads.size(); ++t)
-    std::printf("  jamix, %d thread%s: %s\n", o.threads[t], o.threads[t] > 1 ? "s" : "", ours[t].text().c_str());
+    for (std::size_t k = 0; k < n_skins; ++k)
+      std::printf("  jamix, %d thread%s%s: %s\n", o.threads[t], o.threads[t] > 1 ? "s" : "", skin_text(k).c_str(),
+                  ours[t * n_skins + k].text().c_str());
   for (std::size_t k = 0; k < settings.size() && lammps; ++k) {
     std::printf("  LAMMPS, 1 rank, %s: %s\n", settings[k].text().c_str(), theirs[k].text().c_str());
     if (o.mpi > 1)
@@ -268,11 +289,15 @@ int main(int argc, char** argv) try {
       const std::size_t best_mpi = best_of(theirs_mpi);
       for (std::size_t t = 0; t < o.threads.size(); ++t)
         std::printf("ratio jamix (%d threads) / LAMMPS (%d ranks, best: %s): %.2f\n", o.threads[t], o.mpi,
-                    settings[best_mpi].text().c_str(), ours[t].median() / theirs_mpi[best_mpi].median());
+                    settings[best_mpi].text().c_str(), ours[t * n_skins].median() / theirs_mpi[best_mpi].median());
     }
   }
   for (std::size_t t = 1; t < o.threads.size(); ++t)
-    std::printf("ratio jamix %d threads / 1 thread: %.2f\n", o.threads[t], ours[t].median() / ours[0].median());
+    std::printf("ratio jamix %d threads / 1 thread: %.2f\n", o.threads[t], ours[t * n_skins].median() / ours[0].median());
+  for (std::size_t t = 0; t < o.threads.size(); ++t)
+    for (std::size_t k = 1; k < n_skins; ++k)
+      std::printf("ratio jamix%s / the first skin, %d thread%s: %.2f\n", skin_text(k).c_str(), o.threads[t],
+                  o.threads[t] > 1 ? "s" : "", ours[t * n_skins + k].median() / ours[t * n_skins].median());
   for (const auto& [threads, bytes] : memory_after_run)
     std::printf("memory after stepping on %d thread%s: %.0f bytes per particle\n", threads, threads > 1 ? "s" : "",
                 bytes);
@@ -286,7 +311,7 @@ int main(int argc, char** argv) try {
     disk.remove_plugs();
     disk.run(static_cast<std::uint64_t>(o.warmup / s2.time_step()));
     Stats two;
-    for (int r = 0; r < o.repeats; ++r) two.v.push_back(time_jamix(disk, o.steps, o.threads[0], o.jamix_skin));
+    for (int r = 0; r < o.repeats; ++r) two.v.push_back(time_jamix(disk, o.steps, o.threads[0], o.jamix_skins[0]));
     std::printf("\n2D disks (%zu particles, D = 5 d, H = %g d): %s particle-steps/s, %.2f x the quasi-3D rate\n",
                 disk.world().size(), s2.silo.fill_height, two.text().c_str(), two.median() / ours[0].median());
   }

@@ -46,7 +46,12 @@ task() {
     cl_mu08) leaver runs/sp_causes_leaver/mu08 --set integration.drop=60 --set contact.mu=0.8 ;;
     # k_n = 2e5 with e = 0.96 kept: gamma_n = 50 sqrt(2e5/2e6).
     cl_kn2e5) leaver runs/sp_causes_leaver/kn2e5 --set integration.drop=60 --set contact.kn=2e5 --set contact.gamma_n=15.811 ;;
-    *) echo "queue: no task '$1'; known: cb_H160 cb_H80s2 cl_mu02 cl_mu08 cl_kn2e5" >&2; return 2 ;;
+    # Restitution e = 0.5 instead of 0.96 at k_n = 2e4: e = exp(-gamma_n t_c / 2) (dem/time_step.hpp), so
+    # gamma_n = 2 omega ln 2 / pi with omega^2 = (k/m_eff) / (1 + (ln 2 / pi)^2): 83.0 where 5.0 gives 0.96.
+    cl_e05) leaver runs/sp_causes_leaver/e05 --set integration.drop=60 --set contact.gamma_n=83.0 ;;
+    # A third seed of the 40 d column, the baseline of the causes and of the column's convergence.
+    cb_H40s3) leaver runs/sp_centered_leaver/H40_s3 --set integration.drop=60 --set seed=3 ;;
+    *) echo "queue: no task '$1'; known: cb_H160 cb_H80s2 cb_H40s3 cl_mu02 cl_e05 cl_mu08 cl_kn2e5" >&2; return 2 ;;
   esac
 }
 

@@ -90,7 +90,10 @@ Options parse(int argc, char** argv) {
         if (item != "on" && item != "off") throw std::runtime_error("--newton: '" + item + "' is not on or off");
         o.newton.push_back(item);
       }
-    } else if (a == "--jamix-skin") o.jamix_skins = parse_list(next());
+    } else if (a == "--jamix-skin") {
+      o.jamix_skins = parse_list(next());
+      if (o.jamix_skins.empty()) throw std::runtime_error("--jamix-skin needs at least one skin [d]");
+    }
     else if (a == "--no-lammps") o.run_lammps = false;
     else if (a == "--2d") o.two_d = true;
     else if (a == "--state-cache") o.state_cache = next();

@@ -138,9 +138,9 @@ MixingWindow mixing_window(const MixingCurve& curve, std::size_t height_index, d
   MixingWindow w;
   w.from = from;
   w.to = curve.drop.empty() ? to : std::min(to, curve.drop.back());
-  std::vector<double> m, at;  // M and the drop [d] of the window's rows
+  std::vector<double> m;
   for (std::size_t i = 0; i < curve.drop.size(); ++i)
-    if (curve.drop[i] >= from && curve.drop[i] <= to) m.push_back(curve.M[height_index][i]), at.push_back(curve.drop[i]);
+    if (curve.drop[i] >= from && curve.drop[i] <= to) m.push_back(curve.M[height_index][i]);
   w.rows = static_cast<int>(m.size());
   if (w.rows < 2 * blocks)
     throw InputError(fmt::format("mixing window [{}, {}] d of drop holds {} rows: need at least {} for {} blocks", from,
@@ -160,18 +160,31 @@ MixingWindow mixing_window(const MixingCurve& curve, std::size_t height_index, d
   for (double x : means) ss += (x - mu) * (x - mu);
   w.mean = mu;
   w.error = std::sqrt(ss / (blocks - 1)) / std::sqrt(static_cast<double>(blocks));
-  // The same rows' correlation along the drop (all of the window's rows, not only the blocks').
-  const Autocorrelation a = integrated_autocorrelation(m);
-  double var = 0.0, mean_all = 0.0;
-  for (double x : m) mean_all += x;
-  mean_all /= static_cast<double>(m.size());
-  for (double x : m) var += (x - mean_all) * (x - mean_all);
-  var /= static_cast<double>(m.size() - 1);
-  const double spacing = (at.back() - at.front()) / static_cast<double>(m.size() - 1);  // [d per row]
-  w.correlation = a.tau * spacing;
-  w.error_correlated = std::sqrt(var * 2.0 * a.tau / static_cast<double>(m.size()));
-  w.correlation_converged = a.converged;
   return w;
+}
+
+MixingCorrelation window_correlation(const MixingCurve& curve, std::size_t height_index, double from, double to) {
+  if (height_index >= curve.heights.size())
+    throw InputError(fmt::format("window correlation: height index {} but the curve has {} heights", height_index,
+                                 curve.heights.size()));
+  std::vector<double> m, at;  // M and the drop [d] of the window's rows
+  for (std::size_t i = 0; i < curve.drop.size(); ++i)
+    if (curve.drop[i] >= from && curve.drop[i] <= to) m.push_back(curve.M[height_index][i]), at.push_back(curve.drop[i]);
+  if (m.size() < 8)
+    throw InputError(fmt::format("window correlation: [{}, {}] d of drop holds {} rows: need at least 8", from, to,
+                                 m.size()));
+  const Autocorrelation a = integrated_autocorrelation(m);
+  double mean = 0.0, var = 0.0;
+  for (double x : m) mean += x;
+  mean /= static_cast<double>(m.size());
+  for (double x : m) var += (x - mean) * (x - mean);
+  var /= static_cast<double>(m.size() - 1);
+  MixingCorrelation c;
+  c.correlation = a.tau * (at.back() - at.front()) / static_cast<double>(m.size() - 1);  // rows x [d per row]
+  c.error = std::sqrt(var * 2.0 * a.tau / static_cast<double>(m.size()));
+  c.converged = a.converged;
+  c.rows = static_cast<int>(m.size());
+  return c;
 }
 
 Autocorrelation integrated_autocorrelation(const std::vector<double>& x, double c) {
@@ -188,7 +201,8 @@ Autocorrelation integrated_autocorrelation(const std::vector<double>& x, double 
   };
   const double c0 = cov(0);
   Autocorrelation a;
-  if (!(c0 > 0.0)) {  // a constant series: nothing to correlate
+  // A constant series (up to the rounding of its mean): nothing to correlate.
+  if (!(c0 > 1e-24 * (mean * mean + 1e-300))) {
     a.converged = true;
     return a;
   }

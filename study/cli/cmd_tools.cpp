@@ -281,9 +281,9 @@ int compare_mixing_command(const CompareMixingDef& def, std::ostream& out) {
     const MixingCurve& c = curves[i];
     out << fmt::format("| {} |", label(i));
     for (std::size_t k = 0; k < hs.size(); ++k) {
-      const MixingWindow w = mixing_window(c, index_of(c, hs[k], runs[i]), from, to);
-      const char* bound = w.correlation_converged ? "" : ">= ";
-      out << fmt::format(" {}{:.2g} d, {}+- {:.3f} |", bound, w.correlation, bound, w.error_correlated);
+      const MixingCorrelation w = window_correlation(c, index_of(c, hs[k], runs[i]), from, to);
+      const char* bound = w.converged ? "" : ">= ";
+      out << fmt::format(" {}{:.3g} d, {}+- {:.3f} |", bound, w.correlation, bound, w.error);
     }
     out << "\n";
   }

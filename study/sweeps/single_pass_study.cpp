@@ -222,32 +222,51 @@ void report(const SinglePassStudyDef& def, const std::vector<Variant>& vs, std::
   // the same mean drop, not the same time, so both are given: the efflux to the common drop, and the efflux by the
   // earliest end time of the variants (a common time, where the paper's ordering is a statement about flow rate).
   {
+    // The common time: the earliest end of the finished variants (an unfinished one would pull it back to wherever
+    // it is now), or of all of them while none has finished.
     double common_t = 1e300;
-    for (const Done& d : done)
-      if (d.no_efflux.empty()) common_t = std::min(common_t, d.curve.t.back() - d.curve.t.front());
-    const bool any = common_t < 1e300;
+    std::string set_by;
+    for (int pass = 0; pass < 2 && set_by.empty(); ++pass)
+      for (const Done& d : done) {
+        const bool counts = d.no_efflux.empty() && (pass == 1 || d.unfinished.empty());
+        if (counts && d.curve.t.back() - d.curve.t.front() < common_t)
+          common_t = d.curve.t.back() - d.curve.t.front(), set_by = d.v->name;
+      }
+    const bool any = !set_by.empty();
     std::ofstream csv(fs::path(def.out) / "efflux_totals.csv");
     csv << "variant,T,t_end,drop_end,efflux,common_t,efflux_by_common_t,final\n";
     std::ofstream md(fs::path(def.out) / "table.md", std::ios::app);
-    md << "\nEfflux (grains out of the silo; t counted from the start of the discharge):\n\n";
+    md << "\nEfflux (grains out of the silo; t counted from the start of the discharge"
+       << (any ? fmt::format("; the common time is {}'s end", set_by) : std::string()) << "):\n\n";
     md << fmt::format("| variant | T [d] | t at the end [tau] | mean drop at the end [d] | efflux | efflux by t = {} tau |\n",
                       any ? fmt::format("{:.1f}", common_t) : std::string("-"));
     md << "|---|---|---|---|---|---|\n";
     for (const Done& d : done) {
       const std::string T = d.v->T >= 0 ? fmt::format("{:g}", d.v->T) : "random";
+      const char* final_flag = d.unfinished.empty() ? "1" : "0";
+      if (d.curve.t.empty()) {  // a finished variant with a header-only mixing.csv
+        csv << fmt::format("{},{},,,,,,{}\n", d.v->name, T, final_flag);
+        md << fmt::format("| {} | {} | | | ({}) | |\n", d.v->name, T, d.no_efflux);
+        continue;
+      }
       const double t_end = d.curve.t.back() - d.curve.t.front();
       const std::string so_far = d.unfinished.empty() ? "" : " *";
       if (!d.no_efflux.empty()) {
-        md << fmt::format("| {} | {} | {:.1f}{} | {:.1f} | (no efflux.csv: {}) | |\n", d.v->name, T, t_end, so_far,
-                          d.curve.drop.back(), d.no_efflux);
+        csv << fmt::format("{},{},{:.10g},{:.10g},,,,{}\n", d.v->name, T, t_end, d.curve.drop.back(), final_flag);
+        md << fmt::format("| {} | {} | {:.1f}{} | {:.1f} | (efflux.csv not read: {}) | |\n", d.v->name, T, t_end,
+                          so_far, d.curve.drop.back(), d.no_efflux);
         continue;
       }
       const auto by_common = std::upper_bound(d.exits.begin(), d.exits.end(), common_t) - d.exits.begin();
-      csv << fmt::format("{},{},{:.4f},{:.4f},{},{:.4f},{},{}\n", d.v->name, T, t_end, d.curve.drop.back(),
-                         d.exits.size(), common_t, by_common, d.unfinished.empty() ? 1 : 0);
+      csv << fmt::format("{},{},{:.10g},{:.10g},{},{:.10g},{},{}\n", d.v->name, T, t_end, d.curve.drop.back(),
+                         d.exits.size(), common_t, by_common, final_flag);
       md << fmt::format("| {} | {} | {:.1f}{} | {:.1f}{} | {}{} | {} |\n", d.v->name, T, t_end, so_far,
                         d.curve.drop.back(), so_far, d.exits.size(), so_far, by_common);
     }
+    for (const Done& d : done)
+      if (!d.unfinished.empty() && d.no_efflux.empty())
+        md << "\n* " << d.v->name << ": counted to its last mixing row; efflux.csv is flushed on its own, so the "
+           << "count so far may lag that row a little.\n";
     if (any) {
       LinePlot p;
       p.title = "Total efflux against time (the paper: least for random, most for T = 0)";
@@ -262,6 +281,8 @@ void report(const SinglePassStudyDef& def, const std::vector<Variant>& vs, std::
         Series s{d.unfinished.empty() ? d.v->name : d.v->name + " (unfinished)", {0.0}, {0.0}, col};
         for (std::size_t i = stride - 1; i < d.exits.size(); i += stride)
           s.x.push_back(d.exits[i]), s.y.push_back(static_cast<double>(i + 1));
+        if (s.y.back() < static_cast<double>(d.exits.size()))  // end on the last exit, whatever the stride left out
+          s.x.push_back(d.exits.back()), s.y.push_back(static_cast<double>(d.exits.size()));
         p.add(s);
       }
       if (!p.series().empty()) write_figure(p, "fig4_efflux_vs_t.png");  // none before the first grain leaves

@@ -193,51 +193,57 @@ std::vector<double> ar1(double phi, std::size_t n, std::mt19937_64& rng) {
 
 }  // namespace
 
-// The estimator against the exact tau_int of AR(1) series, and the error of the mean it gives against the spread of
-// the means of many independent series. The naive error sd / sqrt(N), which a broken estimator would reduce to,
-// must fail the same comparison.
+// The estimator against the exact tau_int of AR(1) series, and the error of the mean it gives (the estimated sd and
+// tau of each series) against the spread of the means of many independent series. The naive error sd / sqrt(N),
+// which a broken estimator (tau stuck at 1/2) would give, must fail the same comparison.
 TEST(MixingCurve, AutocorrelationTimeOfAr1SeriesAndTheErrorOfTheirMean) {
   const double phi = 0.9, tau_exact = (1.0 + phi) / (2.0 * (1.0 - phi));  // 9.5 rows
-  const std::size_t n = 2000, series = 200;
+  const std::size_t n = 4000, series = 200;
   std::mt19937_64 rng(12345);
-  double tau_sum = 0.0, mean_sum = 0.0, mean_sq = 0.0;
+  double tau_sum = 0.0, mean_sum = 0.0, mean_sq = 0.0, error_sum = 0.0, naive_sum = 0.0;
   int converged = 0;
   for (std::size_t s = 0; s < series; ++s) {
     const std::vector<double> x = ar1(phi, n, rng);
     const auto a = jamix::study::integrated_autocorrelation(x);
     tau_sum += a.tau;
     converged += a.converged;
-    double m = 0.0;
+    double m = 0.0, var = 0.0;
     for (double v : x) m += v;
     m /= static_cast<double>(n);
+    for (double v : x) var += (v - m) * (v - m);
+    var /= static_cast<double>(n - 1);
     mean_sum += m, mean_sq += m * m;
+    error_sum += std::sqrt(var * 2.0 * a.tau / n);  // what window_correlation reports as the error
+    naive_sum += std::sqrt(var / n);
   }
   EXPECT_EQ(converged, static_cast<int>(series));
-  // One series' tau has a relative sd of about sqrt(2 (2 W + 1) / N) = 0.31 (W ~ 47 rows); over 200 series 2.2 %, so
-  // 10 % is over 4 sd, and wide enough for the window's bias (~ exp(-5)).
+  // Over 200 series the mean tau has a relative sd of about sqrt(2 (2 W + 1) / N) / sqrt(200) = 1.5 % (W ~ 48 rows);
+  // the estimate is biased low by the mean's subtraction, about 2 tau / N x W / tau ~ 2.4 %, and by the window's
+  // cut, ~exp(-5): 10 % is over 5 sd beyond the bias.
   EXPECT_NEAR(tau_sum / series, tau_exact, 0.10 * tau_exact);
   const double spread = std::sqrt((mean_sq - mean_sum * mean_sum / series) / (series - 1));
-  const double var_x = 1.0 / (1.0 - phi * phi);
-  const double predicted = std::sqrt(2.0 * tau_exact * var_x / n);  // 0.224
-  const double naive = std::sqrt(var_x / n);                         // 0.051: rows taken as independent
   // The spread of 200 means has a relative sd of 1 / sqrt(2 x 199) = 5 %: 15 % is 3 sd.
-  EXPECT_NEAR(spread, predicted, 0.15 * predicted);
-  EXPECT_GT(std::fabs(spread - naive), 0.15 * naive) << "the must-fail case: iid errors are 4.4x too small";
+  EXPECT_NEAR(error_sum / series, spread, 0.15 * spread);
+  EXPECT_GT(std::fabs(naive_sum / series - spread), 0.15 * spread) << "the must-fail case: iid errors, 4.4x too small";
   // White noise: tau = 1/2.
   std::normal_distribution<double> e(0.0, 1.0);
   std::vector<double> white(n);
   for (double& v : white) v = e(rng);
   const auto w = jamix::study::integrated_autocorrelation(white);
   EXPECT_TRUE(w.converged);
-  EXPECT_NEAR(w.tau, 0.5, 0.15);  // one series: sd ~ 0.5 sqrt(2 (2 W + 1) / N) ~ 0.05 for W ~ 3
-  // A series much shorter than its correlation: not converged, and tau is a lower bound.
+  EXPECT_NEAR(w.tau, 0.5, 0.15);  // one series: sd ~ 0.5 sqrt(2 (2 W + 1) / N) ~ 0.03 for W ~ 3
+  // A series much shorter than its correlation (tau = 99.5 rows, N = 200): the window runs out at N / 4 first.
   const auto short_run = jamix::study::integrated_autocorrelation(ar1(0.99, 200, rng));
   EXPECT_FALSE(short_run.converged);
-  EXPECT_LT(short_run.tau, 99.5);
+  EXPECT_EQ(short_run.window, 50);
+  // A constant series (0.05 is not exact in binary: its mean's rounding must not read as correlation).
+  const auto flat = jamix::study::integrated_autocorrelation(std::vector<double>(1000, 0.05));
+  EXPECT_TRUE(flat.converged);
+  EXPECT_EQ(flat.tau, 0.5);
   EXPECT_THROW(jamix::study::integrated_autocorrelation(std::vector<double>(7, 1.0)), jamix::InputError);
 }
 
-// mixing_window gives the correlation in d of drop: tau_int (rows) times the rows' spacing, here 0.25 d.
+// window_correlation gives the correlation in d of drop: tau_int (rows) times the rows' spacing, here 0.25 d.
 TEST(MixingCurve, WindowCorrelationIsInDOfDrop) {
   std::mt19937_64 rng(7);
   const std::vector<double> x = ar1(0.8, 4000, rng);  // tau_int = 4.5 rows = 1.125 d
@@ -249,10 +255,14 @@ TEST(MixingCurve, WindowCorrelationIsInDOfDrop) {
     c.drop.push_back(0.25 * static_cast<double>(i));
     c.M[0].push_back(0.2 + 0.01 * x[i]);
   }
-  const auto w = jamix::study::mixing_window(c, 0, 0.0, 1e30);
-  EXPECT_TRUE(w.correlation_converged);
+  const auto w = jamix::study::window_correlation(c, 0, 0.0, 1e30);
+  EXPECT_TRUE(w.converged);
+  EXPECT_EQ(w.rows, 4000);
   // One series of 4000 rows: tau's relative sd ~ sqrt(2 x 47 / 4000) = 15 %; 35 % is over 2 sd.
   EXPECT_NEAR(w.correlation, 1.125, 0.35 * 1.125);
   // Its error: 0.01 sd(x) sqrt(2 tau / N), sd(x) = 1 / sqrt(1 - 0.64).
-  EXPECT_NEAR(w.error_correlated, 0.01 / std::sqrt(0.36) * std::sqrt(9.0 / 4000.0), 0.35 * 0.01 / 0.6 * 0.0474);
+  const double expected = 0.01 / std::sqrt(0.36) * std::sqrt(9.0 / 4000.0);
+  EXPECT_NEAR(w.error, expected, 0.35 * expected);
+  EXPECT_THROW(jamix::study::window_correlation(c, 0, 0.0, 1.0), jamix::InputError);  // 5 rows
+  EXPECT_THROW(jamix::study::window_correlation(c, 1, 0.0, 1e30), jamix::InputError);  // no such height
 }

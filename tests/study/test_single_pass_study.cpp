@@ -81,7 +81,8 @@ TEST(SinglePassStudy, RunsReportsAndSkipsFinishedVariants) {
   t << table.rdbuf();
   EXPECT_NE(t.str().find("| T0 | 0 |"), std::string::npos) << t.str();
   EXPECT_NE(t.str().find("| T1 | 1 |"), std::string::npos) << t.str();
-  EXPECT_EQ(fs::exists(dir / "study/fig3b_Ms_vs_T.png"), t.str().find("| 0.") != std::string::npos);
+  const std::string steady_table = t.str().substr(0, t.str().find("\nEfflux"));  // the M_s table only
+  EXPECT_EQ(fs::exists(dir / "study/fig3b_Ms_vs_T.png"), steady_table.find("| 0.") != std::string::npos);
   EXPECT_EQ(t.str().find(" *"), std::string::npos) << "a finished variant is marked as unfinished: " << t.str();
   // Both variants ran to the same mean drop; the controlled one switched valves, the open one did not.
   for (const char* v : {"T0", "T1"}) {

@@ -46,12 +46,6 @@ struct MixingWindow {
   double mean = 0.0;            ///< [-]
   double error = 0.0;           ///< [-] standard error from the block means
   int rows = 0;                 ///< rows used: blocks x floor(rows in the window / blocks)
-  /// How far apart along the drop two rows must be to be independent: the integrated autocorrelation time of the
-  /// window's rows (integrated_autocorrelation) times their mean spacing. Blocks shorter than a few of these are
-  /// correlated, and then `error` is too small.
-  double correlation = 0.0;            ///< [d of drop]
-  double error_correlated = 0.0;       ///< [-] standard error of the mean from it: sd sqrt(2 tau_int / N), N rows
-  bool correlation_converged = false;  ///< false: the window is too short to find tau_int; both are lower bounds
 };
 /// The integrated autocorrelation time of a series, tau_int = 1/2 + sum_{k=1..W} rho(k), with Sokal's
 /// self-consistent window: the smallest W >= c tau_int(W) (A. Sokal, "Monte Carlo methods in statistical
@@ -68,5 +62,17 @@ Autocorrelation integrated_autocorrelation(const std::vector<double>& x, double 
 /// Throws InputError when the window holds fewer than 2 x blocks rows, or
 /// blocks < 2, or height_index is out of range.
 MixingWindow mixing_window(const MixingCurve& curve, std::size_t height_index, double from, double to, int blocks = 4);
+
+/// How far apart along the drop two rows of a window must be to be independent: the integrated autocorrelation
+/// time of the window's rows (integrated_autocorrelation) times their mean spacing. Blocks shorter than a few of
+/// these are correlated, and then mixing_window's block error is too small.
+struct MixingCorrelation {
+  double correlation = 0.0;  ///< [d of drop]
+  double error = 0.0;        ///< [-] standard error of the window mean from it: sd sqrt(2 tau_int / N), N rows
+  bool converged = false;    ///< false: the window is too short to find tau_int; both are lower bounds
+  int rows = 0;              ///< rows in the window
+};
+/// Throws InputError when the window holds fewer than 8 rows or height_index is out of range.
+MixingCorrelation window_correlation(const MixingCurve& curve, std::size_t height_index, double from, double to);
 
 }  // namespace jamix::study

@@ -3,7 +3,7 @@
 //
 //   build/bin/bench_silo [--steps 20000] [--repeats 3] [--warmup 10] [--threads 1,2]
 //                        [--lammps lmp] [--mpi 2] [--skin 0.1,0.2] [--newton on,off] [--jamix-skin 0.1,0.2] [--no-lammps] [--2d]
-//                        [--state-cache FILE]
+//                        [--state-cache FILE] [--patch off,on]
 //
 // The scene (scenes/validation_flow.toml unless --scene): five orifices,
 // D = 3 d, w = 15 d, L = 105 d, thickness 3 d, ~7,850 grains + 630 wall grains,
@@ -51,6 +51,7 @@ struct Options {
   std::vector<double> skins{};
   std::vector<std::string> newton{"on"};  // LAMMPS's newton setting(s) to try
   std::vector<double> jamix_skins{0.0};  // [d] jamix's skin(s), alternated within each repeat; 0: the scene's
+  std::vector<bool> patch{false};        // World::set_patch_placements, each skin with each (alternated)
   bool run_lammps = true;
   bool two_d = false;
   std::string state_cache;  // checkpoint of the flowing state; empty = warm up every time
@@ -93,6 +94,14 @@ Options parse(int argc, char** argv) {
     } else if (a == "--jamix-skin") {
       o.jamix_skins = parse_list(next());
       if (o.jamix_skins.empty()) throw std::runtime_error("--jamix-skin needs at least one skin [d]");
+    } else if (a == "--patch") {
+      o.patch.clear();
+      std::stringstream list(next());
+      for (std::string item; std::getline(list, item, ',');) {
+        if (item != "on" && item != "off") throw std::runtime_error("--patch: '" + item + "' is not on or off");
+        o.patch.push_back(item == "on");
+      }
+      if (o.patch.empty()) throw std::runtime_error("--patch needs on, off or both");
     }
     else if (a == "--no-lammps") o.run_lammps = false;
     else if (a == "--2d") o.two_d = true;
@@ -119,9 +128,18 @@ struct Stats {
 // threads' spill lists have grown to their working size by then.
 std::vector<std::pair<int, double>> memory_after_run;
 
-double time_jamix(const jamix::dem::Silo& flowing, long steps, int threads, double skin) {
+// One jamix setting of an A/B: the skin (0: the scene's) and whether placements patch the list.
+struct JamixSetting {
+  double skin = 0.0;
+  bool patch = false;
+  bool operator==(const JamixSetting&) const = default;
+};
+
+double time_jamix(const jamix::dem::Silo& flowing, long steps, int threads, JamixSetting setting) {
+  const double skin = setting.skin;
   jamix::dem::Silo silo = flowing;
   silo.mutable_world().set_threads(threads);
+  silo.mutable_world().set_patch_placements(setting.patch);
   if (skin > 0.0) silo.mutable_world().set_skin(skin);
   const std::uint64_t builds0 = silo.world().neighbors().builds();
   std::uint64_t exits0 = 0;  // each exit re-inserts (or removes) a grain, and that forces a full list rebuild
@@ -129,17 +147,18 @@ double time_jamix(const jamix::dem::Silo& flowing, long steps, int threads, doub
   const auto t0 = std::chrono::steady_clock::now();
   silo.run(static_cast<std::uint64_t>(steps));
   const double s = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
-  static std::vector<std::pair<int, double>> told;  // (thread count, skin) whose first run was reported
-  if (std::find(told.begin(), told.end(), std::pair{threads, skin}) == told.end()) {
+  static std::vector<std::pair<int, JamixSetting>> told;  // (thread count, setting) whose first run was reported
+  if (std::find(told.begin(), told.end(), std::pair{threads, setting}) == told.end()) {
     const std::uint64_t builds = silo.world().neighbors().builds() - builds0;
-    if (std::none_of(told.begin(), told.end(), [&](const auto& p) { return p.second == skin; }))
+    if (std::none_of(told.begin(), told.end(), [&](const auto& p) { return p.second == setting; }))
     {
       std::uint64_t exits = 0;
       for (auto e : silo.exits()) exits += e;
       std::fprintf(stderr,
-                   "skin %g d: neighbour list rebuilt %llu times in %ld steps (every %.0f steps), %.2f entries per "
+                   "skin %g d, patch %s: neighbour list rebuilt %llu times in %ld steps (every %.0f steps), %.2f entries per "
                    "particle; %llu grains left and were put back meanwhile\n",
-                   silo.world().neighbors().def().skin, static_cast<unsigned long long>(builds), steps,
+                   silo.world().neighbors().def().skin, setting.patch ? "on" : "off",
+                   static_cast<unsigned long long>(builds), steps,
                    builds ? static_cast<double>(steps) / builds : 0.0,
                    static_cast<double>(silo.world().neighbors().entries()) / silo.world().size(),
                    static_cast<unsigned long long>(exits - exits0));
@@ -155,11 +174,12 @@ double time_jamix(const jamix::dem::Silo& flowing, long steps, int threads, doub
         std::memcpy(&bits, &x[a], sizeof bits);
         sum = sum * 1099511628211ull + bits;
       }
-    std::fprintf(stderr, "state checksum after %ld steps on %d thread%s, skin %g d: %016llx\n", steps, threads,
-                 threads > 1 ? "s" : "", silo.world().neighbors().def().skin, static_cast<unsigned long long>(sum));
+    std::fprintf(stderr, "state checksum after %ld steps on %d thread%s, skin %g d, patch %s: %016llx\n", steps,
+                 threads, threads > 1 ? "s" : "", silo.world().neighbors().def().skin, setting.patch ? "on" : "off",
+                 static_cast<unsigned long long>(sum));
     if (std::none_of(told.begin(), told.end(), [&](const auto& p) { return p.first == threads; }))
       memory_after_run.emplace_back(threads, static_cast<double>(silo.world().memory_bytes()) / silo.world().size());
-    told.emplace_back(threads, skin);
+    told.emplace_back(threads, setting);
   }
   return static_cast<double>(flowing.world().size()) * steps / s;
 }
@@ -249,13 +269,16 @@ int main(int argc, char** argv) try {
   for (double skin : o.skins.empty() ? std::vector<double>{scene.skin} : o.skins)
     for (const std::string& newton : o.newton) settings.push_back({skin, newton});
   // ours[t * skins + k]: thread count t, jamix skin k (alternated within each repeat, as the engines are).
-  const std::size_t n_skins = o.jamix_skins.size();
+  std::vector<JamixSetting> jamix_settings;
+  for (double skin : o.jamix_skins)
+    for (bool patch : o.patch) jamix_settings.push_back({skin, patch});
+  const std::size_t n_skins = jamix_settings.size();
   std::vector<Stats> ours(o.threads.size() * n_skins);
   std::vector<Stats> theirs(settings.size()), theirs_mpi(settings.size());
   for (int r = 0; r < o.repeats; ++r) {
     for (std::size_t t = 0; t < o.threads.size(); ++t)
       for (std::size_t k = 0; k < n_skins; ++k)
-        ours[t * n_skins + k].v.push_back(time_jamix(silo, o.steps, o.threads[t], o.jamix_skins[k]));
+        ours[t * n_skins + k].v.push_back(time_jamix(silo, o.steps, o.threads[t], jamix_settings[k]));
     if (lammps)
       for (std::size_t k = 0; k < settings.size(); ++k) {
         const Setting& c = settings[k];
@@ -267,7 +290,9 @@ int main(int argc, char** argv) try {
   }
   std::printf("\nparticle-steps per second, median over %d alternating repeats of %ld steps:\n", o.repeats, o.steps);
   auto skin_text = [&](std::size_t k) {
-    return o.jamix_skins[k] > 0.0 ? fmt::format(", skin {:g} d", o.jamix_skins[k]) : std::string();
+    const JamixSetting& c = jamix_settings[k];
+    return (c.skin > 0.0 ? fmt::format(", skin {:g} d", c.skin) : std::string()) +
+           (o.patch.size() > 1 || c.patch ? fmt::format(", patch {}", c.patch ? "on" : "off") : std::string());
   };
   for (std::size_t t = 0; t < o.threads.size(); ++t)
     for (std::size_t k = 0; k < n_skins; ++k)
@@ -299,7 +324,7 @@ int main(int argc, char** argv) try {
     std::printf("ratio jamix %d threads / 1 thread: %.2f\n", o.threads[t], ours[t * n_skins].median() / ours[0].median());
   for (std::size_t t = 0; t < o.threads.size(); ++t)
     for (std::size_t k = 1; k < n_skins; ++k)
-      std::printf("ratio jamix%s / the first skin, %d thread%s: %.2f\n", skin_text(k).c_str(), o.threads[t],
+      std::printf("ratio jamix%s / the first setting, %d thread%s: %.2f\n", skin_text(k).c_str(), o.threads[t],
                   o.threads[t] > 1 ? "s" : "", ours[t * n_skins + k].median() / ours[t * n_skins].median());
   for (const auto& [threads, bytes] : memory_after_run)
     std::printf("memory after stepping on %d thread%s: %.0f bytes per particle\n", threads, threads > 1 ? "s" : "",
@@ -314,7 +339,7 @@ int main(int argc, char** argv) try {
     disk.remove_plugs();
     disk.run(static_cast<std::uint64_t>(o.warmup / s2.time_step()));
     Stats two;
-    for (int r = 0; r < o.repeats; ++r) two.v.push_back(time_jamix(disk, o.steps, o.threads[0], o.jamix_skins[0]));
+    for (int r = 0; r < o.repeats; ++r) two.v.push_back(time_jamix(disk, o.steps, o.threads[0], jamix_settings[0]));
     std::printf("\n2D disks (%zu particles, D = 5 d, H = %g d): %s particle-steps/s, %.2f x the quasi-3D rate\n",
                 disk.world().size(), s2.silo.fill_height, two.text().c_str(), two.median() / ours[0].median());
   }

@@ -50,9 +50,11 @@ bool NeighborList::needs_rebuild(std::span<const Vec3> position) const {
   return false;
 }
 
-void NeighborList::bin(const ParticleState& state) {
+void NeighborList::bin(const ParticleState& state) { bin(std::span<const Vec3>(state.position)); }
+
+void NeighborList::bin(std::span<const Vec3> position) {
   const double cutoff = 2.0 * def_.max_radius + def_.skin;
-  const std::size_t n = state.size();
+  const std::size_t n = position.size();
   double extent[3];
   for (int a = 0; a < 3; ++a) extent[a] = def_.domain_hi[a] - def_.domain_lo[a];
   if (def_.period_y > 0.0) extent[1] = def_.period_y;
@@ -76,7 +78,7 @@ void NeighborList::bin(const ParticleState& state) {
   grain_cell_.resize(n);
   cell_start_.assign(static_cast<std::size_t>(total) + 1, 0);
   for (std::size_t i = 0; i < n; ++i) {
-    const Vec3& x = state.position[i];
+    const Vec3& x = position[i];
     auto clamp_cell = [&](double coord, double lo, int a) {
       const int c = static_cast<int>(std::floor((coord - lo) * cell_inv_[a]));
       return std::clamp(c, 0, ncell_[a] - 1);
@@ -268,6 +270,112 @@ void NeighborList::rebuild(ParticleState& state, std::span<const std::uint32_t> 
   position_at_build_.assign(state.position.begin(), state.position.end());
   valid_ = true;
   ++builds_;
+  ++version_;
+  bins_match_build_ = true;
+  placed_since_build_.clear();
+}
+
+bool NeighborList::patch_placed(const ParticleState& state, std::uint32_t p) {
+  const std::size_t n = state.size();
+  if (!valid_ || !bins_match_build_ || position_at_build_.size() != n || offsets_.size() != n + 1 || p >= n ||
+      grain_cell_.size() != n)
+    return false;
+  const bool again = std::find(placed_since_build_.begin(), placed_since_build_.end(), p) != placed_since_build_.end();
+  const double py = def_.period_y, pz = def_.period_z, z0 = def_.domain_lo[2];
+  // Distances and images from p's position as the state has it (the force loop adds the images to it), its cell
+  // from that position wrapped into the box as bin() would have it.
+  const Vec3 xp = state.position[p];
+  Vec3 xw = xp;
+  if (py > 0.0) xw[1] -= py * std::floor(xw[1] / py);
+  if (pz > 0.0) xw[2] -= pz * std::floor((xw[2] - z0) / pz);
+  const double half_y = py > 0.0 ? 0.5 * py : std::numeric_limits<double>::infinity();
+  const double half_z = pz > 0.0 ? 0.5 * pz : std::numeric_limits<double>::infinity();
+  const double* rad = state.radius.data();
+  const double* inv_mass = state.inv_mass.data();
+  const bool frozen_p = inv_mass[p] == 0.0;
+  // The new neighbours j of p, each with the partner word of its row min(p, j) (delta = x_row - x_other).
+  struct New {
+    std::uint32_t row, word;
+  };
+  std::vector<New> found;
+  auto consider = [&](std::uint32_t j) {
+    if (j == p || (frozen_p && inv_mass[j] == 0.0)) return;
+    const Vec3& xj = j < position_at_build_.size() ? position_at_build_[j] : state.position[j];
+    double d0 = xp[0] - xj[0], d1 = xp[1] - xj[1], d2 = xp[2] - xj[2];
+    const std::uint32_t cy = d1 > half_y ? 2u : (d1 < -half_y ? 1u : 0u);
+    const std::uint32_t cz = d2 > half_z ? 2u : (d2 < -half_z ? 1u : 0u);
+    d1 += shift_y_[cy];
+    d2 += shift_z_[cz];
+    const double reach = rad[p] + def_.skin + rad[j];
+    if (!(d0 * d0 + d1 * d1 + d2 * d2 < reach * reach)) return;
+    // Seen from j's row (j < p) the difference flips sign, and so does each image: code 1 <-> 2.
+    auto flip = [](std::uint32_t c) { return c == 0u ? 0u : 3u - c; };
+    if (p < j) found.push_back({p, j | (cy << 28) | (cz << 30)});
+    else found.push_back({j, p | (flip(cy) << 28) | (flip(cz) << 30)});
+  };
+  // Cells around p's new place, as bin() would give it.
+  auto clamp_cell = [&](double coord, double lo, int a) {
+    return std::clamp(static_cast<int>(std::floor((coord - lo) * cell_inv_[a])), 0, ncell_[a] - 1);
+  };
+  const double y0 = py > 0.0 ? 0.0 : def_.domain_lo[1];
+  const int cx = clamp_cell(xw[0], def_.domain_lo[0], 0), cyc = clamp_cell(xw[1], y0, 1),
+            czc = clamp_cell(xw[2], def_.domain_lo[2], 2);
+  auto layers = [](int c, int m, bool periodic, int* out) {
+    int k = 0;
+    for (int d = -1; d <= 1; ++d) {
+      int l = c + d;
+      if (periodic) l = ((l % m) + m) % m;
+      else if (l < 0 || l >= m) continue;
+      if (std::find(out, out + k, l) == out + k) out[k++] = l;
+    }
+    return k;
+  };
+  int sy[3], sz[3];
+  const int nsy = layers(cyc, ncell_[1], py > 0.0, sy), nsz = layers(czc, ncell_[2], pz > 0.0, sz);
+  const int x_lo = std::max(cx - 1, 0), x_hi = std::min(cx + 1, ncell_[0] - 1);
+  auto placed = [&](std::uint32_t j) {
+    return std::find(placed_since_build_.begin(), placed_since_build_.end(), j) != placed_since_build_.end();
+  };
+  for (int a = 0; a < nsz; ++a)
+    for (int b = 0; b < nsy; ++b) {
+      const std::uint32_t first = static_cast<std::uint32_t>((sz[a] * ncell_[1] + sy[b]) * ncell_[0]);
+      for (std::uint32_t q = cell_start_[first + x_lo]; q < cell_start_[first + x_hi + 1]; ++q)
+        if (!placed(cell_grains_[q])) consider(cell_grains_[q]);  // placed ones are not where their cell says
+    }
+  for (std::uint32_t j : placed_since_build_) consider(j);
+  std::sort(found.begin(), found.end(), [](const New& l, const New& r) {
+    return l.row != r.row ? l.row < r.row : index_of(l.word) < index_of(r.word);
+  });
+  // The list again, row by row: p's old entries out, the new ones in at their place in partner order.
+  std::vector<std::uint32_t> offsets(n + 1, 0), partners;
+  std::vector<Vec3> shear;
+  std::vector<std::uint8_t> touch;
+  partners.reserve(partners_.size() + found.size());
+  shear.reserve(partners.capacity());
+  touch.reserve(partners.capacity());
+  std::size_t f = 0;
+  for (std::size_t i = 0; i < n; ++i) {
+    for (std::uint32_t k = offsets_[i]; k < offsets_[i + 1]; ++k) {
+      const std::uint32_t j = index_of(partners_[k]);
+      if (i == p || j == p) continue;
+      for (; f < found.size() && found[f].row == i && index_of(found[f].word) < j; ++f)
+        partners.push_back(found[f].word), shear.push_back(Vec3::Zero()), touch.push_back(0);
+      partners.push_back(partners_[k]), shear.push_back(shear_[k]), touch.push_back(touch_[k]);
+    }
+    for (; f < found.size() && found[f].row == i; ++f)
+      partners.push_back(found[f].word), shear.push_back(Vec3::Zero()), touch.push_back(0);
+    offsets[i + 1] = static_cast<std::uint32_t>(partners.size());
+  }
+  offsets_.swap(offsets);
+  partners_.swap(partners);
+  shear_.swap(shear);
+  touch_.swap(touch);
+  rows_.resize(partners_.size());
+  fill_rows(0, n);
+  position_at_build_[p] = xp;  // where the drift's rebuild test measures p from
+  if (!again) placed_since_build_.push_back(p);
+  ++version_;
+  return true;
 }
 
 void NeighborList::fill_rows(std::size_t begin, std::size_t end) {
@@ -277,6 +385,7 @@ void NeighborList::fill_rows(std::size_t begin, std::size_t end) {
 
 std::vector<std::uint32_t> NeighborList::cell_order(const ParticleState& state) {
   bin(state);
+  bins_match_build_ = false;
   return cell_grains_;  // counting sort by cell: grains of cell 0, then cell 1, ...
 }
 
@@ -303,7 +412,19 @@ void NeighborList::restore(std::vector<std::uint32_t> offsets, std::vector<std::
   rows_.resize(partners_.size());
   fill_rows(0, offsets_.size() - 1);
   builds_ = builds;
+  ++version_;
   valid_ = true;
+  // The cells of the build, for patch_placed: the grains at their build positions, the ones placed since then at
+  // their places (where a patch looks for them either way), so a resumed run patches as the first one would.
+  std::vector<Vec3> wrapped(position_at_build_);
+  const double py = def_.period_y, pz = def_.period_z, z0 = def_.domain_lo[2];
+  for (Vec3& x : wrapped) {
+    if (py > 0.0) x[1] -= py * std::floor(x[1] / py);
+    if (pz > 0.0) x[2] -= pz * std::floor((x[2] - z0) / pz);
+  }
+  bin(std::span<const Vec3>(wrapped));
+  bins_match_build_ = true;
+  placed_since_build_.clear();
 }
 
 std::size_t NeighborList::memory_bytes() const {

@@ -104,6 +104,10 @@ void World::place(std::uint32_t slot, const Vec3& position, const Vec3& velocity
   state_.angular_velocity[slot].setZero();
   state_.torque[slot].setZero();
   state_.force[slot] = state_.is_frozen(slot) ? Vec3::Zero() : Vec3(state_.mass[slot] * def_.gravity);
+  if (patch_placements_ && !needs_setup_ && neighbors_.patch_placed(state_, slot)) {
+    if (slot < scan_points_.size()) scan_points_[slot] = {x[0], x[1], x[2], state_.radius[slot]};
+    return;
+  }
   neighbors_.invalidate();
 }
 
@@ -374,7 +378,7 @@ void World::stage_forces_and_kick(bool update_history, StepEnd step_end) {
   // drift: one parallel region per step. Unshared grains are final before the
   // barrier and are finished there; only the shared ones wait.
   const int nt = threads_;
-  if (row_bounds_.size() != static_cast<std::size_t>(nt + 1) || row_bounds_build_ != neighbors_.builds() ||
+  if (row_bounds_.size() != static_cast<std::size_t>(nt + 1) || row_bounds_build_ != neighbors_.version() ||
       row_bounds_.back() != n)
     balance_rows();
   const std::vector<std::size_t>& bounds = row_bounds_;
@@ -520,7 +524,7 @@ void World::balance_rows() {
   for (int k = 1; k < nt; ++k)
     for (std::size_t j = row_bounds_[k]; j < row_bounds_[k + 1]; ++j)
       if (shared_flag_[j]) shared_[k].push_back(static_cast<std::uint32_t>(j));
-  row_bounds_build_ = neighbors_.builds();
+  row_bounds_build_ = neighbors_.version();
 }
 
 void World::contact_rows(std::size_t row_begin, std::size_t row_end, std::size_t own_end, Vec3* f, Vec3* t,

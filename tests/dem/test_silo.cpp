@@ -367,3 +367,54 @@ TEST(Silo, GuardStopsOnABlowUpAndSaysWhere) {
 }
 
 }  // namespace
+
+// Every grain the feed puts back enters the neighbour list by a patch (World::set_patch_placements, on by default)
+// instead of a rebuild. Whatever the patch does, the force loop must see every touching pair: checked against all
+// pairs, the periodic image in y included, after every run piece of a quasi-3D silo with the single-pass feed, for
+// the patched world and, as the control, for one that rebuilds.
+TEST(Silo, PatchedPlacementsKeepEveryTouchingPairListed) {
+  SiloBuildDef b = small_build();
+  b.geometry.thickness = 3.0;
+  b.geometry.orifice_width = 3.0;
+  b.fill_height = 6.0;
+  for (bool patch : {true, false}) {
+    WorldDef wd = silo_world_def(b, initial_column_height(b));
+    wd.contact.kn = 2e4;
+    wd.dt = 2e-4;
+    World w(wd);
+    w.set_patch_placements(patch);
+    std::mt19937_64 rng(jamix::test::chaotic_seed(6));
+    SiloLayout layout = build_silo(w, b, rng);
+    w.run(20000);
+    SiloRunDef run;
+    run.feed = FeedMode::SinglePass;
+    Silo silo(std::move(w), b, run, layout, 6);
+    silo.remove_plugs();
+    Log log;
+    silo.subscribe(&log);
+    const double py = silo.world().def().period_y;
+    ASSERT_GT(py, 0.0);
+    silo.run(12000);  // 2.4 tau: the first leavers need ~2 tau to reach the exit depth
+    int touching = 0, missing = 0;
+    for (int piece = 0; piece < 400; ++piece) {
+      silo.run(20);
+      const auto& s = silo.world().state();
+      const auto& nl = silo.world().neighbors();
+      for (std::size_t i = 0; i < s.size(); ++i)
+        for (std::size_t j = i + 1; j < s.size(); ++j) {
+          if (s.is_frozen(i) && s.is_frozen(j)) continue;  // wall-wall pairs are never listed
+          Vec3 d = s.position[i] - s.position[j];
+          d[1] -= py * std::round(d[1] / py);
+          if (d.norm() >= s.radius[i] + s.radius[j]) continue;
+          ++touching;
+          bool listed = false;
+          for (auto k = nl.offsets()[i]; k < nl.offsets()[i + 1] && !listed; ++k)
+            listed = NeighborList::index_of(nl.partners()[k]) == j;
+          missing += !listed;
+        }
+    }
+    EXPECT_GT(log.inserts.size(), 30u) << "patch " << patch;
+    EXPECT_GT(touching, 100000) << "patch " << patch;
+    EXPECT_EQ(missing, 0) << "patch " << patch << ": touching pairs absent from the list";
+  }
+}

@@ -4,8 +4,10 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <optional>
 #include <random>
 
+#include "jamix/dem/checkpoint.hpp"
 #include "jamix/dem/errors.hpp"
 #include "jamix/dem/time_step.hpp"
 #include "jamix/dem/world.hpp"
@@ -440,3 +442,87 @@ TEST(WorldDef, BadInputNamesTheField) {
 }
 
 }  // namespace
+
+namespace {
+
+// A loose lattice of grains without periodic axes (a rebuild's wrapping would round the positions at other times),
+// without slot reordering and with gentle velocities, so that placements, not motion, force the rebuilds, and the
+// rebuilds' timing alone cannot change a bit.
+World open_cluster(std::uint64_t seed) {
+  WorldDef def;
+  def.gravity = Vec3::Zero();
+  def.domain_lo = Vec3(0, 0, 0);
+  def.domain_hi = Vec3(9, 9, 9);
+  def.contact.gamma_t = 10.0;
+  World w(def);
+  std::mt19937_64 rng(seed);
+  std::uniform_real_distribution<double> u(0, 1);
+  for (int i = 0; i < 6; ++i)
+    for (int j = 0; j < 5; ++j)
+      for (int k = 0; k < 5; ++k) {
+        GrainDef g;
+        g.diameter = 0.9 + 0.12 * u(rng);
+        g.position = Vec3(2 + 1.02 * i, 2 + 1.02 * j, 2 + 1.02 * k) + 0.01 * Vec3(u(rng), u(rng), u(rng));
+        g.velocity = Vec3(u(rng) - 0.5, u(rng) - 0.5, u(rng) - 0.5);
+        g.angular_velocity = Vec3(u(rng) - 0.5, u(rng) - 0.5, u(rng) - 0.5) * 4.0;
+        w.add_grain(g);
+      }
+  return w;
+}
+
+// A spot in the box, far from where grain `slot` is, at which it touches nothing (brute force), drawn from rng.
+Vec3 free_spot(const World& w, std::uint32_t slot, std::mt19937_64& rng) {
+  std::uniform_real_distribution<double> u(0, 1);
+  const auto& s = w.state();
+  for (int attempt = 0; attempt < 10000; ++attempt) {
+    const Vec3 x(1 + 7 * u(rng), 1 + 7 * u(rng), 1 + 7 * u(rng));
+    bool clear = (x - s.position[slot]).norm() > 3.0;  // far from where it was: its old neighbours lose it
+    for (std::size_t j = 0; j < s.size() && clear; ++j)
+      clear = j == slot || (x - s.position[j]).norm() > s.radius[slot] + s.radius[j] + 0.02;
+    if (clear) return x;
+  }
+  return s.position[slot];
+}
+
+}  // namespace
+
+// A grain put back elsewhere (World::place, as the single-pass feed does at every exit) enters the neighbour list
+// by a patch instead of a rebuild: the touching pairs, their order in each row and every other pair's history are
+// those of the full rebuild, so the trajectory is the same bit for bit, with fewer rebuilds. A run resumed from a
+// checkpoint taken between patches goes on patching as the uninterrupted one does.
+TEST(World, PatchedPlacementsGiveTheTrajectoryOfFullRebuilds) {
+  World rebuilt = open_cluster(31), patched = open_cluster(31);
+  rebuilt.set_patch_placements(false);
+  patched.set_patch_placements(true);
+  rebuilt.run(5), patched.run(5);
+  std::optional<World> resumed;
+  std::mt19937_64 rng(8);
+  const int n = static_cast<int>(rebuilt.size());
+  for (int round = 0; round < 60; ++round) {
+    rebuilt.run(20), patched.run(20);
+    if (resumed) resumed->run(20);
+    // One or two placements per round, the second sometimes next to the first.
+    for (int k = 0; k < 1 + round % 2; ++k) {
+      const auto slot = static_cast<std::uint32_t>((37 * round + 11 * k) % n);
+      const Vec3 spot = free_spot(rebuilt, slot, rng);
+      rebuilt.place(slot, spot, Vec3::Zero());
+      patched.place(slot, spot, Vec3::Zero());
+      if (resumed) resumed->place(slot, spot, Vec3::Zero());
+    }
+    if (round == 30) {  // a checkpoint between a patch and the next rebuild
+      resumed.emplace(open_cluster(31));
+      resumed->set_patch_placements(true);
+      jamix::dem::restore_world(*resumed, jamix::dem::save_world(patched));
+    }
+    ASSERT_TRUE(same_bits(rebuilt, patched)) << "round " << round;
+  }
+  rebuilt.run(50), patched.run(50), resumed->run(50);
+  EXPECT_TRUE(same_bits(rebuilt, patched));
+  EXPECT_TRUE(same_bits(patched, *resumed));
+  EXPECT_LT(patched.neighbors().builds() * 3, rebuilt.neighbors().builds()) << "the patch did not run";
+  // The control that must fail: one placement not made in the patched world.
+  World missed = patched;
+  rebuilt.place(5, free_spot(rebuilt, 5, rng), Vec3::Zero());
+  rebuilt.run(20), missed.run(20);
+  EXPECT_FALSE(same_bits(rebuilt, missed));
+}

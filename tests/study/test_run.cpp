@@ -582,8 +582,11 @@ TEST(Run, MultipassWritesOnePassPerExit) {
 // The surface record and the burials resume like every other output: a
 // multipass run stopped part way and resumed repeats passes.csv and
 // surface.csv byte for byte. Every grain is put back, so the free surface
-// stays near the fill height (8 d) throughout: the grains in flight below
-// the floor at any moment are a few of ~200.
+// stays near where it started: the grains in flight below the floor at any
+// moment are a few of ~200, so it cannot sink by more than about 1 d; it
+// rises as the flowing column dilates and heaps over the closed valve. On
+// seeds 3 to 10, with the engines of 8d53679 and of the patched list, the
+// mean rose at most 2.4 d above its start (8.4 - 8.5 d): the bound is 3 d.
 TEST(Run, MultipassSurfaceAndBurialsResume) {
   const fs::path a = scratch("multipass_whole"), b = scratch("multipass_stopped");
   ASSERT_EQ(run_in_process(tiny_scene(12.0, 1e9, "multipass"), a), 0);
@@ -614,12 +617,16 @@ TEST(Run, MultipassSurfaceAndBurialsResume) {
   std::getline(surface, line);
   EXPECT_EQ(line, "t,height_mean,height_min,height_max,slope_rms");
   int rows = 0;
+  double start = -1.0;
   while (std::getline(surface, line)) {
     double t, mean, lo, hi, slope;
     ASSERT_EQ(std::sscanf(line.c_str(), "%lf,%lf,%lf,%lf,%lf", &t, &mean, &lo, &hi, &slope), 5) << line;
     EXPECT_LE(lo, mean);
     EXPECT_LE(mean, hi);
-    EXPECT_NEAR(mean, 8.0, 2.0) << "t = " << t;  // the fill's 8 d; a flat 8 d column tops out at 8 + r
+    if (start < 0.0) start = mean;
+    EXPECT_NEAR(start, 8.0, 1.0);  // the fill's 8 d; a flat 8 d column tops out at 8 + r
+    EXPECT_GE(mean, start - 1.0) << "t = " << t;
+    EXPECT_LE(mean, start + 3.0) << "t = " << t;
     EXPECT_GE(slope, 0.0);
     ++rows;
   }

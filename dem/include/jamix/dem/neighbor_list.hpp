@@ -93,8 +93,18 @@ class NeighborList {
   const double* shift_y() const { return shift_y_; }
   const double* shift_z() const { return shift_z_; }
 
+  /// Puts grain `slot`, just moved to state.position[slot] (World::place), into the list without a rebuild: its old
+  /// entries go (a moved grain has no contact history), and its new neighbours come from the cells of the last
+  /// build, searched at their positions then, as a rebuild with this grain there would list them; grains placed
+  /// earlier since that build are tested directly. Every other entry and its history stay. Rows stay sorted by
+  /// partner, so the force sums keep their order. Costs O(grains + entries). Returns false, changing nothing,
+  /// where it cannot (no valid list, or cells no longer those of the build): the caller then invalidates the list.
+  bool patch_placed(const ParticleState& state, std::uint32_t slot);
+
   std::size_t entries() const { return partners_.size(); }
   std::uint64_t builds() const { return builds_; }
+  /// Changes whenever the entries do (a rebuild, a restore or a patch): what derived per-thread data is keyed on.
+  std::uint64_t version() const { return version_; }
   const NeighborListDef& def() const { return def_; }
 
   /// History of pair (i, j) as seen from i, or zero if the pair is not listed.
@@ -116,6 +126,7 @@ class NeighborList {
  private:
   struct CellGrid;
   void bin(const ParticleState& state);
+  void bin(std::span<const Vec3> position);
   /// rows_ for grains [begin, end) from offsets_ (rows_ already sized).
   void fill_rows(std::size_t begin, std::size_t end);
 
@@ -130,6 +141,9 @@ class NeighborList {
   std::vector<Vec3> position_at_build_;
   bool valid_ = false;
   std::uint64_t builds_ = 0;
+  std::uint64_t version_ = 0;
+  bool bins_match_build_ = false;                 // cell_grains_ etc. are the last build's (cell_order rebins)
+  std::vector<std::uint32_t> placed_since_build_;  // patched in since the last build, not where the cells have them
 
   // Cell-list scratch, kept between builds to avoid reallocation.
   int ncell_[3] = {1, 1, 1};

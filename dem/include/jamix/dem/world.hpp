@@ -67,6 +67,12 @@ class World {
   /// Changes the Verlet skin [d] (a tuning knob; the physics does not depend on it).
   void set_skin(double skin);
   int threads() const { return threads_; }
+  /// Whether place() puts the grain into the neighbour list without a rebuild (NeighborList::patch_placed) instead
+  /// of invalidating the list. A speed option for feeds that put grains back one by one: the touching pairs are the
+  /// same either way (tested), only the rebuilds' timing, and with it the slot reordering and the periodic
+  /// wrapping, move. On by default: 1.09 x on the single-pass study scene (docs/performance.md).
+  void set_patch_placements(bool on) { patch_placements_ = on; }
+  bool patch_placements() const { return patch_placements_; }
 
   /// Moves a grain to a new place with a new velocity and no spin (feed:
   /// re-insertion at the free surface). Its contacts are all new.
@@ -208,6 +214,7 @@ class World {
   std::vector<double> post_seconds_;                              // per thread: [s] after the barrier since the balance
   std::vector<std::size_t> late_grains_;                          // per thread: own grains finished after the barrier
   std::vector<double> thread_speed_;                              // per thread: [work units/s], smoothed; 0 = unknown
+  bool patch_placements_ = true;
   bool list_stale_ = true;                                        // a grain moved skin/2 (the drift's test)
   bool forces_cleared_ = false;                                   // the last finish_grains zeroed F and T (inside a run)
   std::vector<int> moved_;                                        // per thread: the drift's test on its range

@@ -12,6 +12,21 @@
 
 namespace jamix::dem {
 
+namespace {
+// The distinct cell layers next to layer c (itself included) along an axis of n layers, into out; returns how many
+// (with 1 or 2 periodic layers, -1 and +1 coincide).
+int neighbour_layers(int c, int n, bool periodic, int* out) {
+  int m = 0;
+  for (int d = -1; d <= 1; ++d) {
+    int l = c + d;
+    if (periodic) l = ((l % n) + n) % n;
+    else if (l < 0 || l >= n) continue;
+    if (std::find(out, out + m, l) == out + m) out[m++] = l;
+  }
+  return m;
+}
+}  // namespace
+
 void NeighborListDef::validate() const {
   if (!(skin > 0.0) || !std::isfinite(skin))
     throw InputError(fmt::format("neighbor skin = {} d: must be a positive number (typical 0.1 to 0.3)", skin));
@@ -142,17 +157,7 @@ void NeighborList::rebuild(ParticleState& state, std::span<const std::uint32_t> 
   //    laid end to end. Rows do not depend on each other, so the list is the
   //    same for any thread count.
   bin(state);
-  // Distinct neighbour layers along an axis (with 1 or 2 periodic layers, -1 and +1 coincide).
-  auto layers = [](int c, int n, bool periodic, int* out) {
-    int m = 0;
-    for (int d = -1; d <= 1; ++d) {
-      int l = c + d;
-      if (periodic) l = ((l % n) + n) % n;
-      else if (l < 0 || l >= n) continue;
-      if (std::find(out, out + m, l) == out + m) out[m++] = l;
-    }
-    return m;
-  };
+  const auto& layers = neighbour_layers;
   // Minimum image without branches: a component beyond half a period gets
   // image code 2 (subtract the period) or 1 (add it); no period, no image.
   const double half_y = py > 0.0 ? 0.5 * py : std::numeric_limits<double>::infinity();
@@ -320,16 +325,7 @@ bool NeighborList::patch_placed(const ParticleState& state, std::uint32_t p) {
   const double y0 = py > 0.0 ? 0.0 : def_.domain_lo[1];
   const int cx = clamp_cell(xw[0], def_.domain_lo[0], 0), cyc = clamp_cell(xw[1], y0, 1),
             czc = clamp_cell(xw[2], def_.domain_lo[2], 2);
-  auto layers = [](int c, int m, bool periodic, int* out) {
-    int k = 0;
-    for (int d = -1; d <= 1; ++d) {
-      int l = c + d;
-      if (periodic) l = ((l % m) + m) % m;
-      else if (l < 0 || l >= m) continue;
-      if (std::find(out, out + k, l) == out + k) out[k++] = l;
-    }
-    return k;
-  };
+  const auto& layers = neighbour_layers;
   int sy[3], sz[3];
   const int nsy = layers(cyc, ncell_[1], py > 0.0, sy), nsz = layers(czc, ncell_[2], pz > 0.0, sz);
   const int x_lo = std::max(cx - 1, 0), x_hi = std::min(cx + 1, ncell_[0] - 1);

@@ -180,6 +180,7 @@ void report(const SinglePassStudyDef& def, const std::vector<Variant>& vs, std::
     return;
   }
   std::string written = "steady.csv, table.md";
+  const auto legend = [](const Done& d) { return d.unfinished.empty() ? d.v->name : d.v->name + " (unfinished)"; };
   const auto write_figure = [&](const LinePlot& p, const char* name) {
     p.write_png((fs::path(def.out) / name).string());
     written += std::string(", ") + name;
@@ -278,7 +279,7 @@ void report(const SinglePassStudyDef& def, const std::vector<Variant>& vs, std::
         if (d.exits.empty()) continue;
         // At most ~2000 points per curve: the count is a staircase too fine to see grain by grain.
         const std::size_t stride = std::max<std::size_t>(1, d.exits.size() / 2000);
-        Series s{d.unfinished.empty() ? d.v->name : d.v->name + " (unfinished)", {0.0}, {0.0}, col};
+        Series s{legend(d), {0.0}, {0.0}, col};
         for (std::size_t i = stride - 1; i < d.exits.size(); i += stride)
           s.x.push_back(d.exits[i]), s.y.push_back(static_cast<double>(i + 1));
         if (s.y.back() < static_cast<double>(d.exits.size()))  // end on the last exit, whatever the stride left out
@@ -298,7 +299,7 @@ void report(const SinglePassStudyDef& def, const std::vector<Variant>& vs, std::
     int c = 0;
     for (const Done& d : done) {
       const Rgb col = kSeriesPalette[c++ % kSeriesPalette.size()];
-      p.add({d.unfinished.empty() ? d.v->name : d.v->name + " (unfinished)", d.curve.drop, d.curve.M[0], col});
+      p.add({legend(d), d.curve.drop, d.curve.M[0], col});
       if (d.steady[0].points > 0 && d.curve.drop.size() > 2) {
         std::vector<double> fy;
         for (double x : d.curve.drop) fy.push_back(d.steady[0].fit(x));
@@ -321,7 +322,7 @@ void report(const SinglePassStudyDef& def, const std::vector<Variant>& vs, std::
       if (!(d.v->T > 0.0)) continue;
       std::vector<double> x;
       for (double dr : d.curve.drop) x.push_back(dr / d.v->T);
-      p.add({d.unfinished.empty() ? d.v->name : d.v->name + " (unfinished)", x, d.curve.M[0],
+      p.add({legend(d), x, d.curve.M[0],
              kSeriesPalette[c++ % kSeriesPalette.size()]});
       ++n;
     }

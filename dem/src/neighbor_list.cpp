@@ -67,6 +67,24 @@ bool NeighborList::needs_rebuild(std::span<const Vec3> position) const {
 
 void NeighborList::bin(const ParticleState& state) { bin(std::span<const Vec3>(state.position)); }
 
+std::uint32_t NeighborList::cell_of(const Vec3& x) const {
+  const double y0 = def_.period_y > 0.0 ? 0.0 : def_.domain_lo[1];
+  auto clamp_cell = [&](double coord, double lo, int a) {
+    const int c = static_cast<int>(std::floor((coord - lo) * cell_inv_[a]));
+    return std::clamp(c, 0, ncell_[a] - 1);
+  };
+  const int cx = clamp_cell(x[0], def_.domain_lo[0], 0);
+  const int cy = clamp_cell(x[1], y0, 1);
+  const int cz = clamp_cell(x[2], def_.domain_lo[2], 2);
+  return static_cast<std::uint32_t>((cz * ncell_[1] + cy) * ncell_[0] + cx);
+}
+
+void NeighborList::wrap(Vec3& x) const {
+  const double py = def_.period_y, pz = def_.period_z;
+  if (py > 0.0) x[1] -= py * std::floor(x[1] / py);
+  if (pz > 0.0) x[2] -= pz * std::floor((x[2] - def_.domain_lo[2]) / pz);
+}
+
 void NeighborList::bin(std::span<const Vec3> position) {
   const double cutoff = 2.0 * def_.max_radius + def_.skin;
   const std::size_t n = position.size();
@@ -89,19 +107,10 @@ void NeighborList::bin(std::span<const Vec3> position) {
   }
   for (int a = 0; a < 3; ++a) cell_inv_[a] = extent[a] > 0.0 ? ncell_[a] / extent[a] : 0.0;
 
-  const double y0 = def_.period_y > 0.0 ? 0.0 : def_.domain_lo[1];
   grain_cell_.resize(n);
   cell_start_.assign(static_cast<std::size_t>(total) + 1, 0);
   for (std::size_t i = 0; i < n; ++i) {
-    const Vec3& x = position[i];
-    auto clamp_cell = [&](double coord, double lo, int a) {
-      const int c = static_cast<int>(std::floor((coord - lo) * cell_inv_[a]));
-      return std::clamp(c, 0, ncell_[a] - 1);
-    };
-    const int cx = clamp_cell(x[0], def_.domain_lo[0], 0);
-    const int cy = clamp_cell(x[1], y0, 1);
-    const int cz = clamp_cell(x[2], def_.domain_lo[2], 2);
-    const std::uint32_t c = static_cast<std::uint32_t>((cz * ncell_[1] + cy) * ncell_[0] + cx);
+    const std::uint32_t c = cell_of(position[i]);
     grain_cell_[i] = c;
     ++cell_start_[c + 1];
   }
@@ -144,20 +153,16 @@ void NeighborList::rebuild(ParticleState& state, std::span<const std::uint32_t> 
   }
 
   // 2. Wrap into the periodic box; images are fixed from here to the next build.
-  const double py = def_.period_y, pz = def_.period_z, z0 = def_.domain_lo[2];
+  const double py = def_.period_y, pz = def_.period_z;
   Vec3* pos = state.position.data();
 #pragma omp parallel for schedule(static) num_threads(nt) if (nt > 1)
-  for (std::size_t i = 0; i < n; ++i) {
-    if (py > 0.0) pos[i][1] -= py * std::floor(pos[i][1] / py);
-    if (pz > 0.0) pos[i][2] -= pz * std::floor((pos[i][2] - z0) / pz);
-  }
+  for (std::size_t i = 0; i < n; ++i) wrap(pos[i]);
 
   // 3. Cells, then the half list row by row: each thread builds the rows of
   //    a contiguous range of grains into its own buffer; the buffers are then
   //    laid end to end. Rows do not depend on each other, so the list is the
   //    same for any thread count.
   bin(state);
-  const auto& layers = neighbour_layers;
   // Minimum image without branches: a component beyond half a period gets
   // image code 2 (subtract the period) or 1 (add it); no period, no image.
   const double half_y = py > 0.0 ? 0.5 * py : std::numeric_limits<double>::infinity();
@@ -182,8 +187,8 @@ void NeighborList::rebuild(ParticleState& state, std::span<const std::uint32_t> 
       const int cy = static_cast<int>((c / ncell_[0]) % ncell_[1]);
       const int cz = static_cast<int>(c / (ncell_[0] * ncell_[1]));
       int stencil_y[3], stencil_z[3];
-      const int nsy = layers(cy, ncell_[1], py > 0.0, stencil_y);
-      const int nsz = layers(cz, ncell_[2], pz > 0.0, stencil_z);
+      const int nsy = neighbour_layers(cy, ncell_[1], py > 0.0, stencil_y);
+      const int nsz = neighbour_layers(cz, ncell_[2], pz > 0.0, stencil_z);
       const double xi0 = pos[i][0], xi1 = pos[i][1], xi2 = pos[i][2];
       const double ri_skin = rad[i] + skin;
       const bool frozen_i = inv_mass[i] == 0.0;
@@ -285,14 +290,16 @@ bool NeighborList::patch_placed(const ParticleState& state, std::uint32_t p) {
   if (!valid_ || !bins_match_build_ || position_at_build_.size() != n || offsets_.size() != n + 1 || p >= n ||
       grain_cell_.size() != n)
     return false;
-  const bool again = std::find(placed_since_build_.begin(), placed_since_build_.end(), p) != placed_since_build_.end();
-  const double py = def_.period_y, pz = def_.period_z, z0 = def_.domain_lo[2];
+  auto placed = [&](std::uint32_t j) {
+    return std::find(placed_since_build_.begin(), placed_since_build_.end(), j) != placed_since_build_.end();
+  };
+  const bool again = placed(p);
+  const double py = def_.period_y, pz = def_.period_z;
   // Distances and images from p's position as the state has it (the force loop adds the images to it), its cell
   // from that position wrapped into the box as bin() would have it.
   const Vec3 xp = state.position[p];
   Vec3 xw = xp;
-  if (py > 0.0) xw[1] -= py * std::floor(xw[1] / py);
-  if (pz > 0.0) xw[2] -= pz * std::floor((xw[2] - z0) / pz);
+  wrap(xw);
   const double half_y = py > 0.0 ? 0.5 * py : std::numeric_limits<double>::infinity();
   const double half_z = pz > 0.0 ? 0.5 * pz : std::numeric_limits<double>::infinity();
   const double* rad = state.radius.data();
@@ -305,7 +312,7 @@ bool NeighborList::patch_placed(const ParticleState& state, std::uint32_t p) {
   std::vector<New> found;
   auto consider = [&](std::uint32_t j) {
     if (j == p || (frozen_p && inv_mass[j] == 0.0)) return;
-    const Vec3& xj = j < position_at_build_.size() ? position_at_build_[j] : state.position[j];
+    const Vec3& xj = position_at_build_[j];
     double d0 = xp[0] - xj[0], d1 = xp[1] - xj[1], d2 = xp[2] - xj[2];
     const std::uint32_t cy = d1 > half_y ? 2u : (d1 < -half_y ? 1u : 0u);
     const std::uint32_t cz = d2 > half_z ? 2u : (d2 < -half_z ? 1u : 0u);
@@ -319,19 +326,13 @@ bool NeighborList::patch_placed(const ParticleState& state, std::uint32_t p) {
     else found.push_back({j, p | (flip(cy) << 28) | (flip(cz) << 30)});
   };
   // Cells around p's new place, as bin() would give it.
-  auto clamp_cell = [&](double coord, double lo, int a) {
-    return std::clamp(static_cast<int>(std::floor((coord - lo) * cell_inv_[a])), 0, ncell_[a] - 1);
-  };
-  const double y0 = py > 0.0 ? 0.0 : def_.domain_lo[1];
-  const int cx = clamp_cell(xw[0], def_.domain_lo[0], 0), cyc = clamp_cell(xw[1], y0, 1),
-            czc = clamp_cell(xw[2], def_.domain_lo[2], 2);
-  const auto& layers = neighbour_layers;
+  const std::uint32_t cell = cell_of(xw);
+  const int cx = static_cast<int>(cell % ncell_[0]);
+  const int cyc = static_cast<int>((cell / ncell_[0]) % ncell_[1]);
+  const int czc = static_cast<int>(cell / (ncell_[0] * ncell_[1]));
   int sy[3], sz[3];
-  const int nsy = layers(cyc, ncell_[1], py > 0.0, sy), nsz = layers(czc, ncell_[2], pz > 0.0, sz);
+  const int nsy = neighbour_layers(cyc, ncell_[1], py > 0.0, sy), nsz = neighbour_layers(czc, ncell_[2], pz > 0.0, sz);
   const int x_lo = std::max(cx - 1, 0), x_hi = std::min(cx + 1, ncell_[0] - 1);
-  auto placed = [&](std::uint32_t j) {
-    return std::find(placed_since_build_.begin(), placed_since_build_.end(), j) != placed_since_build_.end();
-  };
   for (int a = 0; a < nsz; ++a)
     for (int b = 0; b < nsy; ++b) {
       const std::uint32_t first = static_cast<std::uint32_t>((sz[a] * ncell_[1] + sy[b]) * ncell_[0]);
@@ -413,11 +414,7 @@ void NeighborList::restore(std::vector<std::uint32_t> offsets, std::vector<std::
   // The cells of the build, for patch_placed: the grains at their build positions, the ones placed since then at
   // their places (where a patch looks for them either way), so a resumed run patches as the first one would.
   std::vector<Vec3> wrapped(position_at_build_);
-  const double py = def_.period_y, pz = def_.period_z, z0 = def_.domain_lo[2];
-  for (Vec3& x : wrapped) {
-    if (py > 0.0) x[1] -= py * std::floor(x[1] / py);
-    if (pz > 0.0) x[2] -= pz * std::floor((x[2] - z0) / pz);
-  }
+  for (Vec3& x : wrapped) wrap(x);
   bin(std::span<const Vec3>(wrapped));
   bins_match_build_ = true;
   placed_since_build_.clear();

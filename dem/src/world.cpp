@@ -104,10 +104,8 @@ void World::place(std::uint32_t slot, const Vec3& position, const Vec3& velocity
   state_.angular_velocity[slot].setZero();
   state_.torque[slot].setZero();
   state_.force[slot] = state_.is_frozen(slot) ? Vec3::Zero() : Vec3(state_.mass[slot] * def_.gravity);
-  if (patch_placements_ && !needs_setup_ && neighbors_.patch_placed(state_, slot)) {
-    if (slot < scan_points_.size()) scan_points_[slot] = {x[0], x[1], x[2], state_.radius[slot]};
-    return;
-  }
+  // The scan copy of the position needs no update here: every run begins with the drift, which rewrites it.
+  if (patch_placements_ && !needs_setup_ && neighbors_.patch_placed(state_, slot)) return;
   neighbors_.invalidate();
 }
 

@@ -130,17 +130,28 @@ MixingCurve box_curve(const MixingBoxes& boxes, int orifice) {
   return c;
 }
 
-MixingWindow mixing_window(const MixingCurve& curve, std::size_t height_index, double from, double to, int blocks) {
+namespace {
+// The rows of a window of drop [from, to] at one height: M, and their drop [d]. `what` names the caller in errors.
+struct WindowRows {
+  std::vector<double> M, drop;
+};
+WindowRows window_rows(const MixingCurve& curve, std::size_t height_index, double from, double to, const char* what) {
   if (height_index >= curve.heights.size())
-    throw InputError(fmt::format("mixing window: height index {} but the curve has {} heights", height_index,
+    throw InputError(fmt::format("{}: height index {} but the curve has {} heights", what, height_index,
                                  curve.heights.size()));
+  WindowRows r;
+  for (std::size_t i = 0; i < curve.drop.size(); ++i)
+    if (curve.drop[i] >= from && curve.drop[i] <= to) r.M.push_back(curve.M[height_index][i]), r.drop.push_back(curve.drop[i]);
+  return r;
+}
+}  // namespace
+
+MixingWindow mixing_window(const MixingCurve& curve, std::size_t height_index, double from, double to, int blocks) {
+  std::vector<double> m = window_rows(curve, height_index, from, to, "mixing window").M;
   if (blocks < 2) throw InputError(fmt::format("mixing window: {} blocks: need at least 2 for an error", blocks));
   MixingWindow w;
   w.from = from;
   w.to = curve.drop.empty() ? to : std::min(to, curve.drop.back());
-  std::vector<double> m;
-  for (std::size_t i = 0; i < curve.drop.size(); ++i)
-    if (curve.drop[i] >= from && curve.drop[i] <= to) m.push_back(curve.M[height_index][i]);
   w.rows = static_cast<int>(m.size());
   if (w.rows < 2 * blocks)
     throw InputError(fmt::format("mixing window [{}, {}] d of drop holds {} rows: need at least {} for {} blocks", from,
@@ -164,12 +175,9 @@ MixingWindow mixing_window(const MixingCurve& curve, std::size_t height_index, d
 }
 
 MixingCorrelation window_correlation(const MixingCurve& curve, std::size_t height_index, double from, double to) {
-  if (height_index >= curve.heights.size())
-    throw InputError(fmt::format("window correlation: height index {} but the curve has {} heights", height_index,
-                                 curve.heights.size()));
-  std::vector<double> m, at;  // M and the drop [d] of the window's rows
-  for (std::size_t i = 0; i < curve.drop.size(); ++i)
-    if (curve.drop[i] >= from && curve.drop[i] <= to) m.push_back(curve.M[height_index][i]), at.push_back(curve.drop[i]);
+  const WindowRows rows = window_rows(curve, height_index, from, to, "window correlation");
+  const std::vector<double>& m = rows.M;
+  const std::vector<double>& at = rows.drop;
   if (m.size() < 8)
     throw InputError(fmt::format("window correlation: [{}, {}] d of drop holds {} rows: need at least 8", from, to,
                                  m.size()));

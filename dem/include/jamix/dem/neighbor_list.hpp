@@ -127,6 +127,10 @@ class NeighborList {
   struct CellGrid;
   void bin(const ParticleState& state);
   void bin(std::span<const Vec3> position);
+  /// The cell bin() puts a grain at x in (x already wrapped; outside the grid it is clamped into the edge cells).
+  std::uint32_t cell_of(const Vec3& x) const;
+  /// x wrapped into the periodic box, as each rebuild wraps the positions.
+  void wrap(Vec3& x) const;
   /// rows_ for grains [begin, end) from offsets_ (rows_ already sized).
   void fill_rows(std::size_t begin, std::size_t end);
 

@@ -28,6 +28,13 @@ run_or_resume() {
   fi
 }
 
+# extend OUT ARGS...: --resume of the run in OUT with the planned end ARGS give, which may be longer than the
+# one it finished at (jamix run goes on from its last state; a shorter end is refused).
+extend() {
+  out=$1; shift
+  "$JAMIX" run "$@" --out "$out" --resume --threads 1 --fill-cache runs/fills
+}
+
 # The standing reading of the paper (issue 19): centred bands, leaver feed, all open.
 leaver() { out=$1; shift; run_or_resume "$out" scenes/study_single_pass_centered_leaver.toml --set 'protocol.kind="open"' "$@"; }
 
@@ -38,6 +45,18 @@ task() {
     cb_H160) leaver runs/sp_centered_leaver/H160_s1 --set silo.fill_height=160 --set integration.drop=100 \
         --set 'mixing.heights=[4.0,6.0,8.0,14.0,30.0,60.0,120.0]' \
         --set output.snapshot_every=100 ;;  # dumps for `jamix overlaps` before the run's end ([output] may change on --resume)
+    # The study at the paper's column (issue 19, section 2): T = 38.4 d, 14 switchings (537.6 d of drop),
+    # the same fill and heights as cb_H160, which is its T = 0.
+    st_H160_T384) run_or_resume runs/sp_study160/T38.4 scenes/study_single_pass_centered_leaver.toml \
+        --set silo.fill_height=160 --set 'mixing.heights=[4.0,6.0,8.0,14.0,30.0,60.0,120.0]' \
+        --set output.snapshot_every=100 ;;
+    # Its T = 0: cb_H160 (100 d of drop, binary 8d53679) extended to the same 537.6 d of drop.
+    st_H160_T0) extend runs/sp_centered_leaver/H160_s1 scenes/study_single_pass_centered_leaver.toml \
+        --set 'protocol.kind="open"' --set silo.fill_height=160 --set integration.drop=537.6 \
+        --set 'mixing.heights=[4.0,6.0,8.0,14.0,30.0,60.0,120.0]' --set output.snapshot_every=100 ;;
+    # One cause at the 160 d column: friction mu = 0.2 (0.5 in cb_H160), 60 d of drop.
+    cl_H160_mu02) leaver runs/sp_causes_leaver/H160_mu02 --set silo.fill_height=160 --set integration.drop=60 \
+        --set contact.mu=0.2 --set 'mixing.heights=[4.0,6.0,8.0,14.0,30.0,60.0,120.0]' --set output.snapshot_every=100 ;;
     # A second seed of the 80 d column.
     cb_H80s2) leaver runs/sp_centered_leaver/H80_s2 --set silo.fill_height=80 --set integration.drop=100 --set seed=2 \
         --set 'mixing.heights=[4.0,6.0,8.0,14.0,30.0,60.0]' --set output.snapshot_every=100 ;;
@@ -51,7 +70,7 @@ task() {
     cl_e05) leaver runs/sp_causes_leaver/e05 --set integration.drop=60 --set contact.gamma_n=83.0 ;;
     # A third seed of the 40 d column, the baseline of the causes and of the column's convergence.
     cb_H40s3) leaver runs/sp_centered_leaver/H40_s3 --set integration.drop=60 --set seed=3 ;;
-    *) echo "queue: no task '$1'; known: cb_H160 cb_H80s2 cb_H40s3 cl_mu02 cl_e05 cl_mu08 cl_kn2e5" >&2; return 2 ;;
+    *) echo "queue: no task '$1'; known: cb_H160 st_H160_T0 st_H160_T384 cl_H160_mu02 cb_H80s2 cb_H40s3 cl_mu02 cl_e05 cl_mu08 cl_kn2e5" >&2; return 2 ;;
   esac
 }
 

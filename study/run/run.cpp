@@ -74,6 +74,7 @@ class Runner {
   void checkpoint();
   void resume();
   void restore_from(const dem::Checkpoint& c, const nlohmann::json& meta, const std::string& file);
+  void take_planned_end(const nlohmann::json& checkpoint_scene);
   std::string path(const std::string& name) const { return (fs::path(out_) / name).string(); }
   arches::JamDetectorDef jam_def() const {
     return {scene_.jamming.jam_time, scene_.jamming.settled_kinetic_energy};
@@ -102,11 +103,14 @@ class Runner {
   double vz_integral_ = 0.0;  // integral of <-v_z> dt
   double last_sample_t_ = 0.0;
   long samples_ = 0;
+  double last_mixing_row_t_ = -1.0;  // [tau] of the last row written: the end writes one only if the time differs
   long next_mixing_k_ = 0, next_snapshot_k_ = 1, next_picture_k_ = 1, next_jam_check_k_ = 1, next_surface_k_ = 1;
   // [tau] Between looks at the free surface (surface.csv, the burial of re-inserted grains in passes.csv):
   // a grain sinks through the 3 d surface layer in tens of tau at the paper's flow rates.
   static constexpr double kSurfaceEvery = 0.5;
   std::string ended_because_;  // set when the run ends before its planned end (all orifices jammed)
+  // Each resume that moved the planned end further ({"at_time", "at_drop", "key", "from", "to"}), in summary.json.
+  nlohmann::json extensions_ = nlohmann::json::array();
   long jam_checks_ = 0, arch_detections_ = 0;
   double jam_check_s_ = 0.0;  // [s] wall time spent in check_jams: the detection's overhead
   double discharge_wall_s_ = 0.0;
@@ -315,6 +319,7 @@ void Runner::write_mixing_row() {
   for (std::size_t i = 0; i < w.size(); ++i) mobile[i] = w.info().wall[i] ? 0 : 1;
   const MixingMeasurement m = mixer_->measure_detail(w.state().position, w.info().color, mobile);
   mixing_file_.write(mixing_csv_row(w.time(), drop_, m.M));
+  last_mixing_row_t_ = w.time();
   if (mixing_boxes_file_.is_open()) mixing_boxes_file_.write(mixing_boxes_csv_row(w.time(), drop_, m.phi));
   ++next_mixing_k_;
 }
@@ -497,7 +502,9 @@ void Runner::finish() {
   phase_ = "done";
   const dem::World& world = silo_->world();
   if (!already_finished) {
-    if (mixer_ && std::fabs(world.time() - (next_mixing_k_ - 1) * scene_.mixing.every) > 1e-9) write_mixing_row();
+    // The end's own row, unless the last sample wrote one at this time (comparing with the row's nominal time,
+    // k x every, repeated the last row whenever the run ended on a sample).
+    if (mixer_ && std::fabs(world.time() - last_mixing_row_t_) > 1e-9) write_mixing_row();
     write_snapshot("final");
     write_picture(path("pictures/silo_final.png"));
   }
@@ -526,6 +533,7 @@ void Runner::finish() {
       {"jam_check_s", jam_check_s_},
       {"discharge_time", discharge_time()},
       {"ended_because", ended_because_.empty() ? "planned end" : ended_because_},
+      {"extensions", extensions_},
       {"t_start", 0.0},
       {"t_end", t_end},
       {"orifices", scene_.silo.geometry.orifices},
@@ -583,6 +591,7 @@ void Runner::checkpoint() {
                       {"last_sample_t", last_sample_t_},
                       {"samples", samples_},
                       {"next_mixing_k", next_mixing_k_},
+                      {"last_mixing_row_t", last_mixing_row_t_},
                       {"next_snapshot_k", next_snapshot_k_},
                       {"next_picture_k", next_picture_k_},
                       {"next_jam_check_k", next_jam_check_k_},
@@ -591,6 +600,7 @@ void Runner::checkpoint() {
                       {"arch_detections", arch_detections_},
                       {"jam_check_s", jam_check_s_},
                       {"ended_because", ended_because_},
+                      {"extensions", extensions_},
                       {"wall_s", discharge_wall_s_},
                       {"grain_steps", discharge_grain_steps_},
                       {"time_split",
@@ -613,7 +623,7 @@ void Runner::checkpoint() {
 void Runner::resume() {
   const std::string file = path("checkpoint.jck");
   const dem::Checkpoint c = dem::Checkpoint::read(file);
-  const auto meta = read_checkpoint_meta(c, "dem", kCheckpointVersion, scene_, out_);
+  const auto meta = read_checkpoint_meta(c, "dem", kCheckpointVersion, scene_, out_, PlannedEnd::may_change);
   reading_checkpoint_meta(file, [&] { restore_from(c, meta, file); });
 }
 
@@ -645,6 +655,7 @@ void Runner::restore_from(const dem::Checkpoint& c, const nlohmann::json& meta, 
   last_sample_t_ = r.at("last_sample_t");
   samples_ = r.at("samples");
   next_mixing_k_ = r.at("next_mixing_k");
+  last_mixing_row_t_ = r.value("last_mixing_row_t", -1.0);  // older checkpoints: the end writes its row
   next_snapshot_k_ = r.at("next_snapshot_k");
   next_picture_k_ = r.at("next_picture_k");
   next_jam_check_k_ = r.at("next_jam_check_k");
@@ -654,6 +665,7 @@ void Runner::restore_from(const dem::Checkpoint& c, const nlohmann::json& meta, 
   arch_detections_ = r.at("arch_detections");
   jam_check_s_ = r.value("jam_check_s", 0.0);
   ended_because_ = r.at("ended_because");
+  extensions_ = r.value("extensions", nlohmann::json::array());
   discharge_wall_s_ = r.at("wall_s");
   discharge_grain_steps_ = r.at("grain_steps");
   if (r.contains("time_split")) {
@@ -664,6 +676,8 @@ void Runner::restore_from(const dem::Checkpoint& c, const nlohmann::json& meta, 
   } else {
     time_split_from_s_ = discharge_wall_s_;  // a checkpoint from before the split: count from here on
   }
+
+  take_planned_end(meta.at("scene"));  // before any output file is touched: it may refuse
 
   const int n = scene_.silo.geometry.orifices;
   controller_ = std::make_unique<Controller>(scene_.protocol);
@@ -680,6 +694,51 @@ void Runner::restore_from(const dem::Checkpoint& c, const nlohmann::json& meta, 
   // A checkpoint from before mixing_boxes.csv: the resumed run goes on without it.
   if (mixer_ && r.contains("mixing_boxes_file"))
     mixing_boxes_file_.reopen(path("mixing_boxes.csv"), r.at("mixing_boxes_file"));
+}
+
+// A resume may move the planned end further (a longer integration.drop or
+// duration than the checkpoint's scene): the discharge goes on from where it
+// stands, a finished one too, as if it had been planned that long. The
+// trajectory is the longer run's; a finished run's outputs keep what its end
+// wrote (the mixing row at that end, when it fell between rows). Shortening
+// the end, or changing which key gives it, is refused: the run may be past it.
+void Runner::take_planned_end(const nlohmann::json& checkpoint_scene) {
+  struct End {
+    std::string key;  // "drop", "duration", or "" (the protocol's own end)
+    double value = 0.0;
+  };
+  const auto end_of = [](const nlohmann::json& scene) {
+    const auto& i = scene.at("integration");
+    if (i.contains("duration")) return End{"duration", i.at("duration").get<double>()};
+    if (i.contains("drop")) return End{"drop", i.at("drop").get<double>()};
+    return End{};
+  };
+  if (phase_ == "filled") return;  // nothing discharged yet: any end is a plan
+  const End was = end_of(checkpoint_scene), now = end_of(checkpoint_scene_key(scene_));
+  if (was.key == now.key && was.value == now.value) return;
+  const auto name = [](const End& e) {
+    return e.key.empty() ? std::string("the protocol's own end (no integration.drop or duration)")
+                         : fmt::format("integration.{} = {:g} {}", e.key, e.value, e.key == "drop" ? "d" : "tau");
+  };
+  if (was.key != now.key)
+    throw InputError(fmt::format("--resume: the run in {} was planned with {}; it cannot be resumed with {} (give "
+                                 "the same key, longer, to extend it)",
+                                 out_, name(was), name(now)));
+  if (now.value < was.value)
+    throw InputError(fmt::format("--resume: {} is shorter than the run's planned end in {}, {}: a resume may keep or "
+                                 "extend the planned end, not shorten it",
+                                 name(now), out_, name(was)));
+  if (phase_ == "done" && !ended_because_.empty()) {
+    log_ << fmt::format("jamix: the run in {} ended early ({}): {} does not extend it\n", out_, ended_because_,
+                        name(now));
+    return;
+  }
+  const double t = silo_->world().time();
+  if (phase_ == "done" && (now.key == "drop" ? drop_ >= now.value : t + 1e-9 >= now.value)) return;  // it ran past
+  log_ << fmt::format("jamix: extending the run in {} from {} to {} (at t = {:.2f} tau, mean drop {:.2f} d)\n", out_,
+                      name(was), name(now), t, drop_);
+  extensions_.push_back({{"at_time", t}, {"at_drop", drop_}, {"key", now.key}, {"from", was.value}, {"to", now.value}});
+  if (phase_ == "done") phase_ = "discharge";
 }
 
 dem::Silo Runner::fill() {

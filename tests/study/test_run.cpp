@@ -19,7 +19,9 @@
 #include <nlohmann/json.hpp>
 #include <set>
 #include <sstream>
+#include <string>
 #include <thread>
+#include <vector>
 
 #include "jamix/dem/checkpoint.hpp"
 #include "jamix/study/run/run_state.hpp"
@@ -219,6 +221,85 @@ TEST_F(RunOutputs, StoppedAndResumedRunRepeatsTheUninterruptedOne) {
   EXPECT_EQ(slurp(d / "efflux.csv"), efflux);
   EXPECT_EQ(slurp(d / "events.jsonl"), events);
   expect_same_outputs(*dir_, d);
+  fs::remove_all(d);
+}
+
+// mixing.csv's rows, each line a row, without the header.
+std::vector<std::string> csv_rows(const fs::path& p) {
+  std::ifstream in(p);
+  std::vector<std::string> rows;
+  std::string line;
+  std::getline(in, line);
+  while (std::getline(in, line)) rows.push_back(line);
+  return rows;
+}
+
+// A finished run resumed with a longer planned end goes on from its last state: its trajectory is that of the run
+// planned that long from the start (the same exits, events and final state to the byte), and its mixing rows are the
+// longer run's with at most the one row its first end wrote between rows. A shorter end, or another key for it, is
+// refused by name; any other change to the scene is still refused.
+TEST_F(RunOutputs, AFinishedRunResumedWithALongerEndRepeatsTheLongerRun) {
+  const fs::path d = scratch("extended");
+  const double first_end = kDuration / 2;
+  ASSERT_EQ(run_in_process(tiny_scene(first_end, 1e9), d), 0);
+  const auto first = nlohmann::json::parse(slurp(d / "summary.json"));
+  ASSERT_NEAR(first["t_end"].get<double>(), first_end, 0.01);
+  EXPECT_TRUE(first["extensions"].empty());
+
+  ASSERT_EQ(run_in_process(tiny_scene(kDuration, 1e9), d, true), 0);
+  for (const char* f : {"efflux.csv", "events.jsonl", "snapshots/silo_final.dump"})
+    EXPECT_TRUE(slurp(*dir_ / f) == slurp(d / f)) << f << " differs from the run planned to " << kDuration << " tau";
+  for (const char* f : {"mixing.csv", "mixing_boxes.csv"}) {
+    const auto whole = csv_rows(*dir_ / f), extended = csv_rows(d / f);
+    ASSERT_GE(extended.size(), whole.size()) << f;
+    ASSERT_LE(extended.size(), whole.size() + 1) << f << ": more than the first end's row was added";
+    std::vector<std::string> without_end_row;
+    bool removed = extended.size() == whole.size();
+    for (const auto& row : extended) {
+      if (!removed && std::fabs(std::stod(row) - first["t_end"].get<double>()) < 1e-9) {
+        removed = true;
+        continue;
+      }
+      without_end_row.push_back(row);
+    }
+    EXPECT_EQ(without_end_row, whole) << f;
+    // No two rows at one time (the end used to repeat the last sample's row).
+    for (std::size_t i = 1; i < extended.size(); ++i)
+      EXPECT_LT(std::stod(extended[i - 1]), std::stod(extended[i])) << f << " row " << i;
+  }
+  const auto summary = nlohmann::json::parse(slurp(d / "summary.json"));
+  const auto uninterrupted = nlohmann::json::parse(slurp(*dir_ / "summary.json"));
+  for (const char* k : {"flow_rate", "exits", "drop", "steps", "t_end"}) EXPECT_EQ(summary[k], uninterrupted[k]) << k;
+  ASSERT_EQ(summary["extensions"].size(), 1u);
+  EXPECT_EQ(summary["extensions"][0]["key"], "duration");
+  EXPECT_DOUBLE_EQ(summary["extensions"][0]["from"].get<double>(), first_end);
+  EXPECT_DOUBLE_EQ(summary["extensions"][0]["to"].get<double>(), kDuration);
+  EXPECT_NEAR(summary["extensions"][0]["at_time"].get<double>(), first_end, 0.01);
+
+  // Resuming the extended run as it now stands changes nothing.
+  const std::string mixing = slurp(d / "mixing.csv");
+  ASSERT_EQ(run_in_process(tiny_scene(kDuration, 1e9), d, true), 0);
+  EXPECT_EQ(slurp(d / "mixing.csv"), mixing);
+
+  const auto refused = [&](const std::string& toml) {
+    try {
+      run_in_process(toml, d, true);
+    } catch (const std::exception& e) {
+      return std::string(e.what());
+    }
+    return std::string("(not refused)");
+  };
+  const std::string shorter = refused(tiny_scene(first_end, 1e9));
+  EXPECT_NE(shorter.find("integration.duration = 15 tau is shorter"), std::string::npos) << shorter;
+  EXPECT_NE(shorter.find("not shorten it"), std::string::npos) << shorter;
+  std::string by_drop = tiny_scene(kDuration, 1e9);
+  by_drop.replace(by_drop.find("duration = "), std::string("duration").size(), "drop");
+  const std::string other_key = refused(by_drop);
+  EXPECT_NE(other_key.find("planned with integration.duration = 30 tau"), std::string::npos) << other_key;
+  std::string stiffer = tiny_scene(2 * kDuration, 1e9);
+  stiffer.replace(stiffer.find("kn = 2e4"), 8, "kn = 3e4");
+  const std::string other_scene = refused(stiffer);
+  EXPECT_NE(other_scene.find("the scene differs"), std::string::npos) << other_scene;
   fs::remove_all(d);
 }
 

@@ -141,10 +141,26 @@ inline void set_checkpoint_meta(dem::Checkpoint& c, const nlohmann::json& meta) 
   c.sections["meta"] = std::vector<std::uint8_t>(m.begin(), m.end());
 }
 
+/// A scene key without its planned end (integration.drop and .duration): what
+/// must match for a resume that may extend the run (PlannedEnd::may_change).
+inline nlohmann::json without_planned_end(nlohmann::json key) {
+  if (auto it = key.find("integration"); it != key.end() && it->is_object()) {
+    it->erase("drop");
+    it->erase("duration");
+  }
+  return key;
+}
+
+/// Whether a resume may give another planned end than the checkpoint's scene
+/// (the DEM run checks the new end against where the run stands; a model that
+/// cannot extend a run keeps the end fixed).
+enum class PlannedEnd { fixed, may_change };
+
 /// `meta` once it is one `model`'s ("dem" when the meta names none) of
 /// format `version`, made for this scene; else CheckpointIncompatible saying which.
 inline nlohmann::json check_checkpoint_meta(const nlohmann::json& meta, const std::string& model, int version,
-                                            const Scene& scene, const std::string& dir) {
+                                            const Scene& scene, const std::string& dir,
+                                            PlannedEnd end = PlannedEnd::fixed) {
   const std::string found = meta.value("model", "dem");
   if (found != model)
     throw CheckpointIncompatible(fmt::format("--resume: the checkpoint in {} is the {} model's, not the {} model's",
@@ -152,10 +168,14 @@ inline nlohmann::json check_checkpoint_meta(const nlohmann::json& meta, const st
   if (meta.at("version") != version)
     throw CheckpointIncompatible(fmt::format("{}/checkpoint.jck: {} checkpoint version {} is not supported (expected {})",
                                              dir, model, meta.at("version").dump(), version));
-  if (meta.at("scene") != checkpoint_scene_key(scene))
+  const bool same = end == PlannedEnd::fixed
+                        ? meta.at("scene") == checkpoint_scene_key(scene)
+                        : without_planned_end(meta.at("scene")) == without_planned_end(checkpoint_scene_key(scene));
+  if (!same)
     throw CheckpointIncompatible(fmt::format("cannot resume: the scene differs from the one the checkpoint in {} was "
-                                             "made with (only [output] may change); checkpoint scene: {}",
-                                             dir, meta.at("scene").dump()));
+                                             "made with (only [output]{} may change); checkpoint scene: {}",
+                                             dir, end == PlannedEnd::fixed ? "" : " and a longer integration.drop or duration",
+                                             meta.at("scene").dump()));
   return meta;
 }
 
@@ -201,10 +221,11 @@ inline std::string checkpoint_phase(const nlohmann::json& meta, const std::vecto
 /// scene; else CheckpointIncompatible saying which, or InputError when the
 /// section is damaged. `dir` is the run folder.
 inline nlohmann::json read_checkpoint_meta(const dem::Checkpoint& c, const std::string& model, int version,
-                                           const Scene& scene, const std::string& dir) {
+                                           const Scene& scene, const std::string& dir,
+                                           PlannedEnd end = PlannedEnd::fixed) {
   const std::string file = (std::filesystem::path(dir) / "checkpoint.jck").string();
   const auto meta = parse_checkpoint_meta(c, file);
-  return reading_checkpoint_meta(file, [&] { return check_checkpoint_meta(meta, model, version, scene, dir); });
+  return reading_checkpoint_meta(file, [&] { return check_checkpoint_meta(meta, model, version, scene, dir, end); });
 }
 
 }  // namespace jamix::study

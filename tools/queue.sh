@@ -57,6 +57,11 @@ task() {
     # One cause at the 160 d column: friction mu = 0.2 (0.5 in cb_H160), 60 d of drop.
     cl_H160_mu02) leaver runs/sp_causes_leaver/H160_mu02 --set silo.fill_height=160 --set integration.drop=60 \
         --set contact.mu=0.2 --set 'mixing.heights=[4.0,6.0,8.0,14.0,30.0,60.0,120.0]' --set output.snapshot_every=100 ;;
+    # One cause at the 160 d column: contiguous bands (the outer ones reach the walls; the first reading)
+    # instead of centred bands with uncoloured wall strips, 60 d of drop.
+    cl_H160_contig) leaver runs/sp_causes_leaver/H160_contiguous --set silo.fill_height=160 --set integration.drop=60 \
+        --set 'silo.band_layout="contiguous"' --set 'mixing.heights=[4.0,6.0,8.0,14.0,30.0,60.0,120.0]' \
+        --set output.snapshot_every=100 ;;
     # A second seed of the 80 d column.
     cb_H80s2) leaver runs/sp_centered_leaver/H80_s2 --set silo.fill_height=80 --set integration.drop=100 --set seed=2 \
         --set 'mixing.heights=[4.0,6.0,8.0,14.0,30.0,60.0]' --set output.snapshot_every=100 ;;
@@ -70,7 +75,7 @@ task() {
     cl_e05) leaver runs/sp_causes_leaver/e05 --set integration.drop=60 --set contact.gamma_n=83.0 ;;
     # A third seed of the 40 d column, the baseline of the causes and of the column's convergence.
     cb_H40s3) leaver runs/sp_centered_leaver/H40_s3 --set integration.drop=60 --set seed=3 ;;
-    *) echo "queue: no task '$1'; known: cb_H160 st_H160_T0 st_H160_T384 cl_H160_mu02 cb_H80s2 cb_H40s3 cl_mu02 cl_e05 cl_mu08 cl_kn2e5" >&2; return 2 ;;
+    *) echo "queue: no task '$1'; known: cb_H160 st_H160_T0 st_H160_T384 cl_H160_mu02 cl_H160_contig cb_H80s2 cb_H40s3 cl_mu02 cl_e05 cl_mu08 cl_kn2e5" >&2; return 2 ;;
   esac
 }
 

@@ -1,9 +1,10 @@
 // Small subcommands: export to and import from LAMMPS, flow comparison, arch
-// detection on a dump.
+// detection and the flow field on dumps.
 #include <fmt/format.h>
 
 #include <algorithm>
 #include <cmath>
+#include <limits>
 #include <filesystem>
 #include <optional>
 #include <fstream>
@@ -13,6 +14,7 @@
 #include "jamix/arches/arch_detection.hpp"
 #include "jamix/dem/errors.hpp"
 #include "jamix/study/analysis/flow.hpp"
+#include "jamix/study/analysis/flow_field.hpp"
 #include "jamix/study/analysis/mixing_curve.hpp"
 #include "jamix/study/cli/commands.hpp"
 #include "jamix/study/models/lammps_export.hpp"
@@ -360,6 +362,56 @@ int compare_mixing_command(const CompareMixingDef& def, std::ostream& out) {
     plot.write_png(profile_png);
     out << fmt::format("\nwrote {}\n", profile_png);
   }
+  return 0;
+}
+
+int flow_field_command(const std::string& dump_a, const std::string& dump_b, const FlowFieldDef& def,
+                       const std::string& csv, const std::string& png, std::ostream& out) {
+  const dem::Snapshot a = dem::read_lammps_dump_file(dump_a), b = dem::read_lammps_dump_file(dump_b);
+  const FlowField f = flow_field(a, b, def);
+  const StagnantSummary s = stagnant_summary(f, def);
+  const auto ratio = [&](const FlowCell& c) { return c.v_z / f.mean_v_z; };  // both < 0 where grains go down
+  const auto stagnant = [&](const FlowCell& c) { return std::hypot(c.v_x, c.v_z) < s.speed_threshold; };
+  if (!csv.empty()) {
+    std::ofstream o(csv);
+    if (!o) throw InputError(fmt::format("flow-field: cannot write --csv '{}'", csv));
+    o << "x,z,grains,v_x,v_z,v_z_err,v_z_over_mean,stagnant\n";
+    for (const FlowCell& c : f.cells)
+      if (c.grains >= def.min_grains)
+        o << fmt::format("{:g},{:g},{},{:.6g},{:.6g},{:.3g},{:.4g},{}\n", c.x_lo + 0.5 * f.cell, c.z_lo + 0.5 * f.cell,
+                         c.grains, c.v_x, c.v_z, c.v_z_err, ratio(c), stagnant(c) ? 1 : 0);
+  }
+  if (!png.empty()) {
+    FieldMap m;
+    m.title = fmt::format("v_z / <v_z>, t = {:.0f} - {:.0f} tau (<v_z> = {:.3g} d/tau)", f.t_from, f.t_to, f.mean_v_z);
+    m.value_label = "v_z / <v_z>";
+    m.x_lo = f.x_lo, m.z_lo = f.z_lo, m.cell = f.cell, m.nx = f.nx, m.nz = f.nz;
+    m.value_lo = 0.0, m.value_hi = 2.0;
+    for (const FlowCell& c : f.cells)
+      m.value.push_back(c.grains >= def.min_grains ? ratio(c) : std::numeric_limits<double>::quiet_NaN());
+    write_field_png(png, m);
+  }
+  const nlohmann::json j = {
+      {"from", dump_a},
+      {"to", dump_b},
+      {"t_from", f.t_from},
+      {"t_to", f.t_to},
+      {"cell", f.cell},
+      {"followed", f.followed},
+      {"not_followed", f.not_followed},
+      {"mean_v_z", f.mean_v_z},
+      {"cells", s.cells},
+      {"stagnant_cells", s.stagnant},
+      {"stagnant_share", s.cells > 0 ? static_cast<double>(s.stagnant) / static_cast<double>(s.cells) : 0.0},
+      {"speed_threshold", s.speed_threshold},
+      {"wall_stagnant_height", {s.wall_stagnant_height[0], s.wall_stagnant_height[1]}},
+      {"notes",
+       {{"stagnant", fmt::format("a cell of at least {} followed grains whose mean speed is below {} x |mean_v_z|",
+                                 def.min_grains, def.stagnant_fraction)},
+        {"wall_stagnant_height", "[d] top of the stagnant cells rising from the floor in the column of cells next to "
+                                 "the low-x and the high-x wall"},
+        {"followed", "mobile grains in both dumps that did not rise by more than max_rise (re-inserted)"}}}};
+  out << j.dump(2) << "\n";
   return 0;
 }
 

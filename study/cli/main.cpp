@@ -77,7 +77,7 @@ int main(int argc, char** argv) {
   run_cmd->add_option("scene", run.scene, "Scene file (TOML); see scenes/ and docs/scenes.md");
   run_cmd->add_option("--out", run.out, "Output directory")->required();
   run_cmd->add_option("--threads", run.threads, "Worker threads")->check(CLI::Range(1, 256));
-  run_cmd->add_flag("--resume", run.resume, "Continue from the last checkpoint in --out");
+  run_cmd->add_flag("--resume", run.resume, "Continue from the last checkpoint in --out (a longer integration.drop or duration extends the run, a finished one too)");
   run_cmd->add_flag("--overwrite", run.overwrite, "Replace the run already in --out (refused otherwise)");
   run_cmd->add_flag("--allow-long", run.allow_long,
                     "Run a discharge estimated at more than a year of CPU (refused otherwise)");
@@ -317,6 +317,21 @@ int main(int argc, char** argv) {
   overlaps_cmd->add_option("--layer", overlaps_layer, "Grains below this height above the floor [d] (default 2)")
       ->check(CLI::PositiveNumber);
 
+  std::string flow_field_a, flow_field_b, flow_field_csv, flow_field_png;
+  jamix::study::FlowFieldDef flow_field_def;
+  CLI::App* flow_field_cmd = app.add_subcommand(
+      "flow-field", "The mean velocity field between two dumps of one run, and where the grains hardly move");
+  flow_field_cmd->add_option("from", flow_field_a, "The earlier dump, e.g. RUN_DIR/snapshots/silo_t00100.02.dump")
+      ->required();
+  flow_field_cmd->add_option("to", flow_field_b, "The later dump of the same run")->required();
+  flow_field_cmd->add_option("--cell", flow_field_def.cell, "Side of the square cells [d] (default 3)")
+      ->check(CLI::PositiveNumber);
+  flow_field_cmd->add_option("--stagnant-below", flow_field_def.stagnant_fraction,
+                             "A cell is stagnant below this fraction of the mean downward speed (default 0.1)")
+      ->check(CLI::PositiveNumber);
+  flow_field_cmd->add_option("--csv", flow_field_csv, "Write the cells as CSV");
+  flow_field_cmd->add_option("--png", flow_field_png, "Write a picture of v_z over the mean v_z");
+
   CLI::App* lyapunov_cmd = app.add_subcommand("lyapunov", "Lyapunov exponent of a 1D map learned from samples");
   lyapunov_cmd->add_option("--samples", csv, "CSV with columns x,x_next (optional state)")->required();
 
@@ -348,6 +363,9 @@ int main(int argc, char** argv) {
     if (*arches_cmd) return st::arches_command(dump, scene, std::cout);
     if (*steady_cmd) return st::steady_command(csv, std::cout);
     if (*overlaps_cmd) return st::overlaps_command(overlaps_dump, overlaps_layer, std::cout);
+    if (*flow_field_cmd)
+      return st::flow_field_command(flow_field_a, flow_field_b, flow_field_def, flow_field_csv, flow_field_png,
+                                    std::cout);
     if (*lyapunov_cmd) return jamix::mapping::lyapunov_command(csv, std::cout);
     if (*map_learn)
       return st::map_learn_command(map_def, std::cout);

@@ -4,6 +4,7 @@
 #include <fmt/format.h>
 
 #include <algorithm>
+#include <array>
 #include <cmath>
 #include <memory>
 #include <limits>
@@ -481,6 +482,95 @@ void render_silo_png(const std::string& path, const dem::Snapshot& snap, const S
     throw InputError(fmt::format("render_silo_png: snapshot has {} grains but {} colours", n, snap.color.size()));
   const std::vector<int> color = snap.has_color ? snap.color : std::vector<int>(n, -1);
   render_silo_png(path, snap.position, snap.radius, color, frozen, def);
+}
+
+Rgb sequential_color(double u) {
+  // viridis at u = 0, 1/8, ..., 1 (matplotlib's table, rounded to 8 bits).
+  static constexpr std::array<Rgb, 9> stops = {Rgb{68, 1, 84},    Rgb{71, 44, 122},  Rgb{59, 81, 139},
+                                               Rgb{44, 113, 142}, Rgb{33, 144, 141}, Rgb{39, 173, 129},
+                                               Rgb{92, 200, 99},  Rgb{170, 220, 50}, Rgb{253, 231, 37}};
+  if (!std::isfinite(u)) u = 0.0;
+  u = std::clamp(u, 0.0, 1.0) * (stops.size() - 1);
+  const std::size_t k = std::min<std::size_t>(static_cast<std::size_t>(u), stops.size() - 2);
+  const double w = u - static_cast<double>(k);
+  const auto mix = [&](std::uint8_t a, std::uint8_t b) {
+    return static_cast<std::uint8_t>(std::lround(a + w * (static_cast<double>(b) - a)));
+  };
+  return Rgb{mix(stops[k].r, stops[k + 1].r), mix(stops[k].g, stops[k + 1].g), mix(stops[k].b, stops[k + 1].b)};
+}
+
+void write_field_png(const std::string& path, const FieldMap& m) {
+  if (m.nx <= 0 || m.nz <= 0)
+    throw InputError(fmt::format("plot: field map of {} x {} cells: need at least one", m.nx, m.nz));
+  if (m.value.size() != static_cast<std::size_t>(m.nx) * m.nz)
+    throw InputError(fmt::format("plot: field map has {} values for {} x {} cells", m.value.size(), m.nx, m.nz));
+  if (!(m.value_hi > m.value_lo) || !std::isfinite(m.value_lo) || !std::isfinite(m.value_hi))
+    throw InputError(fmt::format("plot: field map scale [{}, {}]: need finite ends, lo < hi", m.value_lo, m.value_hi));
+  if (!(m.cell > 0.0) || m.scale_px <= 0)
+    throw InputError(fmt::format("plot: field map cell = {} d at {} px/d: both must be > 0", m.cell, m.scale_px));
+  const int c = std::max(1, static_cast<int>(std::lround(m.cell * m.scale_px)));
+  const int L = kFieldMapMarginLeft, T = kFieldMapMarginTop, area_w = m.nx * c, area_h = m.nz * c;
+  const int bar_gap = 20, bar_w = 18, bar_labels = 70, bottom = 50;
+  const int width = L + area_w + bar_gap + bar_w + bar_labels, height = T + area_h + bottom;
+  Surface surface = make_surface(width, height);
+  Context ctx(cairo_create(surface.get()));
+  cairo_t* cr = ctx.get();
+  set_color(cr, Rgb{255, 255, 255});
+  cairo_paint(cr);
+  cairo_select_font_face(cr, "sans-serif", CAIRO_FONT_SLANT_NORMAL, CAIRO_FONT_WEIGHT_NORMAL);
+  cairo_set_font_size(cr, 13.0);
+  const auto u_of = [&](double v) { return (v - m.value_lo) / (m.value_hi - m.value_lo); };
+  for (int iz = 0; iz < m.nz; ++iz)
+    for (int ix = 0; ix < m.nx; ++ix) {
+      const double v = m.value[static_cast<std::size_t>(iz) * m.nx + ix];
+      set_color(cr, std::isfinite(v) ? sequential_color(u_of(v)) : m.empty);
+      cairo_rectangle(cr, L + ix * c, T + (m.nz - 1 - iz) * c, c, c);
+      cairo_fill(cr);
+    }
+  // Frame and axes in d.
+  set_color(cr, Rgb{0, 0, 0});
+  cairo_set_line_width(cr, 1.0);
+  cairo_rectangle(cr, L - 0.5, T - 0.5, area_w + 1, area_h + 1);
+  cairo_stroke(cr);
+  const double x_hi = m.x_lo + m.nx * m.cell, z_hi = m.z_lo + m.nz * m.cell;
+  for (const Tick& t : axis_ticks(m.x_lo, x_hi, false, 8)) {
+    const double px = L + (t.value - m.x_lo) / m.cell * c;
+    cairo_move_to(cr, px, T + area_h);
+    cairo_line_to(cr, px, T + area_h + 5);
+    cairo_stroke(cr);
+    draw_text(cr, t.label, px, T + area_h + 8, 0.5, 0.0);
+  }
+  for (const Tick& t : axis_ticks(m.z_lo, z_hi, false, std::max(3, m.nz * c / 60))) {
+    const double py = T + area_h - (t.value - m.z_lo) / m.cell * c;
+    cairo_move_to(cr, L - 5, py);
+    cairo_line_to(cr, L, py);
+    cairo_stroke(cr);
+    draw_text(cr, t.label, L - 8, py, 1.0, 0.5);
+  }
+  draw_text(cr, "x [d]", L + area_w / 2.0, T + area_h + 28, 0.5, 0.0);
+  draw_text(cr, "z [d]", 14, T + area_h / 2.0, 0.5, 0.5, -std::numbers::pi / 2);
+  cairo_set_font_size(cr, 15.0);
+  draw_text(cr, m.title, L, T / 2.0, 0.0, 0.5);
+  cairo_set_font_size(cr, 13.0);
+  // The colour bar: value_lo at the bottom, value_hi at the top.
+  const int bx = L + area_w + bar_gap;
+  for (int j = 0; j < area_h; ++j) {
+    set_color(cr, sequential_color(1.0 - (j + 0.5) / area_h));
+    cairo_rectangle(cr, bx, T + j, bar_w, 1);
+    cairo_fill(cr);
+  }
+  set_color(cr, Rgb{0, 0, 0});
+  cairo_rectangle(cr, bx - 0.5, T - 0.5, bar_w + 1, area_h + 1);
+  cairo_stroke(cr);
+  for (const Tick& t : axis_ticks(m.value_lo, m.value_hi, false, 6)) {
+    const double py = T + area_h * (1.0 - u_of(t.value));
+    cairo_move_to(cr, bx + bar_w, py);
+    cairo_line_to(cr, bx + bar_w + 4, py);
+    cairo_stroke(cr);
+    draw_text(cr, t.label, bx + bar_w + 7, py, 0.0, 0.5);
+  }
+  draw_text(cr, m.value_label, bx + bar_w + 52, T + area_h / 2.0, 0.5, 0.5, -std::numbers::pi / 2);
+  write_surface(surface.get(), path);
 }
 
 }  // namespace jamix::study

@@ -37,6 +37,11 @@ namespace jamix::study {
 
 namespace {
 
+// The index k of the first k x every after t: the next snapshot or picture. Counting on from t,
+// not by one, so that an [output] interval changed on --resume starts from where the run stands
+// (counting by one wrote one file per sample until the count caught up with t).
+long next_multiple(double t, double every) { return static_cast<long>(std::floor((t + 1e-9) / every)) + 1; }
+
 namespace fs = std::filesystem;
 using Clock = std::chrono::steady_clock;
 constexpr int kCheckpointVersion = 2;  // 2: the recorder saves itself (Recorder::save)
@@ -366,11 +371,11 @@ void Runner::sample() {
   }
   if (scene_.output.snapshot_every > 0.0 && t + 1e-9 >= next_snapshot_k_ * scene_.output.snapshot_every) {
     write_snapshot(fmt::format("t{:08.2f}", t));
-    ++next_snapshot_k_;
+    next_snapshot_k_ = next_multiple(t, scene_.output.snapshot_every);
   }
   if (scene_.output.picture_every > 0.0 && t + 1e-9 >= next_picture_k_ * scene_.output.picture_every) {
     write_picture(path(fmt::format("pictures/silo_t{:08.2f}.png", t)));
-    ++next_picture_k_;
+    next_picture_k_ = next_multiple(t, scene_.output.picture_every);
   }
   const long health_every = std::max<long>(1, std::lround(1000.0 * world.dt() / scene_.output.sample_every));
   if (samples_ % health_every == 0) silo_->check_health();
@@ -658,6 +663,10 @@ void Runner::restore_from(const dem::Checkpoint& c, const nlohmann::json& meta, 
   last_mixing_row_t_ = r.value("last_mixing_row_t", -1.0);  // older checkpoints: the end writes its row
   next_snapshot_k_ = r.at("next_snapshot_k");
   next_picture_k_ = r.at("next_picture_k");
+  // [output] may change on --resume: the next snapshot and picture are counted from where the run stands
+  // (for an unchanged interval that is the count the checkpoint holds).
+  if (scene_.output.snapshot_every > 0.0) next_snapshot_k_ = next_multiple(last_sample_t_, scene_.output.snapshot_every);
+  if (scene_.output.picture_every > 0.0) next_picture_k_ = next_multiple(last_sample_t_, scene_.output.picture_every);
   next_jam_check_k_ = r.at("next_jam_check_k");
   // Checkpoints from before the surface record: it starts at the next multiple.
   next_surface_k_ = r.value("next_surface_k", static_cast<long>(std::floor(last_sample_t_ / kSurfaceEvery)) + 1);

@@ -303,6 +303,24 @@ TEST_F(RunOutputs, AFinishedRunResumedWithALongerEndRepeatsTheLongerRun) {
   fs::remove_all(d);
 }
 
+// An [output] interval first given on --resume starts from where the run stands: snapshots follow every
+// snapshot_every tau from there on (the count used to go up by one per sample until it caught up with t,
+// writing a dump at every sample).
+TEST(Run, ASnapshotIntervalGivenOnResumeStartsWhereTheRunStands) {
+  const fs::path d = scratch("snapshots_on_resume");
+  ASSERT_EQ(run_in_process(tiny_scene(kDuration / 2, 1e9), d), 0);
+  ASSERT_EQ(run_in_process(tiny_scene(kDuration, 1e9) + "snapshot_every = 5.0\n", d, true), 0);
+  std::vector<double> times;
+  for (const auto& e : fs::directory_iterator(d / "snapshots")) {
+    const std::string name = e.path().filename().string();  // silo_t00020.01.dump
+    if (name.rfind("silo_t", 0) == 0) times.push_back(std::stod(name.substr(6)));
+  }
+  std::sort(times.begin(), times.end());
+  ASSERT_EQ(times.size(), 3u) << "expected dumps near 20, 25 and 30 tau (the first end was 15 tau)";
+  for (std::size_t k = 0; k < times.size(); ++k) EXPECT_NEAR(times[k], 20.0 + 5.0 * k, 0.1) << k;
+  fs::remove_all(d);
+}
+
 // Checkpoints every 10 ms of wall time: their time is counted apart from the stepping and the sampling, and the
 // parts still add up to the wall time (the other runs here never checkpoint before the end).
 TEST(Run, CheckpointTimeIsCountedApartInTheDischargeTime) {

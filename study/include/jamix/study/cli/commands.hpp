@@ -5,8 +5,10 @@
 #include <iosfwd>
 #include <string>
 
-#include "jamix/study/analysis/map_compare.hpp"
 #include <vector>
+
+#include "jamix/study/analysis/flow_field.hpp"
+#include "jamix/study/analysis/map_compare.hpp"
 
 namespace jamix::study {
 
@@ -62,6 +64,13 @@ int compare_mixing_command(const CompareMixingDef& def, std::ostream& out);
 /// flow rate per orifice against D over runs that differ in orifice width, as
 /// JSON; a PNG of the points and the curve when `png` is not empty.
 int beverloo_command(const std::vector<std::string>& runs, const std::string& png, std::ostream& out);
+/// `jamix flow-field A B [--cell C] [--csv F] [--png F]`: the mean velocity
+/// field between two dumps of one run (analysis/flow_field.hpp) and its
+/// stagnant cells, as JSON on `out`; the cells as CSV (x, z of the centre,
+/// grains, v_x, v_z, v_z_err, v_z over the mean v_z, stagnant 0/1) and a PNG
+/// of v_z over the mean v_z when asked for.
+int flow_field_command(const std::string& dump_a, const std::string& dump_b, const FlowFieldDef& def,
+                       const std::string& csv, const std::string& png, std::ostream& out);
 /// `jamix arches --dump FILE --scene SCENE`: blocked or not per orifice, with the arch's ids, as JSON.
 int arches_command(const std::string& dump, const std::string& scene, std::ostream& out);
 /// PNG plots of what `jamix jamstats` wrote in `dir` (avalanche sizes, jam

@@ -160,4 +160,33 @@ void render_silo_png(const std::string& path, std::span<const Vec3> position, st
 /// mobile grain is drawn uncoloured.
 void render_silo_png(const std::string& path, const dem::Snapshot& snap, const SiloRenderDef& def = {});
 
+/// A scalar field on a regular grid of the x-z plane (a flow field, say).
+struct FieldMap {
+  std::string title;
+  std::string value_label;            ///< the colour bar's label
+  double x_lo = 0, z_lo = 0;          ///< [d] lower corner of cell (0, 0)
+  double cell = 1.0;                  ///< [d] side of the square cells
+  int nx = 0, nz = 0;                 ///< cells along x and z
+  std::vector<double> value;          ///< nx * nz, row by row from the bottom; NaN: no value (drawn in `empty`)
+  double value_lo = 0, value_hi = 1;  ///< ends of the colour scale; values beyond them take the end's colour
+  int scale_px = 6;                   ///< [px] per d: a cell is scale_px x cell pixels wide and high
+  Rgb empty{255, 255, 255};
+};
+
+/// The sequential colour scale of field maps at u in [0, 1] (clamped): the
+/// viridis map (dark purple, blue, teal, green, yellow), linear between 9
+/// of its colours, readable in grey and by colour-blind readers.
+Rgb sequential_color(double u);
+
+/// [px] Where a field map's cells begin in its PNG: L from the left, T from the top.
+inline constexpr int kFieldMapMarginLeft = 60, kFieldMapMarginTop = 40;
+
+/// The PNG of a field map: the cells as filled squares, x to the right and z
+/// up, with axes in d, the title, and a colour bar with ticks on the right.
+/// Cell (ix, iz) covers pixels [L + ix c, L + (ix + 1) c) x
+/// [T + (nz - 1 - iz) c, T + (nz - iz) c), c = round(cell x scale_px).
+/// Throws InputError for an empty grid, a value count other than nx x nz, a
+/// scale with value_lo >= value_hi, or an unwritable path.
+void write_field_png(const std::string& path, const FieldMap& map);
+
 }  // namespace jamix::study

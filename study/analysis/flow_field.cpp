@@ -49,6 +49,9 @@ FlowField flow_field(const dem::Snapshot& a, const dem::Snapshot& b, const FlowF
       continue;
     }
     const Vec3 &p = a.position[i], &q = b.position[it->second];
+    for (int k = 0; k < 3; ++k)
+      if (!std::isfinite(p[k]) || !std::isfinite(q[k]))
+        throw InputError(fmt::format("flow-field: grain {} has a position that is not a finite number", a.id[i]));
     if (q[2] - p[2] > def.max_rise) {  // put back at the surface between the dumps (multipass)
       ++f.not_followed;
       continue;
@@ -63,6 +66,12 @@ FlowField flow_field(const dem::Snapshot& a, const dem::Snapshot& b, const FlowF
     throw InputError(fmt::format("flow-field: no mobile grain is in both dumps (t = {} and {} tau)", a.time, b.time));
   f.followed = moves.size();
   f.mean_v_z = sum_v_z / static_cast<double>(moves.size());
+  // Speeds are judged against the mean downward speed: a silo that did not drain between the dumps (all
+  // jammed, say) has none, and every ratio would be noise.
+  if (!(-f.mean_v_z * dt >= kLeastMeanDrop))
+    throw InputError(fmt::format("flow-field: the grains followed dropped {:.3g} d on average between t = {} and {} "
+                                 "tau; need a downward flow of at least {} d to measure the field against",
+                                 -f.mean_v_z * dt, a.time, b.time, kLeastMeanDrop));
   // Cell edges at whole multiples of the cell from x = 0 and z = 0 (a side wall's inner face and
   // the floor), so that cells line up with the silo, not with wherever the first grain happened to be.
   f.x_lo = std::floor(x_lo / def.cell) * def.cell;
@@ -125,6 +134,8 @@ StagnantSummary stagnant_summary(const FlowField& f, const FlowFieldDef& def) {
       const int first = iz;
       while (iz < f.nz && stagnant(f.at(ix, iz))) ++iz;
       s.wall_stagnant_height[side] = iz > first ? f.at(ix, iz - 1).z_lo + f.cell : 0.0;
+      s.wall_column_x[side][0] = f.x_lo + ix * f.cell;
+      s.wall_column_x[side][1] = f.x_lo + (ix + 1) * f.cell;
       break;
     }
   }

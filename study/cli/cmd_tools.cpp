@@ -405,11 +405,13 @@ int flow_field_command(const std::string& dump_a, const std::string& dump_b, con
       {"stagnant_share", s.cells > 0 ? static_cast<double>(s.stagnant) / static_cast<double>(s.cells) : 0.0},
       {"speed_threshold", s.speed_threshold},
       {"wall_stagnant_height", {s.wall_stagnant_height[0], s.wall_stagnant_height[1]}},
+      {"wall_columns", {{s.wall_column_x[0][0], s.wall_column_x[0][1]}, {s.wall_column_x[1][0], s.wall_column_x[1][1]}}},
       {"notes",
        {{"stagnant", fmt::format("a cell of at least {} followed grains whose mean speed is below {} x |mean_v_z|",
                                  def.min_grains, def.stagnant_fraction)},
-        {"wall_stagnant_height", "[d] top of the stagnant cells rising from the floor in the column of cells next to "
-                                 "the low-x and the high-x wall"},
+        {"wall_stagnant_height", "[d] top of the stagnant cells rising from the lowest counted cell in the column of "
+                                 "cells next to the low-x and the high-x wall (wall_columns: their x ranges), up to the "
+                                 "first cell that flows or holds too few grains"},
         {"followed", "mobile grains in both dumps that did not rise by more than max_rise (re-inserted)"}}}};
   out << j.dump(2) << "\n";
   return 0;

@@ -77,7 +77,7 @@ int main(int argc, char** argv) {
   run_cmd->add_option("scene", run.scene, "Scene file (TOML); see scenes/ and docs/scenes.md");
   run_cmd->add_option("--out", run.out, "Output directory")->required();
   run_cmd->add_option("--threads", run.threads, "Worker threads")->check(CLI::Range(1, 256));
-  run_cmd->add_flag("--resume", run.resume, "Continue from the last checkpoint in --out (a longer integration.drop or duration extends the run, a finished one too)");
+  run_cmd->add_flag("--resume", run.resume, "Continue from the last checkpoint in --out (for a DEM run, a longer integration.drop or duration extends it, a finished one too)");
   run_cmd->add_flag("--overwrite", run.overwrite, "Replace the run already in --out (refused otherwise)");
   run_cmd->add_flag("--allow-long", run.allow_long,
                     "Run a discharge estimated at more than a year of CPU (refused otherwise)");

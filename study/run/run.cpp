@@ -116,6 +116,8 @@ class Runner {
   std::string ended_because_;  // set when the run ends before its planned end (all orifices jammed)
   // Each resume that moved the planned end further ({"at_time", "at_drop", "key", "from", "to"}), in summary.json.
   nlohmann::json extensions_ = nlohmann::json::array();
+  // The scene key checkpoints carry when a resume gave a longer end that did not apply (null: this scene's).
+  nlohmann::json checkpoint_scene_;
   long jam_checks_ = 0, arch_detections_ = 0;
   double jam_check_s_ = 0.0;  // [s] wall time spent in check_jams: the detection's overhead
   double discharge_wall_s_ = 0.0;
@@ -584,7 +586,7 @@ void Runner::checkpoint() {
   c.sections["layout"] = layout.bytes();
   nlohmann::json meta = {{"version", kCheckpointVersion},
                          {"phase", phase_},
-                         {"scene", checkpoint_scene_key(scene_)},
+                         {"scene", checkpoint_scene_.is_null() ? checkpoint_scene_key(scene_) : checkpoint_scene_},
                          {"fill",
                           {{"settled", fill_result_.settled}, {"time", fill_result_.time},
                            {"steps", fill_result_.steps}, {"ke_per_grain", fill_result_.ke_per_grain},
@@ -737,17 +739,28 @@ void Runner::take_planned_end(const nlohmann::json& checkpoint_scene) {
     throw InputError(fmt::format("--resume: {} is shorter than the run's planned end in {}, {}: a resume may keep or "
                                  "extend the planned end, not shorten it",
                                  name(now), out_, name(was)));
-  if (phase_ == "done" && !ended_because_.empty()) {
+  // A resume that does not extend keeps the checkpoint's planned end, so that the run can still be resumed
+  // with the scene it was made with.
+  if (!ended_because_.empty()) {
     log_ << fmt::format("jamix: the run in {} ended early ({}): {} does not extend it\n", out_, ended_because_,
                         name(now));
+    checkpoint_scene_ = checkpoint_scene;
     return;
   }
   const double t = silo_->world().time();
-  if (phase_ == "done" && (now.key == "drop" ? drop_ >= now.value : t + 1e-9 >= now.value)) return;  // it ran past
+  if (phase_ == "done" && (now.key == "drop" ? drop_ >= now.value : t + 1e-9 >= now.value)) {  // it ran past
+    checkpoint_scene_ = checkpoint_scene;
+    return;
+  }
   log_ << fmt::format("jamix: extending the run in {} from {} to {} (at t = {:.2f} tau, mean drop {:.2f} d)\n", out_,
                       name(was), name(now), t, drop_);
   extensions_.push_back({{"at_time", t}, {"at_drop", drop_}, {"key", now.key}, {"from", was.value}, {"to", now.value}});
-  if (phase_ == "done") phase_ = "discharge";
+  if (phase_ == "done") {
+    phase_ = "discharge";
+    // The end wrote its own row (and counted it) when it fell between rows: the next row is the first
+    // nominal one after t, as in the run planned this long.
+    if (scene_.observe.mixing) next_mixing_k_ = next_multiple(t, scene_.mixing.every);
+  }
 }
 
 dem::Silo Runner::fill() {

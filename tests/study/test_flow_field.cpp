@@ -119,9 +119,11 @@ TEST(FlowField, TheStillStripByTheLowWallIsStagnantUpToItsTop) {
   // above 10 % of the mean speed (about 0.14 d/tau). By the high-x wall all flow.
   EXPECT_DOUBLE_EQ(s.wall_stagnant_height[0], 6.0);
   EXPECT_DOUBLE_EQ(s.wall_stagnant_height[1], 0.0);
+  EXPECT_DOUBLE_EQ(s.wall_column_x[0][0], 0.0);
+  EXPECT_DOUBLE_EQ(s.wall_column_x[1][1], 12.0);
   EXPECT_EQ(s.stagnant, 2u);
   EXPECT_NEAR(s.speed_threshold, 0.1 * std::fabs(f.mean_v_z), 1e-15);
-  // Must fail: a threshold above every speed in the field makes every counted cell stagnant.
+  // The other extreme: a threshold above every speed in the field makes every counted cell stagnant.
   def.stagnant_fraction = 100.0;
   const js::StagnantSummary all = js::stagnant_summary(f, def);
   EXPECT_EQ(all.stagnant, all.cells);
@@ -137,6 +139,9 @@ TEST(FlowField, RefusesDumpsOutOfOrderAndBadCells) {
   Snapshot empty = p.b;
   empty.id.assign(empty.id.size(), -5);  // no grain of the first dump is in it
   EXPECT_THROW(js::flow_field(p.a, empty), jamix::InputError);
+  Snapshot still = p.a;  // nothing drained: no downward speed to judge the cells against
+  still.time = 20.0;
+  EXPECT_THROW(js::flow_field(p.a, still), jamix::InputError);
 }
 
 TEST(FlowField, TheCommandWritesTheCellsAndAMapWhoseColoursSitWhereItSays) {

@@ -240,10 +240,10 @@ std::vector<std::string> csv_rows(const fs::path& p) {
 // refused by name; any other change to the scene is still refused.
 TEST_F(RunOutputs, AFinishedRunResumedWithALongerEndRepeatsTheLongerRun) {
   const fs::path d = scratch("extended");
-  const double first_end = kDuration / 2;
+  const double first_end = kDuration / 2 + 0.25;  // between two mixing rows (every 0.5 tau): the end writes its own
   ASSERT_EQ(run_in_process(tiny_scene(first_end, 1e9), d), 0);
   const auto first = nlohmann::json::parse(slurp(d / "summary.json"));
-  ASSERT_NEAR(first["t_end"].get<double>(), first_end, 0.01);
+  ASSERT_NEAR(first["t_end"].get<double>(), first_end, 0.05);  // the end falls on a sample (0.02 tau, rounded to steps)
   EXPECT_TRUE(first["extensions"].empty());
 
   ASSERT_EQ(run_in_process(tiny_scene(kDuration, 1e9), d, true), 0);
@@ -251,12 +251,13 @@ TEST_F(RunOutputs, AFinishedRunResumedWithALongerEndRepeatsTheLongerRun) {
     EXPECT_TRUE(slurp(*dir_ / f) == slurp(d / f)) << f << " differs from the run planned to " << kDuration << " tau";
   for (const char* f : {"mixing.csv", "mixing_boxes.csv"}) {
     const auto whole = csv_rows(*dir_ / f), extended = csv_rows(d / f);
-    ASSERT_GE(extended.size(), whole.size()) << f;
-    ASSERT_LE(extended.size(), whole.size() + 1) << f << ": more than the first end's row was added";
+    // Exactly the first end's own row more: one fewer is a nominal row skipped after it, one more a repeat.
+    ASSERT_EQ(extended.size(), whole.size() + 1) << f;
     std::vector<std::string> without_end_row;
     bool removed = extended.size() == whole.size();
     for (const auto& row : extended) {
-      if (!removed && std::fabs(std::stod(row) - first["t_end"].get<double>()) < 1e-9) {
+      // Rows print 8 significant digits: 1e-5 tau tells the end's row from the next (0.5 tau on).
+      if (!removed && std::fabs(std::stod(row) - first["t_end"].get<double>()) < 1e-5) {
         removed = true;
         continue;
       }
@@ -274,7 +275,7 @@ TEST_F(RunOutputs, AFinishedRunResumedWithALongerEndRepeatsTheLongerRun) {
   EXPECT_EQ(summary["extensions"][0]["key"], "duration");
   EXPECT_DOUBLE_EQ(summary["extensions"][0]["from"].get<double>(), first_end);
   EXPECT_DOUBLE_EQ(summary["extensions"][0]["to"].get<double>(), kDuration);
-  EXPECT_NEAR(summary["extensions"][0]["at_time"].get<double>(), first_end, 0.01);
+  EXPECT_NEAR(summary["extensions"][0]["at_time"].get<double>(), first["t_end"].get<double>(), 1e-12);
 
   // Resuming the extended run as it now stands changes nothing.
   const std::string mixing = slurp(d / "mixing.csv");
@@ -290,7 +291,7 @@ TEST_F(RunOutputs, AFinishedRunResumedWithALongerEndRepeatsTheLongerRun) {
     return std::string("(not refused)");
   };
   const std::string shorter = refused(tiny_scene(first_end, 1e9));
-  EXPECT_NE(shorter.find("integration.duration = 15 tau is shorter"), std::string::npos) << shorter;
+  EXPECT_NE(shorter.find("integration.duration = 15.25 tau is shorter"), std::string::npos) << shorter;
   EXPECT_NE(shorter.find("not shorten it"), std::string::npos) << shorter;
   std::string by_drop = tiny_scene(kDuration, 1e9);
   by_drop.replace(by_drop.find("duration = "), std::string("duration").size(), "drop");

@@ -50,9 +50,16 @@ struct FlowField {
   const FlowCell& at(int ix, int iz) const { return cells[static_cast<std::size_t>(iz) * nx + ix]; }
 };
 
+/// [d] The least mean drop of the followed grains between the two dumps that flow_field accepts.
+inline constexpr double kLeastMeanDrop = 1e-3;
+
 /// The field between dumps `a` and `b` (b later). Throws InputError when b is
-/// not later than a, a cell size or threshold is not positive and finite, or no
-/// grain can be followed.
+/// not later than a, a cell size or threshold is not positive and finite, a
+/// position is not finite, no grain can be followed, or the followed grains
+/// dropped less than kLeastMeanDrop on average (nothing to measure against).
+/// In a multipass run a grain that left, was put back and sank below its
+/// first position within the window is followed with a wrong move: keep the
+/// window shorter than a grain's pass.
 FlowField flow_field(const dem::Snapshot& a, const dem::Snapshot& b, const FlowFieldDef& def = {});
 
 /// What the field says about stagnant material.
@@ -60,10 +67,14 @@ struct StagnantSummary {
   std::size_t cells = 0;           ///< [-] cells with at least min_grains followed grains (the packing)
   std::size_t stagnant = 0;        ///< [-] of those, the stagnant ones
   /// [d] per side (0: the low-x wall, 1: the high-x wall): the height z of
-  /// the top of the stagnant cells that rise from the bottom of the column of
-  /// cells next to that wall, up to the first one that flows (0 when its
-  /// lowest cell flows).
+  /// the top of the stagnant cells that rise from the lowest counted cell of
+  /// the column of cells next to that wall, up to the first cell that flows
+  /// or holds fewer than min_grains (0 when the lowest one flows).
   double wall_stagnant_height[2] = {0, 0};
+  /// [d] the x range of the column of cells each height was measured in: the
+  /// grid is aligned to x = 0, so where the silo's width is not a whole number
+  /// of cells the high-x column is a part cell, or the one before it.
+  double wall_column_x[2][2] = {{0, 0}, {0, 0}};
   double speed_threshold = 0;      ///< [d/tau] the stagnant_fraction x |mean_v_z| a stagnant cell is below
 };
 StagnantSummary stagnant_summary(const FlowField& field, const FlowFieldDef& def = {});

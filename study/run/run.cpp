@@ -304,7 +304,10 @@ void Runner::begin_discharge() {
   }
   write_snapshot("initial");
   write_picture(path("pictures/silo_initial.png"));
-  if (mixer_) write_mixing_row();
+  if (mixer_) {
+    write_mixing_row();
+    next_mixing_k_ = next_multiple(silo_->world().time(), scene_.mixing.every);
+  }
 }
 
 double Runner::mean_down_velocity() const {
@@ -328,7 +331,6 @@ void Runner::write_mixing_row() {
   mixing_file_.write(mixing_csv_row(w.time(), drop_, m.M));
   last_mixing_row_t_ = w.time();
   if (mixing_boxes_file_.is_open()) mixing_boxes_file_.write(mixing_boxes_csv_row(w.time(), drop_, m.phi));
-  ++next_mixing_k_;
 }
 
 void Runner::write_snapshot(const std::string& tag) {
@@ -366,7 +368,10 @@ void Runner::sample() {
     check_jams();
     ++next_jam_check_k_;
   }
-  if (mixer_ && t + 1e-9 >= next_mixing_k_ * scene_.mixing.every) write_mixing_row();
+  if (mixer_ && t + 1e-9 >= next_mixing_k_ * scene_.mixing.every) {
+    write_mixing_row();
+    next_mixing_k_ = next_multiple(t, scene_.mixing.every);
+  }
   if (records_passes() && t + 1e-9 >= next_surface_k_ * kSurfaceEvery) {
     recorder_->observe_surface(world, t, scene_.silo.geometry.width());
     ++next_surface_k_;
@@ -597,7 +602,7 @@ void Runner::checkpoint() {
                       {"vz_integral", vz_integral_},
                       {"last_sample_t", last_sample_t_},
                       {"samples", samples_},
-                      {"next_mixing_k", next_mixing_k_},
+                      {"next_mixing_k", next_mixing_k_},  // derived from last_sample_t on restore; kept for older binaries
                       {"last_mixing_row_t", last_mixing_row_t_},
                       {"next_snapshot_k", next_snapshot_k_},
                       {"next_picture_k", next_picture_k_},
@@ -661,12 +666,13 @@ void Runner::restore_from(const dem::Checkpoint& c, const nlohmann::json& meta, 
   vz_integral_ = r.at("vz_integral");
   last_sample_t_ = r.at("last_sample_t");
   samples_ = r.at("samples");
-  next_mixing_k_ = r.at("next_mixing_k");
   last_mixing_row_t_ = r.value("last_mixing_row_t", -1.0);  // older checkpoints: the end writes its row
   next_snapshot_k_ = r.at("next_snapshot_k");
   next_picture_k_ = r.at("next_picture_k");
-  // [output] may change on --resume: the next snapshot and picture are counted from where the run stands
-  // (for an unchanged interval that is the count the checkpoint holds).
+  // The next mixing row, snapshot and picture are counted from where the run stands: for an unchanged
+  // interval that is the count the checkpoint holds; [output] may change on --resume; and a finished run's
+  // end row, which older binaries counted as a nominal one, does not make an extension skip the next.
+  next_mixing_k_ = next_multiple(last_sample_t_, scene_.mixing.every);
   if (scene_.output.snapshot_every > 0.0) next_snapshot_k_ = next_multiple(last_sample_t_, scene_.output.snapshot_every);
   if (scene_.output.picture_every > 0.0) next_picture_k_ = next_multiple(last_sample_t_, scene_.output.picture_every);
   next_jam_check_k_ = r.at("next_jam_check_k");
@@ -755,12 +761,7 @@ void Runner::take_planned_end(const nlohmann::json& checkpoint_scene) {
   log_ << fmt::format("jamix: extending the run in {} from {} to {} (at t = {:.2f} tau, mean drop {:.2f} d)\n", out_,
                       name(was), name(now), t, drop_);
   extensions_.push_back({{"at_time", t}, {"at_drop", drop_}, {"key", now.key}, {"from", was.value}, {"to", now.value}});
-  if (phase_ == "done") {
-    phase_ = "discharge";
-    // The end wrote its own row (and counted it) when it fell between rows: the next row is the first
-    // nominal one after t, as in the run planned this long.
-    if (scene_.observe.mixing) next_mixing_k_ = next_multiple(t, scene_.mixing.every);
-  }
+  if (phase_ == "done") phase_ = "discharge";
 }
 
 dem::Silo Runner::fill() {

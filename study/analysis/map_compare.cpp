@@ -1,6 +1,7 @@
 #include "jamix/study/analysis/map_compare.hpp"
 
 #include "jamix/dem/snapshot.hpp"
+#include "jamix/study/analysis/remeasure_mixing.hpp"
 #include "jamix/study/analysis/steady_state.hpp"
 
 #include <fmt/format.h>
@@ -389,18 +390,14 @@ MultipassRun load_multipass_run(const std::string& run_dir, const std::string& w
   if (silo.at("feed") != "multipass")
     throw InputError(fmt::format("{}: '{}' is a {} run; the map is learned from multipass pass records", who,
                                  run_dir, silo.at("feed").get<std::string>()));
-  run.geometry.orifices = silo.at("orifices");
-  run.geometry.orifice_width = silo.at("orifice_width");
-  run.geometry.spacing = silo.at("spacing");
-  run.geometry.edge = silo.at("edge");
-  run.geometry.thickness = silo.at("thickness");
-  if (silo.value("band_layout", "contiguous") == "centered") run.geometry.band_layout = dem::BandLayout::Centered;
+  const SceneGeometry scene_geometry = scene_geometry_from_json(run.summary.at("scene"), run_dir);
+  run.geometry = scene_geometry.silo;
   if (run.geometry.uncolored_strip() > 0.0)
     throw InputError(fmt::format("{}: '{}' has silo.band_layout = \"centered\" with uncoloured strips by the walls; "
                                  "the multipass analyses (the map's tracers, M per cycle and per drop) assume "
                                  "contiguous bands over the whole width (mapping::bands_between_orifices)",
                                  who, run_dir));
-  run.box_width = run.summary.at("scene").at("mixing").at("box_width");
+  run.box_width = scene_geometry.mixing.box_width;
   if (!fs::exists(dir / "passes.csv"))
     throw InputError(fmt::format("{}: '{}' has no passes.csv (observe.passes was false)", who, run_dir));
   run.passes = mapping::read_passes_csv_file((dir / "passes.csv").string());

@@ -57,6 +57,18 @@ CsvTable read_numeric_csv(const std::string& path) {
 }
 }  // namespace
 
+std::string mixing_csv_header(const std::vector<double>& heights) {
+  std::string header = "t,drop,M";
+  for (double h : heights) header += fmt::format(",M_z{:g}", h);
+  return header + "\n";
+}
+
+std::string mixing_csv_row(double t, double drop, const std::vector<double>& M) {
+  std::string row = fmt::format("{:.8g},{:.8g},{:.8g}", t, drop, M.at(0));
+  for (double v : M) row += fmt::format(",{:.8g}", v);
+  return row + "\n";
+}
+
 MixingCurve read_mixing_csv(const std::string& path) {
   const CsvTable table = read_numeric_csv(path);
   const auto& cols = table.columns;

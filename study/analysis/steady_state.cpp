@@ -405,7 +405,9 @@ int steady_command(const std::string& csv_path, std::ostream& out, const SteadyS
   def.validate();
   const CurveData data = read_curve_csv(csv_path, value_column);
   const SteadyStateResult r = steady_state(data.drop, data.value, def);
-  out << steady_state_json(r, def) << '\n';
+  nlohmann::ordered_json j = nlohmann::ordered_json::parse(steady_state_json(r, def));
+  j["column"] = value_column;
+  out << j.dump() << '\n';
   return r.steady ? 0 : 1;
 }
 

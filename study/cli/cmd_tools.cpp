@@ -16,12 +16,14 @@
 #include "jamix/study/analysis/flow.hpp"
 #include "jamix/study/analysis/flow_field.hpp"
 #include "jamix/study/analysis/mixing_curve.hpp"
+#include "jamix/study/analysis/remeasure_mixing.hpp"
 #include "jamix/study/cli/commands.hpp"
 #include "jamix/study/models/lammps_export.hpp"
 #include "jamix/study/models/lammps_ingest.hpp"
 #include "jamix/study/plot/plot.hpp"
 #include "jamix/study/run/folders.hpp"
 #include "jamix/study/run/run.hpp"
+#include "jamix/study/run/run_state.hpp"
 #include "jamix/study/run/scene.hpp"
 
 namespace jamix::study {
@@ -413,6 +415,46 @@ int flow_field_command(const std::string& dump_a, const std::string& dump_b, con
                                  "cells next to the low-x and the high-x wall (wall_columns: their x ranges), up to the "
                                  "first cell that flows or holds too few grains"},
         {"followed", "mobile grains in both dumps that did not rise by more than max_rise (re-inserted)"}}}};
+  out << j.dump(2) << "\n";
+  return 0;
+}
+
+int remeasure_mixing_command(const std::string& run_dir, const std::string& layout,
+                             const std::vector<double>& heights, const std::string& csv, std::ostream& out,
+                             std::ostream& log) {
+  namespace fs = std::filesystem;
+  if (layout != "contiguous" && layout != "centered")
+    throw InputError(fmt::format("remeasure-mixing: --band-layout {}: give \"contiguous\" or \"centered\" (the values "
+                                 "of silo.band_layout)",
+                                 layout));
+  if (!fs::is_directory(run_dir)) throw InputError(fmt::format("remeasure-mixing: no run folder '{}'", run_dir));
+  // The scene: the finished run's summary, else the checkpoint of the run under way.
+  nlohmann::json scene;
+  std::string scene_source;
+  if (fs::exists(fs::path(run_dir) / "summary.json")) {
+    scene_source = (fs::path(run_dir) / "summary.json").string();
+    scene = read_json(scene_source).at("scene");
+  } else if (fs::exists(fs::path(run_dir) / "checkpoint.jck")) {
+    scene_source = (fs::path(run_dir) / "checkpoint.jck").string();
+    scene = parse_checkpoint_meta(dem::Checkpoint::read(scene_source), scene_source).at("scene");
+  } else {
+    throw InputError(fmt::format("remeasure-mixing: '{}' has neither summary.json nor checkpoint.jck: not a run folder",
+                                 run_dir));
+  }
+  RemeasureMixingDef def;
+  def.layout = layout == "centered" ? dem::BandLayout::Centered : dem::BandLayout::Contiguous;
+  def.heights = heights;
+  const RemeasuredMixing r = remeasure_mixing(run_dir, scene, def, &log);
+  const std::string path =
+      csv.empty() ? (fs::path(run_dir) / fmt::format("mixing_{}.csv", layout)).string() : csv;
+  write_remeasured_mixing_csv(path, r);
+  const nlohmann::json j = {{"run", run_dir},
+                            {"scene_from", scene_source},
+                            {"band_layout", layout},
+                            {"run_band_layout", scene.at("silo").value("band_layout", "contiguous")},
+                            {"rows", r.t.size()},
+                            {"csv", path},
+                            {"left_out", r.left_out}};
   out << j.dump(2) << "\n";
   return 0;
 }

@@ -159,7 +159,29 @@ int main(int argc, char** argv) {
   arches_cmd->add_option("--scene", scene, "Scene giving the orifice geometry")->required();
 
   CLI::App* steady_cmd = app.add_subcommand("steady", "Steady-state M_s of a mixing curve (tenth-degree Chebyshev fit)");
-  steady_cmd->add_option("--csv", csv, "CSV with columns drop,M")->required();
+  steady_cmd->add_option("--csv", csv, "CSV with columns drop and the value column (a run's mixing.csv)")->required();
+  std::string steady_column = "M", steady_spread = "relative";
+  jamix::study::SteadyStateDef steady_def;
+  steady_cmd->add_option("--column", steady_column,
+                         "The value column, e.g. M_z6 (default M: the first box height's M)");
+  steady_cmd->add_option("--spread", steady_spread,
+                         "How a window's spread is measured: relative (sd / |mean|, the paper's 1 %) or absolute "
+                         "(sd in units of M, for a plateau near 0)")
+      ->check(CLI::IsMember({"relative", "absolute"}));
+  steady_cmd->add_option("--tolerance", steady_def.tolerance, "Spread a window must stay below (default 0.01)")
+      ->check(CLI::PositiveNumber);
+
+  std::string remeasure_run, remeasure_layout = "contiguous", remeasure_out;
+  std::vector<double> remeasure_heights;
+  CLI::App* remeasure_cmd = app.add_subcommand(
+      "remeasure-mixing", "M from a run's dumps in another band layout (a centred run read as contiguous), as mixing.csv");
+  remeasure_cmd->add_option("run", remeasure_run, "Run folder (snapshots/, mixing.csv; finished or under way)")
+      ->required();
+  remeasure_cmd->add_option("--band-layout", remeasure_layout,
+                            "Read the colours as this silo.band_layout: contiguous (default) or centered (the run's "
+                            "own, for a centred run)");
+  remeasure_cmd->add_option("--height", remeasure_heights, "Box height [d] (repeatable; default the run's heights)");
+  remeasure_cmd->add_option("--out", remeasure_out, "CSV to write (default RUN/mixing_<layout>.csv)");
 
   CLI::App* jamstats_cmd = app.add_subcommand("jamstats", "Jamming statistics over one or more run folders");
   jamstats_cmd->add_option("dirs", run_dirs, "Run folders (events.jsonl, efflux.csv)")->required();
@@ -361,7 +383,13 @@ int main(int argc, char** argv) {
     if (*compare_mixing_cmd)
       return st::compare_mixing_command(compare_mixing, std::cout);
     if (*arches_cmd) return st::arches_command(dump, scene, std::cout);
-    if (*steady_cmd) return st::steady_command(csv, std::cout);
+    if (*steady_cmd) {
+      steady_def.spread = steady_spread == "absolute" ? st::Spread::Absolute : st::Spread::Relative;
+      return st::steady_command(csv, std::cout, steady_def, steady_column);
+    }
+    if (*remeasure_cmd)
+      return st::remeasure_mixing_command(remeasure_run, remeasure_layout, remeasure_heights, remeasure_out, std::cout,
+                                          std::cerr);
     if (*overlaps_cmd) return st::overlaps_command(overlaps_dump, overlaps_layer, std::cout);
     if (*flow_field_cmd)
       return st::flow_field_command(flow_field_a, flow_field_b, flow_field_def, flow_field_csv, flow_field_png,

@@ -14,6 +14,11 @@ struct MixingCurve {
   std::vector<std::vector<double>> M;   ///< [-] M[k][row] at heights[k]
 };
 
+/// mixing.csv's header, "t,drop,M,M_z<h>..." for the box heights [d] (M is the first height's, as `jamix steady`
+/// reads it), and one row of it; every writer of a mixing.csv (the run, the models, remeasure-mixing) uses these.
+std::string mixing_csv_header(const std::vector<double>& heights);
+std::string mixing_csv_row(double t, double drop, const std::vector<double>& M);
+
 /// Reads a mixing.csv. A last line without its newline (cut by a crash) is
 /// dropped. Throws InputError naming the file (and line) when it cannot be
 /// opened, has no M_z<h> column, or a row has the wrong number of fields or a

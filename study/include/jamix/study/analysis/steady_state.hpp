@@ -161,8 +161,9 @@ CurveData read_curve_csv(const std::string& csv_path, const std::string& value_c
 /// when not steady).
 std::string steady_state_json(const SteadyStateResult& result, const SteadyStateDef& def);
 
-/// `jamix steady --csv FILE`: reads columns drop,M, prints one JSON object and
-/// a newline to `out`. Returns 0 when a steady state was found, 1 when the
+/// `jamix steady --csv FILE [--column C]`: reads columns drop and C (default M),
+/// prints one JSON object (steady_state_json's keys and `column`) and a newline
+/// to `out`. Returns 0 when a steady state was found, 1 when the
 /// curve has none (the JSON says why). Bad input throws InputError (the CLI
 /// turns that into exit status 2).
 int steady_command(const std::string& csv_path, std::ostream& out);

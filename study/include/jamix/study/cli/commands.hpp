@@ -71,6 +71,15 @@ int beverloo_command(const std::vector<std::string>& runs, const std::string& pn
 /// of v_z over the mean v_z when asked for.
 int flow_field_command(const std::string& dump_a, const std::string& dump_b, const FlowFieldDef& def,
                        const std::string& csv, const std::string& png, std::ostream& out);
+/// `jamix remeasure-mixing RUN [--band-layout L] [--height H]... [--out F]`: M
+/// from the run's dumps in band layout `layout` ("contiguous" or "centered";
+/// analysis/remeasure_mixing.hpp), written as a mixing.csv to `csv` (empty:
+/// RUN/mixing_<layout>.csv). The scene comes from RUN/summary.json, or from
+/// RUN/checkpoint.jck while the run is unfinished. Progress on `log`, a JSON
+/// summary (rows, file, dumps left out) on `out`.
+int remeasure_mixing_command(const std::string& run_dir, const std::string& layout,
+                             const std::vector<double>& heights, const std::string& csv, std::ostream& out,
+                             std::ostream& log);
 /// `jamix arches --dump FILE --scene SCENE`: blocked or not per orifice, with the arch's ids, as JSON.
 int arches_command(const std::string& dump, const std::string& scene, std::ostream& out);
 /// PNG plots of what `jamix jamstats` wrote in `dir` (avalanche sizes, jam

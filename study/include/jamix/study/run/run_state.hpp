@@ -20,6 +20,7 @@
 #include "jamix/dem/errors.hpp"
 #include "jamix/dem/vec3.hpp"
 #include "jamix/study/analysis/mixing.hpp"
+#include "jamix/study/analysis/mixing_curve.hpp"
 #include "jamix/study/run/scene.hpp"
 
 namespace jamix::study {
@@ -68,7 +69,6 @@ struct MixingReference {
   }
 };
 
-/// "t,drop,M,M_z<h>..." for the scene's mixing heights.
 /// A fresh run (neither resume nor overwrite) refuses a folder that already
 /// holds one: days of results are never overwritten without a word.
 inline void refuse_to_overwrite(const std::string& out, bool resume, bool overwrite) {
@@ -95,18 +95,8 @@ inline void clear_old_run(const std::string& out) {
   }
 }
 
-inline std::string mixing_csv_header(const Scene& scene) {
-  std::string header = "t,drop,M";
-  for (double h : scene.mixing.heights) header += fmt::format(",M_z{:g}", h);
-  return header + "\n";
-}
-
-/// One row of mixing.csv: t, drop, M (the lowest height's, as `jamix steady` reads it), then M at each height.
-inline std::string mixing_csv_row(double t, double drop, const std::vector<double>& M) {
-  std::string row = fmt::format("{:.8g},{:.8g},{:.8g}", t, drop, M.at(0));
-  for (double v : M) row += fmt::format(",{:.8g}", v);
-  return row + "\n";
-}
+/// mixing.csv's header for the scene's mixing heights (analysis/mixing_curve.hpp).
+inline std::string mixing_csv_header(const Scene& scene) { return mixing_csv_header(scene.mixing.heights); }
 
 /// mixing_boxes.csv: the rows of mixing.csv, box by box. phi_z<h>_o<k> is the
 /// paper's phi_i = N_i(t) / N_i(0) of the box over orifice k at height h, so

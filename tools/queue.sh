@@ -49,11 +49,11 @@ task() {
     # the same fill and heights as cb_H160, which is its T = 0.
     st_H160_T384) run_or_resume runs/sp_study160/T38.4 scenes/study_single_pass_centered_leaver.toml \
         --set silo.fill_height=160 --set 'mixing.heights=[4.0,6.0,8.0,14.0,30.0,60.0,120.0]' \
-        --set output.snapshot_every=100 ;;
+        --set output.snapshot_every=25 ;;  # 25 (100 before 2026-12-22 05:40): the contiguous reading (remeasure-mixing) needs the dumps
     # Its T = 0: cb_H160 (100 d of drop, binary 8d53679) extended to the same 537.6 d of drop.
     st_H160_T0) extend runs/sp_centered_leaver/H160_s1 scenes/study_single_pass_centered_leaver.toml \
         --set 'protocol.kind="open"' --set silo.fill_height=160 --set integration.drop=537.6 \
-        --set 'mixing.heights=[4.0,6.0,8.0,14.0,30.0,60.0,120.0]' --set output.snapshot_every=100 ;;
+        --set 'mixing.heights=[4.0,6.0,8.0,14.0,30.0,60.0,120.0]' --set output.snapshot_every=25 ;;  # 25 (100 before 2026-12-22 05:40): the contiguous reading (remeasure-mixing) needs the dumps
     # One cause at the 160 d column: friction mu = 0.2 (0.5 in cb_H160), 60 d of drop.
     cl_H160_mu02) leaver runs/sp_causes_leaver/H160_mu02 --set silo.fill_height=160 --set integration.drop=60 \
         --set contact.mu=0.2 --set 'mixing.heights=[4.0,6.0,8.0,14.0,30.0,60.0,120.0]' --set output.snapshot_every=100 ;;

@@ -64,9 +64,9 @@ double condition_of(const Eigen::MatrixXd& A) {
   return smin > 0.0 ? s(0) / smin : std::numeric_limits<double>::infinity();
 }
 
-std::string spread_name(Spread s) { return s == Spread::Relative ? "relative" : "absolute"; }
-
 }  // namespace
+
+std::string spread_name(Spread s) { return s == Spread::Relative ? "relative" : "absolute"; }
 
 void SteadyStateDef::validate() const {
   if (degree < 0 || degree > 30)

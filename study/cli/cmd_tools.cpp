@@ -17,6 +17,7 @@
 #include "jamix/study/analysis/flow_field.hpp"
 #include "jamix/study/analysis/mixing_curve.hpp"
 #include "jamix/study/analysis/remeasure_mixing.hpp"
+#include "jamix/study/analysis/steady_state.hpp"
 #include "jamix/study/cli/commands.hpp"
 #include "jamix/study/models/lammps_export.hpp"
 #include "jamix/study/models/lammps_ingest.hpp"
@@ -205,7 +206,7 @@ int beverloo_command(const std::vector<std::string>& runs, const std::string& pn
 
 int compare_mixing_command(const CompareMixingDef& def, std::ostream& out) {
   namespace fs = std::filesystem;
-  const auto& [runs, heights, from, to, labels, png, profile_png, boxes] = def;
+  const auto& [runs, heights, from, to, labels, png, profile_png, boxes, fit] = def;
   if (runs.empty()) throw InputError("compare-mixing: give at least one run folder");
   if (!labels.empty() && labels.size() != runs.size())
     throw InputError(fmt::format("compare-mixing: {} labels for {} runs: give one per run, or none", labels.size(),
@@ -322,10 +323,38 @@ int compare_mixing_command(const CompareMixingDef& def, std::ostream& out) {
       }
     }
   }
+  // The paper's M_s (the whole curve, not the window): per run, per height; the first height's fit is drawn.
+  std::vector<SteadyStateResult> first_fit;
+  if (fit) {
+    const SteadyStateDef rule;
+    out << fmt::format("\nM_s by the paper's rule over each whole curve (jamix steady: a degree-{} fit, the longest "
+                       "stretch whose {} spread stays below {}; +- the block error of the data in it)\n\n| run |",
+                       rule.degree, spread_name(rule.spread), rule.tolerance);
+    for (double h : hs) out << fmt::format(" M_s(z = {:g} d) | window [d] |", h);
+    out << "\n|---|";
+    for (std::size_t k = 0; k < hs.size(); ++k) out << "---|---|";
+    out << "\n";
+    for (std::size_t i = 0; i < runs.size(); ++i) {
+      const MixingCurve& c = curves[i];
+      out << fmt::format("| {} |", label(i));
+      for (std::size_t k = 0; k < hs.size(); ++k) {
+        const SteadyStateResult r = steady_state(c.drop, c.M[index_of(c, hs[k], runs[i])], rule);
+        if (r.steady)
+          out << fmt::format(" {:.3f}{} | {:.0f} - {:.0f} |", *r.M_s,
+                             r.M_s_error ? fmt::format(" +- {:.3f}", *r.M_s_error) : std::string(), *r.window_from,
+                             *r.window_to);
+        else
+          out << fmt::format(" none | longest: {:.0f} % of the curve |", 100.0 * r.longest_fraction);
+        if (k == 0) first_fit.push_back(r);
+      }
+      out << "\n";
+    }
+  }
   if (!png.empty()) {
     LinePlot plot;
-    plot.title = fmt::format("M at z = {:g} d against the mean drop (dashed: mean over {:g} d - {})", hs.front(), from,
-                             to >= 1e29 ? "end" : end + " d");
+    plot.title = fit ? fmt::format("M at z = {:g} d against the mean drop (dashed: the degree-10 fit)", hs.front())
+                     : fmt::format("M at z = {:g} d against the mean drop (dashed: mean over {:g} d - {})", hs.front(),
+                                   from, to >= 1e29 ? "end" : end + " d");
     plot.x_axis.label = "mean drop [d]";
     plot.y_axis.label = fmt::format("M at z = {:g} d", hs.front());
     plot.legend_corner = LegendCorner::BottomRight;
@@ -335,6 +364,20 @@ int compare_mixing_command(const CompareMixingDef& def, std::ostream& out) {
       Series s{label(i), c.drop, c.M[index_of(c, hs.front(), runs[i])], color};
       s.line_width = 1.0;
       plot.add(s);
+      if (fit) {
+        const ChebyshevFit& f = first_fit[i].fit;
+        Series curve{"", {}, {}, color};
+        constexpr int kPoints = 400;
+        for (int j = 0; j <= kPoints; ++j) {
+          const double x = f.domain_from + (f.domain_to - f.domain_from) * j / kPoints;
+          curve.x.push_back(x);
+          curve.y.push_back(f(x));
+        }
+        curve.dashed = true;
+        curve.line_width = 2.5;
+        plot.add(curve);
+        continue;
+      }
       Series mean{"", {from, std::min(to, c.drop.back())}, {first_mean[i], first_mean[i]}, color};
       mean.dashed = true;
       plot.add(mean);

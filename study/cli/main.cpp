@@ -151,6 +151,9 @@ int main(int argc, char** argv) {
   compare_mixing_cmd->add_option("--png", compare_mixing.png, "Also draw M at the first height against the drop");
   compare_mixing_cmd->add_option("--profile-png", compare_mixing.profile_png,
                                  "Also draw each run's window mean against the box height, at every height it has");
+  compare_mixing_cmd->add_flag("--fit", compare_mixing.fit,
+                               "Also each run's M_s by the paper's rule over its whole curve (as jamix steady), and "
+                               "its degree-10 fit dashed in the --png");
   compare_mixing_cmd->add_flag("--boxes", compare_mixing.boxes,
                                "Also give each box's phi = N_k(t) / N_k(0) over the window (RUN/mixing_boxes.csv)");
 

@@ -266,3 +266,36 @@ TEST(MixingCurve, WindowCorrelationIsInDOfDrop) {
   EXPECT_THROW(jamix::study::window_correlation(c, 0, 0.0, 1.0), jamix::InputError);  // 5 rows
   EXPECT_THROW(jamix::study::window_correlation(c, 1, 0.0, 1e30), jamix::InputError);  // no such height
 }
+
+namespace {
+
+// --fit: the paper's rule on each whole curve. A saturating curve 0.3 (1 - exp(-drop / 20)) sampled every d over
+// 0..400 d has a steady state; a linear ramp has none and is said to have none.
+TEST(MixingCurve, CompareMixingFitGivesThePapersSteadyStateOrSaysThereIsNone) {
+  const fs::path plateau = jamix::test::scratch_dir("mixing_fit_plateau"), ramp = jamix::test::scratch_dir("mixing_fit_ramp");
+  {
+    std::ofstream p(plateau / "mixing.csv"), r(ramp / "mixing.csv");
+    p << "t,drop,M,M_z4\n";
+    r << "t,drop,M,M_z4\n";
+    for (int i = 0; i <= 400; ++i) {
+      const double m = 0.3 * (1.0 - std::exp(-i / 20.0)), q = 0.3 * i / 400.0;
+      p << i << "," << i << "," << m << "," << m << "\n";
+      r << i << "," << i << "," << q << "," << q << "\n";
+    }
+  }
+  const fs::path png = jamix::test::scratch_dir("mixing_fit_png") / "fit.png";
+  auto def = compare({plateau.string(), ramp.string()}, {4.0}, 100.0, 1e30, {"plateau", "ramp"});
+  def.fit = true;
+  def.png = png.string();
+  std::ostringstream out;
+  ASSERT_EQ(jamix::study::compare_mixing_command(def, out), 0);
+  const std::string t = out.str();
+  // The window starts where the rise has decayed below 1 % of M_inf (the rule's bias, steady_state.hpp): M_s is
+  // within 1 % of 0.3.
+  const auto row = t.find("| plateau | 0.29");
+  EXPECT_NE(row, std::string::npos) << t;
+  EXPECT_NE(t.find("| ramp | none | longest:"), std::string::npos) << t;
+  EXPECT_GT(fs::file_size(png), 1000u);
+}
+
+}  // namespace

@@ -307,6 +307,8 @@ TEST(SteadyCommand, ReadsColumnsInAnyOrderAndPrintsJson) {
   def.spread = js::Spread::Absolute;
   EXPECT_EQ(js::steady_command(path.string(), out30, def, "M_z30"), 0);
   EXPECT_NEAR(nlohmann::json::parse(out30.str()).at("M_s").get<double>(), 0.01, 1e-12);
+  EXPECT_EQ(nlohmann::json::parse(out30.str()).at("column"), "M_z30") << "the JSON says which column it fitted";
+  EXPECT_EQ(j.at("column"), "M");
 }
 
 TEST(SteadyCommand, NoSteadyStateIsNullAndExitOne) {

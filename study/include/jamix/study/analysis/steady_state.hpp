@@ -59,6 +59,9 @@ enum class Spread {
   Absolute,  ///< standard deviation, in units of M
 };
 
+/// "relative" or "absolute", as `jamix steady --spread` and its JSON spell them.
+std::string spread_name(Spread s);
+
 struct SteadyStateDef {
   int degree = 10;                   ///< [-] polynomial degree of the fit (paper: 10)
   double tolerance = 0.01;           ///< [-] spread a window must stay below (paper: 1 %)

@@ -53,12 +53,17 @@ struct CompareMixingDef {
   std::string png;                  ///< empty, or M at the first height against the drop, window means dashed
   std::string profile_png;          ///< empty, or each run's window mean against the box height, at all its heights
   bool boxes = false;               ///< also each box's phi over the window (RUN/mixing_boxes.csv)
+  /// Also the paper's steady state of each run at each height (`jamix steady`'s rule on the whole
+  /// curve: degree-10 fit, a window of 1 % relative spread; analysis/steady_state.hpp), and in the
+  /// PNG each run's fit dashed in place of its window mean (the paper's Fig. 2c).
+  bool fit = false;
 };
 /// `jamix compare-mixing RUN... [--height H]... [--from D] [--to D] [--png F] [--profile-png F] [--boxes]`:
 /// each run's M at each height, its mean over a window of mean drop with the
 /// error of 4 block means (analysis/mixing_curve.hpp), as a Markdown table,
 /// and the figures `def` asks for. With `boxes`, each box's phi over the
-/// same window too (a run without mixing_boxes.csv is listed as such).
+/// same window too (a run without mixing_boxes.csv is listed as such); with
+/// `fit`, each run's M_s by the paper's rule, or why it has none.
 int compare_mixing_command(const CompareMixingDef& def, std::ostream& out);
 /// `jamix beverloo RUN...`: the Beverloo fit W = C (D - k)^{3/2} of the mean
 /// flow rate per orifice against D over runs that differ in orifice width, as

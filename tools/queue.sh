@@ -63,8 +63,10 @@ task() {
         --set 'silo.band_layout="contiguous"' --set 'mixing.heights=[4.0,6.0,8.0,14.0,30.0,60.0,120.0]' \
         --set output.snapshot_every=100 ;;
     # A second seed of the 80 d column.
-    cb_H80s2) leaver runs/sp_centered_leaver/H80_s2 --set silo.fill_height=80 --set integration.drop=100 --set seed=2 \
-        --set 'mixing.heights=[4.0,6.0,8.0,14.0,30.0,60.0]' --set output.snapshot_every=100 ;;
+    # Since 2026-12-22: 300 d of drop, the fed regime (after about 1.2 column heights of drop) at 80 d, dumps every
+    # 25 tau for the contiguous reading (jamix remeasure-mixing).
+    cb_H80s2) leaver runs/sp_centered_leaver/H80_s2 --set silo.fill_height=80 --set integration.drop=300 --set seed=2 \
+        --set 'mixing.heights=[4.0,6.0,8.0,14.0,30.0,60.0]' --set output.snapshot_every=25 ;;
     # One cause at a time under the standing reading, 40 d column, 60 d of drop.
     cl_mu02) leaver runs/sp_causes_leaver/mu02 --set integration.drop=60 --set contact.mu=0.2 ;;
     cl_mu08) leaver runs/sp_causes_leaver/mu08 --set integration.drop=60 --set contact.mu=0.8 ;;

@@ -4,6 +4,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstdint>
 #include <filesystem>
 #include <fstream>
 #include <ostream>
@@ -110,6 +111,25 @@ RemeasuredMixing remeasure_mixing(const std::string& run_dir, const nlohmann::js
   };
   const MixingMeter meter(meter_def, g.silo, snap.position, colours_in_layout(snap, g.silo, def.layout),
                           mobile_of(snap));
+  std::vector<std::int64_t> initial_ids = snap.id;
+  std::sort(initial_ids.begin(), initial_ids.end());
+  const auto fed_shares = [&](const dem::Snapshot& s) {
+    const std::size_t n_o = static_cast<std::size_t>(g.silo.orifices);
+    std::vector<double> share;
+    for (std::size_t h = 0; h < meter_def.heights.size(); ++h) {
+      std::size_t in_boxes = 0, fed = 0;
+      for (std::size_t j = 0; j < s.size(); ++j) {
+        if (s.is_frozen(j)) continue;
+        bool inside = false;
+        for (std::size_t k = 0; k < n_o && !inside; ++k) inside = meter.boxes()[h * n_o + k].contains(s.position[j]);
+        if (!inside) continue;
+        ++in_boxes;
+        fed += std::binary_search(initial_ids.begin(), initial_ids.end(), s.id[j]) ? 0 : 1;
+      }
+      share.push_back(in_boxes > 0 ? static_cast<double>(fed) / static_cast<double>(in_boxes) : 0.0);
+    }
+    return share;
+  };
 
   // The later dumps by time (the file names carry it, the contents say it exactly).
   std::vector<fs::path> later;
@@ -153,10 +173,12 @@ RemeasuredMixing remeasure_mixing(const std::string& run_dir, const nlohmann::js
     r.t.push_back(t);
     r.drop.push_back(drop);
     r.M.push_back(meter.measure(snap.position, colours_in_layout(snap, g.silo, def.layout), mobile_of(snap)));
+    r.fed_share.push_back(fed_shares(snap));
     if (progress)
-      *progress << fmt::format("remeasure-mixing: {}/{} {} t {:.2f} tau, drop {:.2f} d, M(z = {:g} d) {:.4f}\n",
-                               k + 1, by_time.size(), p.filename().string(), t, drop, r.heights.front(),
-                               r.M.back().front());
+      *progress << fmt::format(
+          "remeasure-mixing: {}/{} {} t {:.2f} tau, drop {:.2f} d, M(z = {:g} d) {:.4f}, fed share there {:.3f}\n",
+          k + 1, by_time.size(), p.filename().string(), t, drop, r.heights.front(), r.M.back().front(),
+          r.fed_share.back().front());
   }
   return r;
 }

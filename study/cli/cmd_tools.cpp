@@ -491,8 +491,15 @@ int remeasure_mixing_command(const std::string& run_dir, const std::string& layo
   const std::string path =
       csv.empty() ? (fs::path(run_dir) / fmt::format("mixing_{}.csv", layout)).string() : csv;
   write_remeasured_mixing_csv(path, r);
+  nlohmann::json fed = nlohmann::json::array();
+  for (std::size_t k = 0; k < r.t.size(); ++k) fed.push_back({{"t", r.t[k]}, {"drop", r.drop[k]}, {"share", r.fed_share[k]}});
   const nlohmann::json j = {{"run", run_dir},
                             {"scene_from", scene_source},
+                            {"heights", r.heights},
+                            {"fed_share", fed},
+                            {"notes",
+                             {{"fed_share", "per row and height: the share of the mobile grains in the boxes whose id "
+                                            "is not in the initial dump (the single-pass feed's replacements)"}}},
                             {"band_layout", layout},
                             {"run_band_layout", scene.at("silo").value("band_layout", "contiguous")},
                             {"rows", r.t.size()},

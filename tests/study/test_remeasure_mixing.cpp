@@ -97,7 +97,10 @@ fs::path hand_made_run(const std::string& name) {
   fs::create_directories(d / "snapshots");
   write_dump(d / "snapshots" / "silo_initial.dump", initial_row());
   write_dump(d / "snapshots" / "silo_t00010.00.dump", band_0_lifted(10.0));
-  write_dump(d / "snapshots" / "silo_t00015.00.dump", band_0_lifted(15.0));
+  Snapshot fed = band_0_lifted(15.0);  // two strip grains in box 1 replaced by the feed's new ids
+  for (std::size_t j = 0; j < fed.size(); ++j)
+    if (fed.position[j].x() < 15.0 && fed.position[j].x() > 13.0) fed.id[j] += 1000;
+  write_dump(d / "snapshots" / "silo_t00015.00.dump", fed);
   write_dump(d / "snapshots" / "silo_t00030.00.dump", band_0_lifted(30.0));
   std::ofstream(d / "mixing.csv") << "t,drop,M,M_z4\n0,0,0,0\n10,2,1,1\n20,4,1,1\n";
   std::ofstream(d / "summary.json") << nlohmann::json{{"scene", two_orifice_scene()}}.dump();
@@ -136,6 +139,10 @@ TEST(RemeasureMixing, HandMadeDumpsGiveTheExactFractions) {
     EXPECT_NE(r->left_out[0].find("silo_t00030.00.dump"), std::string::npos) << r->left_out[0];
   }
   constexpr double kExact = 1e-12;  // fractions of small integers
+  // The boxes' union [13.5, 46.5) holds the strip grains at 13.5 and 14.5 d and the 16 from 30.5 to 45.5 d once
+  // band 0 is lifted: 18 grains, of which the two relabelled at t = 15 tau are fed.
+  EXPECT_NEAR(contiguous.fed_share[0][0], 0.0, kExact);
+  EXPECT_NEAR(contiguous.fed_share[1][0], 2.0 / 18.0, kExact);
   EXPECT_NEAR(own.M[0][0], 1.0, kExact);
   EXPECT_NEAR(contiguous.M[0][0], 15.0 / 17.0, kExact);
   EXPECT_NEAR(contiguous.M[1][0], 15.0 / 17.0, kExact);

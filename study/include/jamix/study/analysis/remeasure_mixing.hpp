@@ -73,6 +73,12 @@ struct RemeasuredMixing {
   std::vector<double> t;                ///< [tau] the dump's time
   std::vector<double> drop;             ///< [d] from the run's mixing.csv (drop_at_time)
   std::vector<std::vector<double>> M;   ///< [-] M[row][h]
+  /// [-] fed_share[row][h]: of the mobile grains in the boxes at heights[h]
+  /// (each grain once where boxes overlap), the share whose id is not in the
+  /// initial dump: a single-pass feed's replacements take new ids, so this
+  /// says when the initial fill has passed the boxes (0 in a multipass run,
+  /// whose grains keep theirs).
+  std::vector<std::vector<double>> fed_share;
   std::vector<std::string> left_out;    ///< dumps outside mixing.csv's times, with why
 };
 

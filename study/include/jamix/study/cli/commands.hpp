@@ -81,7 +81,7 @@ int flow_field_command(const std::string& dump_a, const std::string& dump_b, con
 /// analysis/remeasure_mixing.hpp), written as a mixing.csv to `csv` (empty:
 /// RUN/mixing_<layout>.csv). The scene comes from RUN/summary.json, or from
 /// RUN/checkpoint.jck while the run is unfinished. Progress on `log`, a JSON
-/// summary (rows, file, dumps left out) on `out`.
+/// summary (rows, file, dumps left out, the fed share of the boxes per row) on `out`.
 int remeasure_mixing_command(const std::string& run_dir, const std::string& layout,
                              const std::vector<double>& heights, const std::string& csv, std::ostream& out,
                              std::ostream& log);

@@ -41,7 +41,11 @@ SceneGeometry scene_geometry_from_json(const nlohmann::json& scene, const std::s
   g.silo.edge = scene_value<double>(scene, "silo", "edge", source);
   g.silo.thickness = scene_value<double>(scene, "silo", "thickness", source);
   // Written only when not the default (Scene::to_json).
-  const std::string layout = scene.at("silo").value("band_layout", "contiguous");
+  const nlohmann::json& silo = scene.at("silo");
+  if (silo.contains("band_layout") && !silo.at("band_layout").is_string())
+    throw InputError(fmt::format("{}: the scene's silo.band_layout = {} is not a string", source,
+                                 silo.at("band_layout").dump()));
+  const std::string layout = silo.value("band_layout", "contiguous");
   if (layout != "contiguous" && layout != "centered")
     throw InputError(fmt::format("{}: the scene's silo.band_layout = \"{}\" is neither \"contiguous\" nor \"centered\"",
                                  source, layout));
@@ -71,16 +75,19 @@ std::vector<int> colours_in_layout(const dem::Snapshot& snap, const dem::SiloGeo
   return colour;
 }
 
+double same_time_tolerance(double t) { return std::max(1e-6, 1e-7 * std::abs(t)); }
+
 double drop_at_time(const MixingCurve& curve, double t) {
-  constexpr double kSameTime = 1e-6;  // [tau] mixing.csv writes t to 8 significant digits
+  // mixing.csv writes t to 8 significant digits, a dump to 17: at 1,000 tau a row's t is up to 5e-5 tau off.
+  const double same = same_time_tolerance(t);
   const auto& ts = curve.t;
-  if (ts.empty() || t < ts.front() - kSameTime || t > ts.back() + kSameTime)
-    throw InputError(fmt::format("t = {:g} tau lies outside the mixing rows' times ({})", t,
+  if (ts.empty() || t < ts.front() - same || t > ts.back() + same)
+    throw InputError(fmt::format("t = {:.8g} tau lies outside the mixing rows' times ({})", t,
                                  ts.empty() ? std::string("none")
-                                            : fmt::format("{:g} to {:g} tau", ts.front(), ts.back())));
-  const auto after = std::lower_bound(ts.begin(), ts.end(), t - kSameTime);
-  const std::size_t j = static_cast<std::size_t>(after - ts.begin());
-  if (std::abs(ts[j] - t) <= kSameTime || j == 0) return curve.drop[j];
+                                            : fmt::format("{:.8g} to {:.8g} tau", ts.front(), ts.back())));
+  const auto after = std::lower_bound(ts.begin(), ts.end(), t - same);
+  const std::size_t j = std::min(static_cast<std::size_t>(after - ts.begin()), ts.size() - 1);
+  if (std::abs(ts[j] - t) <= same || j == 0 || ts[j] < t) return curve.drop[j];
   const double w = (t - ts[j - 1]) / (ts[j] - ts[j - 1]);
   return curve.drop[j - 1] + w * (curve.drop[j] - curve.drop[j - 1]);
 }
@@ -131,6 +138,7 @@ RemeasuredMixing remeasure_mixing(const std::string& run_dir, const nlohmann::js
     return share;
   };
 
+  RemeasuredMixing r;
   // The later dumps by time (the file names carry it, the contents say it exactly).
   std::vector<fs::path> later;
   for (const auto& e : fs::directory_iterator(snapshots)) {
@@ -142,34 +150,46 @@ RemeasuredMixing remeasure_mixing(const std::string& run_dir, const nlohmann::js
   for (const fs::path& p : later) {
     // Only the header's time is needed for the order; the whole dump is read once below.
     std::ifstream in(p);
+    if (!in) throw InputError(fmt::format("remeasure-mixing: cannot open {}", p.string()));
     std::string line;
     double t = std::nan("");
     while (std::getline(in, line))
       if (line.rfind("ITEM: TIME", 0) == 0 && line.rfind("ITEM: TIMESTEP", 0) != 0) {
-        in >> t;
+        if (!(in >> t)) t = std::nan("");
         break;
       } else if (line.rfind("ITEM: ATOMS", 0) == 0) {
         break;
       }
-    if (std::isnan(t))
-      throw InputError(fmt::format("remeasure-mixing: {} has no ITEM: TIME (not a jamix dump)", p.string()));
+    if (std::isnan(t)) {
+      r.left_out.push_back(fmt::format("{}: no readable ITEM: TIME (jamix dumps write the simulated time; a plain "
+                                       "LAMMPS dump has only the step)",
+                                       p.filename().string()));
+      continue;
+    }
     by_time.emplace_back(t, p);
   }
   std::sort(by_time.begin(), by_time.end());
 
-  RemeasuredMixing r;
+  // The first row is the reference itself (M = 0, as the run's mixing.csv starts), so that a fit of this file
+  // covers the drop range a fit of the run's does.
   r.heights = meter_def.heights;
+  r.t.push_back(snap.time);
+  r.drop.push_back(drop_at_time(rows, snap.time));
+  r.M.push_back(meter.measure(snap.position, colours_in_layout(snap, g.silo, def.layout), mobile_of(snap)));
+  r.fed_share.push_back(fed_shares(snap));
   for (std::size_t k = 0; k < by_time.size(); ++k) {
     const auto& [t, p] = by_time[k];
-    if (!r.t.empty() && std::abs(t - r.t.back()) < 1e-6) continue;  // silo_final.dump at a snapshot's time
+    if (std::abs(t - r.t.back()) <= 1e-9 * std::max(1.0, std::abs(t)))
+      continue;  // silo_final.dump at a snapshot's time: the same frame (both written at one sample)
     double drop = 0.0;
     try {
       drop = drop_at_time(rows, t);
+      snap = dem::read_lammps_dump_file(p.string());
     } catch (const InputError& e) {
+      // Outside the rows, or a dump cut short while its run is writing it.
       r.left_out.push_back(fmt::format("{}: {}", p.filename().string(), e.what()));
       continue;
     }
-    snap = dem::read_lammps_dump_file(p.string());
     r.t.push_back(t);
     r.drop.push_back(drop);
     r.M.push_back(meter.measure(snap.position, colours_in_layout(snap, g.silo, def.layout), mobile_of(snap)));
@@ -179,6 +199,12 @@ RemeasuredMixing remeasure_mixing(const std::string& run_dir, const nlohmann::js
           "remeasure-mixing: {}/{} {} t {:.2f} tau, drop {:.2f} d, M(z = {:g} d) {:.4f}, fed share there {:.3f}\n",
           k + 1, by_time.size(), p.filename().string(), t, drop, r.heights.front(), r.M.back().front(),
           r.fed_share.back().front());
+  }
+  if (r.t.size() < 2) {
+    std::string why;
+    for (const std::string& w : r.left_out) why += "\n  " + w;
+    throw InputError(fmt::format("remeasure-mixing: '{}' has no dump after silo_initial.dump that can be measured{}",
+                                 run_dir, why.empty() ? std::string(" (no silo_t*.dump or silo_final.dump)") : why));
   }
   return r;
 }

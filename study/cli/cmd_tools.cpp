@@ -338,7 +338,14 @@ int compare_mixing_command(const CompareMixingDef& def, std::ostream& out) {
       const MixingCurve& c = curves[i];
       out << fmt::format("| {} |", label(i));
       for (std::size_t k = 0; k < hs.size(); ++k) {
-        const SteadyStateResult r = steady_state(c.drop, c.M[index_of(c, hs[k], runs[i])], rule);
+        SteadyStateResult r;
+        try {
+          r = steady_state(c.drop, c.M[index_of(c, hs[k], runs[i])], rule);
+        } catch (const InputError& e) {  // too few rows for the fit: say so in its cell, go on with the others
+          out << " none | " << e.what() << " |";
+          if (k == 0) first_fit.push_back(r);
+          continue;
+        }
         if (r.steady)
           out << fmt::format(" {:.3f}{} | {:.0f} - {:.0f} |", *r.M_s,
                              r.M_s_error ? fmt::format(" +- {:.3f}", *r.M_s_error) : std::string(), *r.window_from,
@@ -352,7 +359,8 @@ int compare_mixing_command(const CompareMixingDef& def, std::ostream& out) {
   }
   if (!png.empty()) {
     LinePlot plot;
-    plot.title = fit ? fmt::format("M at z = {:g} d against the mean drop (dashed: the degree-10 fit)", hs.front())
+    plot.title = fit ? fmt::format("M at z = {:g} d against the mean drop (dashed: the degree-{} fit)", hs.front(),
+                                   SteadyStateDef{}.degree)
                      : fmt::format("M at z = {:g} d against the mean drop (dashed: mean over {:g} d - {})", hs.front(),
                                    from, to >= 1e29 ? "end" : end + " d");
     plot.x_axis.label = "mean drop [d]";
@@ -364,7 +372,7 @@ int compare_mixing_command(const CompareMixingDef& def, std::ostream& out) {
       Series s{label(i), c.drop, c.M[index_of(c, hs.front(), runs[i])], color};
       s.line_width = 1.0;
       plot.add(s);
-      if (fit) {
+      if (fit && first_fit[i].points > 0) {  // a curve too short to fit has no fit to draw
         const ChebyshevFit& f = first_fit[i].fit;
         Series curve{"", {}, {}, color};
         constexpr int kPoints = 400;
@@ -474,12 +482,17 @@ int remeasure_mixing_command(const std::string& run_dir, const std::string& layo
   // The scene: the finished run's summary, else the checkpoint of the run under way.
   nlohmann::json scene;
   std::string scene_source;
+  const auto scene_of = [&](const nlohmann::json& j) {
+    if (!j.is_object() || !j.contains("scene") || !j.at("scene").is_object())
+      throw InputError(fmt::format("remeasure-mixing: {} holds no scene (not a jamix run's)", scene_source));
+    return j.at("scene");
+  };
   if (fs::exists(fs::path(run_dir) / "summary.json")) {
     scene_source = (fs::path(run_dir) / "summary.json").string();
-    scene = read_json(scene_source).at("scene");
+    scene = scene_of(read_json(scene_source));
   } else if (fs::exists(fs::path(run_dir) / "checkpoint.jck")) {
     scene_source = (fs::path(run_dir) / "checkpoint.jck").string();
-    scene = parse_checkpoint_meta(dem::Checkpoint::read(scene_source), scene_source).at("scene");
+    scene = scene_of(parse_checkpoint_meta(dem::Checkpoint::read(scene_source), scene_source));
   } else {
     throw InputError(fmt::format("remeasure-mixing: '{}' has neither summary.json nor checkpoint.jck: not a run folder",
                                  run_dir));
@@ -487,9 +500,12 @@ int remeasure_mixing_command(const std::string& run_dir, const std::string& layo
   RemeasureMixingDef def;
   def.layout = layout == "centered" ? dem::BandLayout::Centered : dem::BandLayout::Contiguous;
   def.heights = heights;
-  const RemeasuredMixing r = remeasure_mixing(run_dir, scene, def, &log);
   const std::string path =
       csv.empty() ? (fs::path(run_dir) / fmt::format("mixing_{}.csv", layout)).string() : csv;
+  std::error_code ec;
+  if (fs::exists(path) && fs::equivalent(path, fs::path(run_dir) / "mixing.csv", ec))
+    throw InputError(fmt::format("remeasure-mixing: --out {} is the run's own mixing.csv; give another file", path));
+  const RemeasuredMixing r = remeasure_mixing(run_dir, scene, def, &log);
   write_remeasured_mixing_csv(path, r);
   nlohmann::json fed = nlohmann::json::array();
   for (std::size_t k = 0; k < r.t.size(); ++k) fed.push_back({{"t", r.t[k]}, {"drop", r.drop[k]}, {"share", r.fed_share[k]}});

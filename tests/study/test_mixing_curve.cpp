@@ -292,8 +292,9 @@ TEST(MixingCurve, CompareMixingFitGivesThePapersSteadyStateOrSaysThereIsNone) {
   const std::string t = out.str();
   // The window starts where the rise has decayed below 1 % of M_inf (the rule's bias, steady_state.hpp): M_s is
   // within 1 % of 0.3.
-  const auto row = t.find("| plateau | 0.29");
-  EXPECT_NE(row, std::string::npos) << t;
+  const auto row = t.rfind("| plateau | ");  // the last table: M_s
+  ASSERT_NE(row, std::string::npos) << t;
+  EXPECT_NEAR(std::stod(t.substr(row + std::string("| plateau | ").size())), 0.3, 0.003) << t;
   EXPECT_NE(t.find("| ramp | none | longest:"), std::string::npos) << t;
   EXPECT_GT(fs::file_size(png), 1000u);
 }

@@ -10,6 +10,8 @@
 // - refusals: a contiguous run read as centred, a bad layout name.
 #include <gtest/gtest.h>
 
+#include <algorithm>
+#include <cmath>
 #include <filesystem>
 #include <fstream>
 #include <nlohmann/json.hpp>
@@ -131,23 +133,25 @@ TEST(RemeasureMixing, HandMadeDumpsGiveTheExactFractions) {
   const js::RemeasuredMixing own = js::remeasure_mixing(d.string(), scene, {BandLayout::Centered, {}});
   const js::RemeasuredMixing contiguous = js::remeasure_mixing(d.string(), scene, {BandLayout::Contiguous, {}});
   for (const js::RemeasuredMixing* r : {&own, &contiguous}) {
-    ASSERT_EQ(r->t.size(), 2u);
-    EXPECT_DOUBLE_EQ(r->t[0], 10.0);
-    EXPECT_DOUBLE_EQ(r->drop[0], 2.0) << "the row at the dump's time";
-    EXPECT_DOUBLE_EQ(r->drop[1], 3.0) << "half-way between the rows at 10 and 20 tau";
+    ASSERT_EQ(r->t.size(), 3u) << "the initial dump's row, then the dumps at 10 and 15 tau";
+    EXPECT_DOUBLE_EQ(r->t[0], 0.0);
+    EXPECT_DOUBLE_EQ(r->M[0][0], 0.0) << "the reference measured against itself";
+    EXPECT_DOUBLE_EQ(r->t[1], 10.0);
+    EXPECT_DOUBLE_EQ(r->drop[1], 2.0) << "the row at the dump's time";
+    EXPECT_DOUBLE_EQ(r->drop[2], 3.0) << "half-way between the rows at 10 and 20 tau";
     ASSERT_EQ(r->left_out.size(), 1u);
     EXPECT_NE(r->left_out[0].find("silo_t00030.00.dump"), std::string::npos) << r->left_out[0];
   }
   constexpr double kExact = 1e-12;  // fractions of small integers
   // The boxes' union [13.5, 46.5) holds the strip grains at 13.5 and 14.5 d and the 16 from 30.5 to 45.5 d once
   // band 0 is lifted: 18 grains, of which the two relabelled at t = 15 tau are fed.
-  EXPECT_NEAR(contiguous.fed_share[0][0], 0.0, kExact);
-  EXPECT_NEAR(contiguous.fed_share[1][0], 2.0 / 18.0, kExact);
-  EXPECT_NEAR(own.M[0][0], 1.0, kExact);
-  EXPECT_NEAR(contiguous.M[0][0], 15.0 / 17.0, kExact);
+  EXPECT_NEAR(contiguous.fed_share[1][0], 0.0, kExact);
+  EXPECT_NEAR(contiguous.fed_share[2][0], 2.0 / 18.0, kExact);
+  EXPECT_NEAR(own.M[1][0], 1.0, kExact);
   EXPECT_NEAR(contiguous.M[1][0], 15.0 / 17.0, kExact);
+  EXPECT_NEAR(contiguous.M[2][0], 15.0 / 17.0, kExact);
   // The must-fail check of the comparison: the two readings of the same dump differ.
-  EXPECT_GT(std::abs(own.M[0][0] - contiguous.M[0][0]), 0.1);
+  EXPECT_GT(std::abs(own.M[1][0] - contiguous.M[1][0]), 0.1);
   fs::remove_all(d);
 }
 
@@ -156,14 +160,26 @@ TEST(RemeasureMixing, TheCommandWritesAMixingCsvThatTheReadersTake) {
   std::ostringstream out, log;
   ASSERT_EQ(js::remeasure_mixing_command(d.string(), "contiguous", {}, "", out, log), 0);
   const auto j = nlohmann::json::parse(out.str());
-  EXPECT_EQ(j["rows"], 2);
+  EXPECT_EQ(j["rows"], 3);
   EXPECT_EQ(j["run_band_layout"], "centered");
   const js::MixingCurve c = js::read_mixing_csv((d / "mixing_contiguous.csv").string());
-  ASSERT_EQ(c.t.size(), 2u);
+  ASSERT_EQ(c.t.size(), 3u);
   ASSERT_EQ(c.heights, std::vector<double>{4.0});
-  EXPECT_NEAR(c.M[0][1], 15.0 / 17.0, 1e-8);  // mixing.csv's 8 significant digits
+  EXPECT_NEAR(c.M[0][2], 15.0 / 17.0, 1e-8);  // mixing.csv's 8 significant digits
   EXPECT_NE(log.str().find("silo_t00015.00.dump"), std::string::npos) << "a progress line per dump";
   EXPECT_THROW(js::remeasure_mixing_command(d.string(), "centred", {}, "", out, log), jamix::InputError);
+  // The run's own mixing.csv is never the output.
+  EXPECT_THROW(js::remeasure_mixing_command(d.string(), "contiguous", {}, (d / "mixing.csv").string(), out, log),
+               jamix::InputError);
+  // With no later dump to measure, the command fails and says why.
+  for (const char* f : {"silo_t00010.00.dump", "silo_t00015.00.dump", "silo_t00030.00.dump"})
+    fs::remove(d / "snapshots" / f);
+  try {
+    js::remeasure_mixing_command(d.string(), "contiguous", {}, "", out, log);
+    FAIL() << "a run without later dumps gave a file";
+  } catch (const jamix::InputError& e) {
+    EXPECT_NE(std::string(e.what()).find("no dump after silo_initial.dump"), std::string::npos) << e.what();
+  }
   fs::remove_all(d);
 }
 
@@ -191,6 +207,16 @@ TEST(RemeasureMixing, DropAtTimeInterpolatesAndRefusesOutside) {
   EXPECT_DOUBLE_EQ(js::drop_at_time(c, 0.0), 0.0);
   EXPECT_THROW(js::drop_at_time(c, 3.5), jamix::InputError);
   EXPECT_THROW(js::drop_at_time(c, -0.5), jamix::InputError);
+  // A row's time as mixing.csv writes it (8 significant digits) is the dump's time (17 digits), even at the end.
+  const double t_dump = 1234.56781234;
+  const js::MixingCurve written = [&] {
+    const fs::path d = jamix::test::scratch_dir("remeasure_rounded");
+    std::ofstream(d / "mixing.csv") << js::mixing_csv_header({4.0}) << js::mixing_csv_row(0.0, 0.0, {0.0})
+                                    << js::mixing_csv_row(t_dump, 150.0, {0.3});
+    return js::read_mixing_csv((d / "mixing.csv").string());
+  }();
+  ASSERT_NE(written.t.back(), t_dump) << "the row's time is rounded";
+  EXPECT_DOUBLE_EQ(js::drop_at_time(written, t_dump), 150.0);
 }
 
 // A real centred run (a tiny 2D silo with 3 d wall strips): read in its own
@@ -213,7 +239,7 @@ TEST(RemeasureMixing, TheRunsOwnLayoutGivesBackItsMixingRows) {
   ASSERT_EQ(js::run_scene(scene, config, log), 0) << log.str();
   const js::RemeasuredMixing r = js::remeasure_mixing(d.string(), scene.to_json(), {BandLayout::Centered, {}});
   const js::MixingCurve rows = js::read_mixing_csv((d / "mixing.csv").string());
-  ASSERT_GE(r.t.size(), 3u) << "dumps at 4, 8 and 12 tau";
+  ASSERT_EQ(r.t.size(), 4u) << "the initial dump and those at 4, 8 and 12 tau (silo_final.dump is the last one)";
   int compared = 0;
   for (std::size_t k = 0; k < r.t.size(); ++k)
     for (std::size_t j = 0; j < rows.t.size(); ++j)
@@ -223,10 +249,14 @@ TEST(RemeasureMixing, TheRunsOwnLayoutGivesBackItsMixingRows) {
         for (std::size_t h = 0; h < 2; ++h)
           EXPECT_NEAR(r.M[k][h], rows.M[h][j], 1e-7) << "t " << r.t[k] << " z " << r.heights[h];  // 8 digits
       }
-  EXPECT_GE(compared, 3) << "the dumps' times are mixing rows' times";
-  // Read as contiguous the outer boxes (10 d wide over orifices 7 d from the walls) reach 1 d into the strips.
+  EXPECT_EQ(compared, 4) << "the dumps' times are mixing rows' times";
+  // Read as contiguous the outer boxes (10 d wide over orifices 7 d from the walls) reach 1 d into the strips,
+  // whose grains then count for them: the two readings of one trajectory differ.
   const js::RemeasuredMixing c = js::remeasure_mixing(d.string(), scene.to_json(), {BandLayout::Contiguous, {}});
   ASSERT_EQ(c.t.size(), r.t.size());
+  double largest_difference = 0.0;
+  for (std::size_t k = 1; k < r.t.size(); ++k) largest_difference = std::max(largest_difference, std::abs(c.M[k][0] - r.M[k][0]));
+  EXPECT_GT(largest_difference, 1e-3);
   fs::remove_all(d);
 }
 

@@ -12,8 +12,9 @@
 // dump. For the fill that is exactly the contiguous layout. Two things differ
 // from a run made contiguous, and docs/reproduction.md says so where it uses
 // this reading:
-// - the feed: a centred run puts an uncoloured leaver's replacement into its
-//   wall strip, a contiguous run anywhere in the outer band;
+// - the feed (silo.feed_color = "leaver", the study's): a centred run puts an
+//   uncoloured leaver's replacement into its wall strip, a contiguous run
+//   anywhere in the outer band ("orifice" and "lowest" place them otherwise);
 // - a strip grain that crossed the middle takes the other side's colour. The
 //   strips drain through the outer orifices, so such a grain would have to
 //   cross two boxes first; none was seen in the 160 d runs.
@@ -25,7 +26,8 @@
 // later dump gives one row. The mean drop of a row is read from the run's
 // mixing.csv at the dump's time (linearly between its two neighbouring rows
 // where no row has that time: the run writes a row at each snapshot when
-// output.mixing_every divides output.snapshot_every).
+// mixing.every divides output.snapshot_every). The first row is the initial
+// dump's own (M = 0), as in the run's mixing.csv.
 #include <iosfwd>
 #include <string>
 #include <vector>
@@ -57,9 +59,14 @@ SceneGeometry scene_geometry_from_json(const nlohmann::json& scene, const std::s
 std::vector<int> colours_in_layout(const dem::Snapshot& snap, const dem::SiloGeometry& as_run,
                                    dem::BandLayout layout);
 
+/// [tau] How close a dump's time and a mixing row's must be to be the same
+/// instant: max(1e-6, 1e-7 |t|), since mixing.csv writes t to 8 significant digits.
+double same_time_tolerance(double t);
+
 /// [d] The mean drop at time `t` [tau] from a mixing curve's rows (t rising):
-/// a row's drop at its own time (within 1e-6 tau), else linear between the
-/// neighbouring rows. Throws InputError when `t` lies outside the rows' times.
+/// a row's drop at its own time (within same_time_tolerance), else linear
+/// between the neighbouring rows. Throws InputError when `t` lies outside the
+/// rows' times (by more than that tolerance).
 double drop_at_time(const MixingCurve& curve, double t);
 
 struct RemeasureMixingDef {
@@ -85,8 +92,10 @@ struct RemeasuredMixing {
 /// Reads `run_dir`/snapshots (silo_initial.dump, then every silo_t*.dump and
 /// silo_final.dump, by time, one row per distinct time) and `run_dir`/mixing.csv.
 /// `scene` is the run's scene JSON. Prints one line per dump to `progress`
-/// when not null. Throws InputError for a missing folder, initial dump or
-/// mixing.csv, a bad layout (colours_in_layout), or a box empty at the start.
+/// when not null. A dump outside the rows' times, without a time or cut short
+/// (its run still writing it) is left out and listed. Throws InputError for a
+/// missing folder, initial dump or mixing.csv, a bad layout
+/// (colours_in_layout), a box empty at the start, or no later dump measured.
 RemeasuredMixing remeasure_mixing(const std::string& run_dir, const nlohmann::json& scene,
                                   const RemeasureMixingDef& def, std::ostream* progress = nullptr);
 

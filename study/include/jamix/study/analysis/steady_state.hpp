@@ -164,9 +164,11 @@ CurveData read_curve_csv(const std::string& csv_path, const std::string& value_c
 /// when not steady).
 std::string steady_state_json(const SteadyStateResult& result, const SteadyStateDef& def);
 
-/// `jamix steady --csv FILE [--column C]`: reads columns drop and C (default M),
-/// prints one JSON object (steady_state_json's keys and `column`) and a newline
-/// to `out`. Returns 0 when a steady state was found, 1 when the
+/// `jamix steady --csv FILE [--column C] [--spread S] [--tolerance X]`: reads
+/// columns drop and C (default M), applies the rule with `def` (the CLI's
+/// --spread and --tolerance), prints one JSON object (steady_state_json's keys
+/// and `column`) and a newline to `out`; the two-argument form is column M
+/// with the default rule. Returns 0 when a steady state was found, 1 when the
 /// curve has none (the JSON says why). Bad input throws InputError (the CLI
 /// turns that into exit status 2).
 int steady_command(const std::string& csv_path, std::ostream& out);

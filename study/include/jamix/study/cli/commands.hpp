@@ -58,7 +58,7 @@ struct CompareMixingDef {
   /// PNG each run's fit dashed in place of its window mean (the paper's Fig. 2c).
   bool fit = false;
 };
-/// `jamix compare-mixing RUN... [--height H]... [--from D] [--to D] [--png F] [--profile-png F] [--boxes]`:
+/// `jamix compare-mixing RUN... [--height H]... [--from D] [--to D] [--png F] [--profile-png F] [--boxes] [--fit]`:
 /// each run's M at each height, its mean over a window of mean drop with the
 /// error of 4 block means (analysis/mixing_curve.hpp), as a Markdown table,
 /// and the figures `def` asks for. With `boxes`, each box's phi over the

@@ -212,10 +212,12 @@ int main(int argc, char** argv) try {
   jamix::study::RunConfig config;
   config.fill_cache = o.fill_cache;
   config.out = o.out;
-  config.quiet = true;
   fs::create_directories(o.out);
+  // A fill not in the cache takes minutes (the 160 d scene's, at t_c/50, over half an hour of one core): its
+  // progress lines go to stderr, the results to stdout.
+  jamix::dem::Silo silo = jamix::study::filled_silo(scene, config, std::cerr);
+  config.quiet = true;
   std::ostringstream quiet_log;
-  jamix::dem::Silo silo = jamix::study::filled_silo(scene, config, quiet_log);
   silo.remove_plugs();
   const double dt = scene.time_step();
   if (!o.state_cache.empty() && fs::exists(o.state_cache)) {

@@ -3,7 +3,7 @@
 //
 //   build/bin/bench_silo [--steps 20000] [--repeats 3] [--warmup 10] [--threads 1,2]
 //                        [--lammps lmp] [--mpi 2] [--skin 0.1,0.2] [--newton on,off] [--jamix-skin 0.1,0.2] [--no-lammps] [--2d]
-//                        [--state-cache FILE] [--patch off,on]
+//                        [--state-cache FILE] [--patch off,on] [--mpi-grid auto|x]
 //
 // The scene (scenes/validation_flow.toml unless --scene): five orifices,
 // D = 3 d, w = 15 d, L = 105 d, thickness 3 d, ~7,850 grains + 630 wall grains,
@@ -48,6 +48,9 @@ struct Options {
   double warmup = 10.0;
   std::vector<int> threads{1};
   int mpi = 0;
+  // LAMMPS's processor grid for the MPI runs: "auto" (its own choice, which splits the longest box side: z for a
+  // tall silo, where the box's empty top leaves one rank almost no atoms) or "x" (`processors * 1 1`).
+  std::string mpi_grid = "auto";
   std::vector<double> skins{};
   std::vector<std::string> newton{"on"};  // LAMMPS's newton setting(s) to try
   std::vector<double> jamix_skins{0.0};  // [d] jamix's skin(s), alternated within each repeat; 0: the scene's
@@ -83,6 +86,12 @@ Options parse(int argc, char** argv) {
       o.threads.clear();
       for (double t : parse_list(next())) o.threads.push_back(static_cast<int>(t));
     } else if (a == "--mpi") o.mpi = std::stoi(next());
+    else if (a == "--mpi-grid") {
+      o.mpi_grid = next();
+      if (o.mpi_grid != "auto" && o.mpi_grid != "x")
+        throw std::runtime_error("--mpi-grid " + o.mpi_grid + ": give auto (LAMMPS's own processor grid) or x (split "
+                                 "along x only: `processors * 1 1`)");
+    }
     else if (a == "--skin") o.skins = parse_list(next());
     else if (a == "--newton") {
       o.newton.clear();
@@ -188,10 +197,21 @@ double time_jamix(const jamix::dem::Silo& flowing, long steps, int threads, Jami
 double time_lammps(const Options& o, const fs::path& dir, double skin, const std::string& newton, int ranks,
                    const std::string& tag) {
   const std::string log = "log." + tag;
-  std::string cmd = fmt::format("cd {} && {}{} -in in.silo -var skin {} -var newton {} -log {} -screen none",
+  std::string input = "in.silo";
+  if (ranks > 1 && o.mpi_grid == "x") {
+    // The deck with `processors * 1 1` before its box is made (its read_data line).
+    input = "in.silo.grid_x";
+    std::ifstream deck(dir / "in.silo");
+    std::ofstream copy(dir / input);
+    for (std::string line; std::getline(deck, line);) {
+      if (line.rfind("read_data", 0) == 0) copy << "processors      * 1 1\n";
+      copy << line << "\n";
+    }
+  }
+  std::string cmd = fmt::format("cd {} && {}{} -in {} -var skin {} -var newton {} -log {} -screen none",
                                 dir.string(),
                                 ranks > 1 ? fmt::format("mpirun --allow-run-as-root --oversubscribe -np {} ", ranks) : "",
-                                o.lammps, skin, newton, log);
+                                o.lammps, input, skin, newton, log);
   if (std::system(cmd.c_str()) != 0) throw std::runtime_error("LAMMPS failed: " + cmd);
   std::ifstream in(dir / log);
   const std::regex loop(R"(Loop time of ([0-9.eE+-]+) on (\d+) procs for (\d+) steps with (\d+) atoms)");
@@ -303,7 +323,8 @@ int main(int argc, char** argv) try {
   for (std::size_t k = 0; k < settings.size() && lammps; ++k) {
     std::printf("  LAMMPS, 1 rank, %s: %s\n", settings[k].text().c_str(), theirs[k].text().c_str());
     if (o.mpi > 1)
-      std::printf("  LAMMPS, %d ranks, %s: %s\n", o.mpi, settings[k].text().c_str(), theirs_mpi[k].text().c_str());
+      std::printf("  LAMMPS, %d ranks (processor grid %s), %s: %s\n", o.mpi, o.mpi_grid.c_str(),
+                  settings[k].text().c_str(), theirs_mpi[k].text().c_str());
   }
   if (lammps) {
     auto best_of = [&](const std::vector<Stats>& s) {

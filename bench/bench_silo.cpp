@@ -235,12 +235,16 @@ int main(int argc, char** argv) try {
   fs::create_directories(o.out);
   // A fill not in the cache takes minutes (the 160 d scene's, at t_c/50, over half an hour of one core): its
   // progress lines go to stderr, the results to stdout.
-  jamix::dem::Silo silo = jamix::study::filled_silo(scene, config, std::cerr);
+  // A cached flowing state replaces every grain, so it needs no fill: only the silo as built (walls, geometry).
+  // That is what lets two engine builds, whose fills are cached apart, step the very same state.
+  const bool from_state = !o.state_cache.empty() && fs::exists(o.state_cache);
+  jamix::dem::Silo silo = from_state ? jamix::study::built_silo(scene, config, std::cerr)
+                                     : jamix::study::filled_silo(scene, config, std::cerr);
   config.quiet = true;
   std::ostringstream quiet_log;
   silo.remove_plugs();
   const double dt = scene.time_step();
-  if (!o.state_cache.empty() && fs::exists(o.state_cache)) {
+  if (from_state) {
     const jamix::dem::Checkpoint c = jamix::dem::Checkpoint::read(o.state_cache);
     jamix::dem::restore_world(silo.mutable_world(), c.at("world"));
     silo.restore_state(jamix::dem::restore_silo_state(c.at("silo")));

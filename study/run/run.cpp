@@ -56,6 +56,8 @@ class Runner {
   int run();
   /// Fill only (or load the cached fill); returns the silo, plugs in.
   dem::Silo fill();
+  /// The silo as built, before its fill settles it (built_silo).
+  dem::Silo built();
 
  private:
   dem::WorldDef world_def() const;
@@ -778,6 +780,12 @@ dem::Silo Runner::fill() {
   return std::move(*silo_);
 }
 
+dem::Silo Runner::built() {
+  check_size();
+  build_fresh();
+  return std::move(*silo_);
+}
+
 int Runner::run() {
   if (out_.empty()) throw InputError("--out DIR is required");
   check_size();
@@ -833,6 +841,13 @@ dem::Silo filled_silo(const Scene& scene, const RunConfig& config, std::ostream&
   if (c.out.empty()) c.out = ".";
   Runner runner(scene, c, log);
   return runner.fill();
+}
+
+dem::Silo built_silo(const Scene& scene, const RunConfig& config, std::ostream& log) {
+  RunConfig c = config;
+  if (c.out.empty()) c.out = ".";
+  Runner runner(scene, c, log);
+  return runner.built();
 }
 
 }  // namespace jamix::study

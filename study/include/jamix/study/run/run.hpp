@@ -39,4 +39,11 @@ int run_scene(const Scene& scene, const RunConfig& config, std::ostream& log);
 /// matching fill is saved there, else filled now (and saved there if set).
 dem::Silo filled_silo(const Scene& scene, const RunConfig& config, std::ostream& log);
 
+/// The silo as built from the scene, walls and grains in place but not yet
+/// settled: what a saved state of the same scene is restored into
+/// (dem::restore_world replaces every grain). bench_silo uses it to step a
+/// cached flowing state without a fill, so that two engine builds (whose
+/// fills are cached apart) step the very same state.
+dem::Silo built_silo(const Scene& scene, const RunConfig& config, std::ostream& log);
+
 }  // namespace jamix::study

@@ -277,6 +277,13 @@ void NeighborList::rebuild(ParticleState& state, std::span<const std::uint32_t> 
     }
   }
 
+  // The old list has given its history to the new one: release it rather than keep it beside the new one until
+  // the next rebuild. Kept, it was a fifth of the memory (4 + 4 + 24 bytes per entry, 3.8 entries per particle on
+  // the 160 d column: ~120 of 506 bytes per particle); the next rebuild allocates its list afresh instead of
+  // reusing these buffers (docs/performance.md measures what that costs).
+  std::vector<std::uint32_t>().swap(old_offsets_);
+  std::vector<std::uint32_t>().swap(old_partners_);
+  std::vector<Vec3>().swap(old_shear_);
   position_at_build_.assign(state.position.begin(), state.position.end());
   valid_ = true;
   ++builds_;

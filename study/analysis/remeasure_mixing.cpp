@@ -8,7 +8,6 @@
 #include <filesystem>
 #include <fstream>
 #include <ostream>
-#include <span>
 #include <utility>
 
 #include "jamix/dem/errors.hpp"
@@ -109,15 +108,15 @@ RemeasuredMixing remeasure_mixing(const std::string& run_dir, const nlohmann::js
     throw InputError(fmt::format("remeasure-mixing: no mixing.csv in '{}': the rows' drops come from it", run_dir));
   const MixingCurve rows = read_mixing_csv((dir / "mixing.csv").string());
 
-  dem::Snapshot snap = dem::read_lammps_dump_file(initial_path.string());
-  std::vector<std::uint8_t> mobile(snap.size());
-  const auto mobile_of = [&](const dem::Snapshot& s) {
-    mobile.assign(s.size(), 0);
-    for (std::size_t j = 0; j < s.size(); ++j) mobile[j] = s.is_frozen(j) ? 0 : 1;
-    return std::span<const std::uint8_t>(mobile);
+  // Each dump is read with its colours put into the layout asked for; the meter's snapshot overloads then count
+  // it as the run's meter counts a run's grains (frozen ones never).
+  const auto read_in_layout = [&](const fs::path& p) {
+    dem::Snapshot s = dem::read_lammps_dump_file(p.string());
+    s.color = colours_in_layout(s, g.silo, def.layout);
+    return s;
   };
-  const MixingMeter meter(meter_def, g.silo, snap.position, colours_in_layout(snap, g.silo, def.layout),
-                          mobile_of(snap));
+  dem::Snapshot snap = read_in_layout(initial_path);
+  const MixingMeter meter(meter_def, g.silo, snap);
   std::vector<std::int64_t> initial_ids = snap.id;
   std::sort(initial_ids.begin(), initial_ids.end());
   const auto fed_shares = [&](const dem::Snapshot& s) {
@@ -175,7 +174,7 @@ RemeasuredMixing remeasure_mixing(const std::string& run_dir, const nlohmann::js
   r.heights = meter_def.heights;
   r.t.push_back(snap.time);
   r.drop.push_back(drop_at_time(rows, snap.time));
-  r.M.push_back(meter.measure(snap.position, colours_in_layout(snap, g.silo, def.layout), mobile_of(snap)));
+  r.M.push_back(meter.measure(snap));
   r.fed_share.push_back(fed_shares(snap));
   for (std::size_t k = 0; k < by_time.size(); ++k) {
     const auto& [t, p] = by_time[k];
@@ -184,7 +183,7 @@ RemeasuredMixing remeasure_mixing(const std::string& run_dir, const nlohmann::js
     double drop = 0.0;
     try {
       drop = drop_at_time(rows, t);
-      snap = dem::read_lammps_dump_file(p.string());
+      snap = read_in_layout(p);
     } catch (const InputError& e) {
       // Outside the rows, or a dump cut short while its run is writing it.
       r.left_out.push_back(fmt::format("{}: {}", p.filename().string(), e.what()));
@@ -192,7 +191,7 @@ RemeasuredMixing remeasure_mixing(const std::string& run_dir, const nlohmann::js
     }
     r.t.push_back(t);
     r.drop.push_back(drop);
-    r.M.push_back(meter.measure(snap.position, colours_in_layout(snap, g.silo, def.layout), mobile_of(snap)));
+    r.M.push_back(meter.measure(snap));
     r.fed_share.push_back(fed_shares(snap));
     if (progress)
       *progress << fmt::format(

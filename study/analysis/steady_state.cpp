@@ -373,7 +373,7 @@ CurveData read_curve_csv(const std::string& csv_path, const std::string& value_c
   return data;
 }
 
-std::string steady_state_json(const SteadyStateResult& r, const SteadyStateDef& def) {
+std::string steady_state_json(const SteadyStateResult& r, const SteadyStateDef& def, const std::string& column) {
   nlohmann::ordered_json j;
   j["steady"] = r.steady;
   j["M_s"] = r.M_s ? nlohmann::ordered_json(*r.M_s) : nlohmann::ordered_json(nullptr);
@@ -397,6 +397,7 @@ std::string steady_state_json(const SteadyStateResult& r, const SteadyStateDef& 
   j["monomial_condition_number"] = finite_or_null(r.monomial_condition_number);
   j["monomial_condition_bound"] = finite_or_null(r.monomial_condition_bound);
   if (!r.steady) j["reason"] = r.reason;
+  j["column"] = column;
   return j.dump();
 }
 
@@ -405,9 +406,7 @@ int steady_command(const std::string& csv_path, std::ostream& out, const SteadyS
   def.validate();
   const CurveData data = read_curve_csv(csv_path, value_column);
   const SteadyStateResult r = steady_state(data.drop, data.value, def);
-  nlohmann::ordered_json j = nlohmann::ordered_json::parse(steady_state_json(r, def));
-  j["column"] = value_column;
-  out << j.dump() << '\n';
+  out << steady_state_json(r, def, value_column) << '\n';
   return r.steady ? 0 : 1;
 }
 

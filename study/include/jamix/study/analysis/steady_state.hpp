@@ -160,14 +160,15 @@ CurveData read_curve_csv(const std::string& csv_path, const std::string& value_c
 /// The JSON object `jamix steady` prints (keys: steady, M_s, window, points,
 /// degree, residual_rms, tolerance, spread, window_spread, domain,
 /// condition_number, monomial_condition_number, monomial_condition_bound,
-/// basis, coefficients, and reason when not steady; M_s and window are null
-/// when not steady).
-std::string steady_state_json(const SteadyStateResult& result, const SteadyStateDef& def);
+/// basis, coefficients, reason when not steady, and column: the name of the
+/// fitted CSV column; M_s and window are null when not steady).
+std::string steady_state_json(const SteadyStateResult& result, const SteadyStateDef& def,
+                              const std::string& column = "M");
 
 /// `jamix steady --csv FILE [--column C] [--spread S] [--tolerance X]`: reads
 /// columns drop and C (default M), applies the rule with `def` (the CLI's
-/// --spread and --tolerance), prints one JSON object (steady_state_json's keys
-/// and `column`) and a newline to `out`; the two-argument form is column M
+/// --spread and --tolerance), prints steady_state_json's object and a newline
+/// to `out`; the two-argument form is column M
 /// with the default rule. Returns 0 when a steady state was found, 1 when the
 /// curve has none (the JSON says why). Bad input throws InputError (the CLI
 /// turns that into exit status 2).

@@ -3,6 +3,7 @@
 #include <fmt/format.h>
 
 #include <algorithm>
+#include <array>
 #include <cmath>
 #include <limits>
 #include <tuple>
@@ -163,13 +164,39 @@ void NeighborList::rebuild(ParticleState& state, std::span<const std::uint32_t> 
   //    laid end to end. Rows do not depend on each other, so the list is the
   //    same for any thread count.
   bin(state);
+  // What the candidate loop reads of each grain, copied in cell order (the order of cell_grains_): a row of
+  // stencil cells is then one stretch of memory, not grains scattered over three arrays. (Position, radius and
+  // inverse mass from the state, the loop was 19 % of a step on the 160 d column: docs/performance.md.)
+  binned_.resize(n);
+  binned_frozen_.resize(n);
+  {
+    const Vec3* p = state.position.data();
+    const double* r = state.radius.data();
+    const double* im = state.inv_mass.data();
+#pragma omp parallel for schedule(static) num_threads(nt) if (nt > 1)
+    for (std::size_t q = 0; q < n; ++q) {
+      const std::uint32_t j = cell_grains_[q];
+      binned_[q] = {p[j][0], p[j][1], p[j][2], r[j]};
+      binned_frozen_[q] = im[j] == 0.0 ? 1 : 0;
+    }
+  }
+  // The stencil's layers along y and z, per layer, once per build rather than per grain.
+  auto layer_table = [](int cells, bool periodic) {
+    std::vector<std::array<int, 4>> table(static_cast<std::size_t>(cells));  // up to 3 layers, then their count
+    for (int c = 0; c < cells; ++c) table[c][3] = neighbour_layers(c, cells, periodic, table[c].data());
+    return table;
+  };
+  const std::vector<std::array<int, 4>> layers_y = layer_table(ncell_[1], py > 0.0);
+  const std::vector<std::array<int, 4>> layers_z = layer_table(ncell_[2], pz > 0.0);
   // Minimum image without branches: a component beyond half a period gets
   // image code 2 (subtract the period) or 1 (add it); no period, no image.
   const double half_y = py > 0.0 ? 0.5 * py : std::numeric_limits<double>::infinity();
   const double half_z = pz > 0.0 ? 0.5 * pz : std::numeric_limits<double>::infinity();
-  const double* rad = state.radius.data();
-  const double* inv_mass = state.inv_mass.data();
   const double skin = def_.skin;
+  const BinnedGrain* binned = binned_.data();
+  const std::uint8_t* binned_frozen = binned_frozen_.data();
+  const std::uint32_t* cell_start = cell_start_.data();
+  const std::uint32_t* cell_grains = cell_grains_.data();
   offsets_.assign(n + 1, 0);
   thread_partners_.resize(nt);
   row_scratch_.resize(nt);
@@ -186,35 +213,43 @@ void NeighborList::rebuild(ParticleState& state, std::span<const std::uint32_t> 
       const int cx = static_cast<int>(c % ncell_[0]);
       const int cy = static_cast<int>((c / ncell_[0]) % ncell_[1]);
       const int cz = static_cast<int>(c / (ncell_[0] * ncell_[1]));
-      int stencil_y[3], stencil_z[3];
-      const int nsy = neighbour_layers(cy, ncell_[1], py > 0.0, stencil_y);
-      const int nsz = neighbour_layers(cz, ncell_[2], pz > 0.0, stencil_z);
+      const std::array<int, 4>& stencil_y = layers_y[cy];
+      const std::array<int, 4>& stencil_z = layers_z[cz];
       const double xi0 = pos[i][0], xi1 = pos[i][1], xi2 = pos[i][2];
-      const double ri_skin = rad[i] + skin;
-      const bool frozen_i = inv_mass[i] == 0.0;
+      const double ri_skin = state.radius[i] + skin;
+      const std::uint8_t frozen_i = state.inv_mass[i] == 0.0 ? 1 : 0;
       // Every candidate is written into the next place of the row and kept
       // (the count advanced) only when it is a list entry: the tests are
       // unpredictable, so the loop does not branch on them.
       const int x_lo = std::max(cx - 1, 0), x_hi = std::min(cx + 1, ncell_[0] - 1);
       std::size_t m = 0;
-      for (int sz = 0; sz < nsz; ++sz) {
-        for (int sy = 0; sy < nsy; ++sy) {
+      for (int sz = 0; sz < stencil_z[3]; ++sz) {
+        for (int sy = 0; sy < stencil_y[3]; ++sy) {
           const std::uint32_t first = static_cast<std::uint32_t>((stencil_z[sz] * ncell_[1] + stencil_y[sy]) * ncell_[0]);
-          // Cells x_lo .. x_hi of one row of the grid are contiguous in cell_grains_.
-          const std::uint32_t q_end = cell_start_[first + x_hi + 1];
-          std::uint32_t q = cell_start_[first + x_lo];
+          // Cells x_lo .. x_hi of one row of the grid are contiguous in cell_grains_. A cell lists its grains in
+          // slot order, so its last is its highest slot; a row of cells with none above i adds nothing to the half
+          // list (j > i) and is skipped. In cell order (World reorders the slots so) that is most rows below i.
+          std::uint32_t top = 0;
+          for (int x = x_lo; x <= x_hi; ++x) {
+            const std::uint32_t c_end = cell_start[first + x + 1];
+            if (c_end > cell_start[first + x]) top = std::max(top, cell_grains[c_end - 1]);
+          }
+          if (top <= i) continue;
+          const std::uint32_t q_end = cell_start[first + x_hi + 1];
+          std::uint32_t q = cell_start[first + x_lo];
           if (row.size() < m + (q_end - q)) row.resize(2 * (m + (q_end - q)));
           for (; q < q_end; ++q) {
-            const std::uint32_t j = cell_grains_[q];
-            double d1 = xi1 - pos[j][1], d2 = xi2 - pos[j][2];
+            const std::uint32_t j = cell_grains[q];
+            const BinnedGrain& g = binned[q];
+            double d1 = xi1 - g.y, d2 = xi2 - g.z;
             const std::uint32_t code_y = d1 > half_y ? 2u : (d1 < -half_y ? 1u : 0u);
             const std::uint32_t code_z = d2 > half_z ? 2u : (d2 < -half_z ? 1u : 0u);
             d1 += shift_y_[code_y];
             d2 += shift_z_[code_z];
-            const double d0 = xi0 - pos[j][0];
-            const double reach = ri_skin + rad[j];
+            const double d0 = xi0 - g.x;
+            const double reach = ri_skin + g.r;
             const bool near = d0 * d0 + d1 * d1 + d2 * d2 < reach * reach;
-            const bool listed = near & (j > i) & !(frozen_i & (inv_mass[j] == 0.0));
+            const bool listed = near & (j > i) & !(frozen_i & binned_frozen[q]);
             row[m] = j | (code_y << 28) | (code_z << 30);
             m += listed;
           }
@@ -436,7 +471,8 @@ std::size_t NeighborList::memory_bytes() const {
          old_partners_.capacity() * sizeof(std::uint32_t) + old_shear_.capacity() * sizeof(Vec3) +
          shear_.capacity() * sizeof(Vec3) + touch_.capacity() + position_at_build_.capacity() * sizeof(Vec3) +
          cell_start_.capacity() * sizeof(std::uint32_t) + cell_grains_.capacity() * sizeof(std::uint32_t) +
-         grain_cell_.capacity() * sizeof(std::uint32_t) + scratch;
+         grain_cell_.capacity() * sizeof(std::uint32_t) + binned_.capacity() * sizeof(BinnedGrain) +
+         binned_frozen_.capacity() + scratch;
 }
 
 }  // namespace jamix::dem

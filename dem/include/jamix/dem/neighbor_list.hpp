@@ -155,6 +155,12 @@ class NeighborList {
   std::vector<std::uint32_t> cell_start_;
   std::vector<std::uint32_t> cell_grains_;
   std::vector<std::uint32_t> grain_cell_;
+  // The rebuild's copy, in cell order, of what its candidate loop reads of each grain.
+  struct alignas(32) BinnedGrain {
+    double x, y, z, r;  // [d] position (wrapped into the box), radius
+  };
+  std::vector<BinnedGrain> binned_;
+  std::vector<std::uint8_t> binned_frozen_;  // 1 for a frozen grain (frozen-frozen pairs are not listed)
   int threads_ = 1;
   // Rebuild scratch: the previous list (its history is carried over), and
   // per thread the rows it built and one row's candidates.

@@ -222,6 +222,9 @@ int main(int argc, char** argv) {
                          "(repeatable)");
   single_cmd->add_flag("--report-only", study.report_only,
                        "Only write the report (finished variants, and unfinished ones marked)");
+  single_cmd->add_option("--mixing-file", study.mixing_file,
+                         "The file in each variant's folder M is read from (default mixing.csv; mixing_contiguous.csv "
+                         "from jamix remeasure-mixing: the report's files then end in _contiguous)");
   single_cmd->add_option("--threads", study.run.threads, "Engine threads per run")->check(CLI::Range(1, 256));
   single_cmd->add_option("--fill-cache", study.run.fill_cache, "Folder of saved fills (variants share one fill)");
   single_cmd->add_flag("--quiet", study.run.quiet, "No progress lines");

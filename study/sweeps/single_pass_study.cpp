@@ -31,6 +31,19 @@ void SinglePassStudyDef::validate() const {
     if (!(t >= 0.0)) throw InputError(fmt::format("study: --T contains {}: periods must be >= 0 d", t));
   if (shard_count < 1 || shard_index < 0 || shard_index >= shard_count)
     throw InputError(fmt::format("study: --shard {}/{}: need 0 <= i < n", shard_index, shard_count));
+  const fs::path m(mixing_file);
+  if (mixing_file.empty() || m.has_parent_path() || m.extension() != ".csv" || m.stem().empty() ||
+      m.stem().string().front() == '.')
+    throw InputError(fmt::format("study: --mixing-file '{}': give a file name in each variant's folder ending in "
+                                 ".csv (mixing.csv, or mixing_contiguous.csv from jamix remeasure-mixing)",
+                                 mixing_file));
+}
+
+std::string reading_suffix(const std::string& mixing_file) {
+  const std::string stem = fs::path(mixing_file).stem().string();
+  if (stem == "mixing") return "";
+  if (stem.rfind("mixing_", 0) == 0) return stem.substr(6);  // keeps the underscore
+  return "_" + stem;
 }
 
 namespace {
@@ -110,32 +123,54 @@ void report(const SinglePassStudyDef& def, const std::vector<Variant>& vs, std::
     std::string no_efflux;                  // why exits is not known (empty: it is)
   };
   std::vector<Done> done;
+  const std::string& reading = def.mixing_file;
+  const std::string suffix = reading_suffix(reading);
+  // The report's file `stem` + `ext` for this reading (table.md, table_contiguous.md, ...).
+  const auto named = [&](const char* stem, const char* ext) { return std::string(stem) + suffix + ext; };
   for (const Variant& v : vs) {
     const fs::path dir = fs::path(def.out) / v.name;
-    if (!fs::exists(dir / "mixing.csv")) continue;
-    const bool finished = fs::exists(dir / "summary.json");
+    if (!fs::exists(dir / reading)) {
+      if (reading != "mixing.csv" && fs::exists(dir / "mixing.csv"))
+        log << fmt::format("jamix study: {} has no {} (jamix remeasure-mixing {} writes it); left out\n", v.name,
+                           reading, dir.string());
+      continue;
+    }
+    bool finished = fs::exists(dir / "summary.json");
     Done d{&v, {}, {}, {}, {}, {}, {}};
     try {
-      d.curve = read_mixing_csv((dir / "mixing.csv").string());
+      d.curve = read_mixing_csv((dir / reading).string());
     } catch (const InputError& e) {
       if (finished) throw;
       // A variant that has just begun has not flushed its header yet.
-      log << fmt::format("jamix study: {} is unfinished and its mixing.csv has no rows yet ({}); left out\n", v.name,
-                         e.what());
+      log << fmt::format("jamix study: {} is unfinished and its {} has no rows yet ({}); left out\n", v.name,
+                         reading, e.what());
       continue;
+    }
+    nlohmann::json summary;
+    double summary_drop = 0.0;
+    if (finished) {
+      std::ifstream in(dir / "summary.json");
+      summary = nlohmann::json::parse(in);
+      summary_drop = summary.value("drop", 0.0);
+      // A finished run extended by --resume (a longer integration.drop) keeps its old summary until it ends again:
+      // rows past the summary's drop say it has gone on, and it is reported as unfinished.
+      if (!d.curve.drop.empty() && d.curve.drop.back() > summary_drop + 1e-6 * std::max(1.0, summary_drop)) {
+        finished = false;
+        log << fmt::format("jamix study: {} has rows to {:.1f} d of drop past its summary.json's end at {:.1f} d (an "
+                           "extended run): reported as unfinished\n",
+                           v.name, d.curve.drop.back(), summary_drop);
+      }
     }
     if (!finished) {
       // Running, or stopped (with a checkpoint: it resumes; without one, it failed): reported from its rows so far,
       // marked so, never as final.
       if (d.curve.drop.size() < 3) continue;
-      d.unfinished = fmt::format("unfinished ({}): at {:.1f} d of drop of {:g}, as mixing.csv was last flushed",
+      d.unfinished = fmt::format("unfinished ({}): at {:.1f} d of drop of {:g}, as {} was last written",
                                  fs::exists(dir / "checkpoint.jck") ? "running, or stopped with a checkpoint"
                                                                     : "no checkpoint: it failed or was killed early",
-                                 d.curve.drop.back(), v.scene.drop.value_or(0.0));
+                                 d.curve.drop.back(), v.scene.drop.value_or(0.0), reading);
     } else {
-      std::ifstream in(dir / "summary.json");
-      const auto summary = nlohmann::json::parse(in);
-      const double drop = summary.value("drop", 0.0), target = v.scene.drop.value_or(0.0);
+      const double drop = summary_drop, target = v.scene.drop.value_or(0.0);
       // A run that stopped well short of the common drop (every orifice
       // jammed) has no steady state to compare, whatever its fit says.
       if (target > 0.0 && drop < 0.9 * target)
@@ -176,20 +211,22 @@ void report(const SinglePassStudyDef& def, const std::vector<Variant>& vs, std::
     done.push_back(std::move(d));
   }
   if (done.empty()) {
-    log << "jamix study: no variant has a summary or 3 rows of mixing.csv yet; nothing to report\n";
+    log << fmt::format("jamix study: no variant has a summary or 3 rows of {} yet; nothing to report\n", reading);
     return;
   }
-  std::string written = "steady.csv, table.md";
+  std::string written = named("steady", ".csv") + ", " + named("table", ".md");
   const auto legend = [](const Done& d) { return d.unfinished.empty() ? d.v->name : d.v->name + " (unfinished)"; };
-  const auto write_figure = [&](const LinePlot& p, const char* name) {
+  const auto write_figure = [&](const LinePlot& p, const char* stem) {
+    const std::string name = named(stem, ".png");
     p.write_png((fs::path(def.out) / name).string());
-    written += std::string(", ") + name;
+    written += ", " + name;
   };
   // steady.csv and table.md
   {
-    std::ofstream csv(fs::path(def.out) / "steady.csv");
+    std::ofstream csv(fs::path(def.out) / named("steady", ".csv"));
     csv << "variant,T,height,M_s,M_s_error,window_from,window_to,points,final\n";
-    std::ofstream md(fs::path(def.out) / "table.md");
+    std::ofstream md(fs::path(def.out) / named("table", ".md"));
+    md << "M read from each variant's " << reading << ".\n\n";
     md << "| variant | T [d] |";
     for (double h : done.front().curve.heights) md << fmt::format(" M_s z{:g} |", h);
     md << "\n|---|---|";
@@ -234,9 +271,9 @@ void report(const SinglePassStudyDef& def, const std::vector<Variant>& vs, std::
           common_t = d.curve.t.back() - d.curve.t.front(), set_by = d.v->name;
       }
     const bool any = !set_by.empty();
-    std::ofstream csv(fs::path(def.out) / "efflux_totals.csv");
+    std::ofstream csv(fs::path(def.out) / named("efflux_totals", ".csv"));
     csv << "variant,T,t_end,drop_end,efflux,common_t,efflux_by_common_t,final\n";
-    std::ofstream md(fs::path(def.out) / "table.md", std::ios::app);
+    std::ofstream md(fs::path(def.out) / named("table", ".md"), std::ios::app);
     md << "\nEfflux (grains out of the silo; t counted from the start of the discharge"
        << (any ? fmt::format("; the common time is {}'s end", set_by) : std::string()) << "):\n\n";
     md << fmt::format("| variant | T [d] | t at the end [tau] | mean drop at the end [d] | efflux | efflux by t = {} tau |\n",
@@ -286,9 +323,9 @@ void report(const SinglePassStudyDef& def, const std::vector<Variant>& vs, std::
           s.x.push_back(d.exits.back()), s.y.push_back(static_cast<double>(d.exits.size()));
         p.add(s);
       }
-      if (!p.series().empty()) write_figure(p, "fig4_efflux_vs_t.png");  // none before the first grain leaves
+      if (!p.series().empty()) write_figure(p, "fig4_efflux_vs_t");  // none before the first grain leaves
     }
-    written += ", efflux_totals.csv";
+    written += ", " + named("efflux_totals", ".csv");
   }
   // Fig. 2c / 4: M at the lowest height against the mean drop, with the fits dashed.
   {
@@ -309,7 +346,7 @@ void report(const SinglePassStudyDef& def, const std::vector<Variant>& vs, std::
         p.add(fit);
       }
     }
-    write_figure(p, "fig2c_M_vs_drop.png");
+    write_figure(p, "fig2c_M_vs_drop");
   }
   // Fig. 3a: M against the number of switchings n = drop / T.
   {
@@ -326,7 +363,7 @@ void report(const SinglePassStudyDef& def, const std::vector<Variant>& vs, std::
              kSeriesPalette[c++ % kSeriesPalette.size()]});
       ++n;
     }
-    if (n > 0) write_figure(p, "fig3a_M_vs_n.png");
+    if (n > 0) write_figure(p, "fig3a_M_vs_n");
   }
   // Fig. 3b: M_s against T, one series per height.
   {
@@ -344,7 +381,7 @@ void report(const SinglePassStudyDef& def, const std::vector<Variant>& vs, std::
           s.x.push_back(d.v->T), s.y.push_back(*d.steady[k].M_s);
       if (!s.x.empty()) p.add(s);
     }
-    if (!p.series().empty()) write_figure(p, "fig3b_Ms_vs_T.png");  // only once some variant has a final M_s
+    if (!p.series().empty()) write_figure(p, "fig3b_Ms_vs_T");  // only once some variant has a final M_s
   }
   const auto unfinished =
       std::count_if(done.begin(), done.end(), [](const Done& d) { return !d.unfinished.empty(); });

@@ -1,6 +1,7 @@
 // The single-pass study on a tiny 2D silo: variants run to the same drop, the
 // report (steady.csv, table.md, figures) is written, finished variants are
 // skipped on a second call, and shards split the variants.
+#include <fmt/format.h>
 #include <gtest/gtest.h>
 #include <unistd.h>
 
@@ -142,6 +143,101 @@ TEST(SinglePassStudy, RunsReportsAndSkipsFinishedVariants) {
   std::ostringstream log3;
   ASSERT_EQ(jamix::study::single_pass_study(def, log3), 0);
   EXPECT_NE(log3.str().find("T0 is finished; skipped"), std::string::npos);
+
+  // Another reading of the same runs (--mixing-file): each variant's M from the file named, the report's files
+  // under the reading's name beside the first reading's, which stay as they were. The reading here is every M
+  // plus 0.1: the tenth-degree fit is linear in the data and the absolute spread does not move, so each M_s must
+  // be the first reading's plus 0.1 (to 2e-5: steady.csv writes 5 decimals).
+  for (const char* v : {"T0", "T1"}) {
+    std::ifstream in(dir / "study" / v / "mixing.csv");
+    std::ofstream out(dir / "study" / v / "mixing_shifted.csv");
+    std::string line;
+    std::getline(in, line);
+    out << line << "\n";
+    while (std::getline(in, line)) {
+      std::stringstream ls(line);
+      std::string field;
+      for (int k = 0; std::getline(ls, field, ','); ++k)
+        out << (k ? "," : "") << (k < 2 ? field : fmt::format("{:.17g}", std::stod(field) + 0.1));
+      out << "\n";
+    }
+  }
+  const auto read_steady = [](const fs::path& f) {
+    std::vector<std::vector<std::string>> rows;
+    std::ifstream in(f);
+    std::string line;
+    std::getline(in, line);
+    while (std::getline(in, line)) {
+      std::vector<std::string> r;
+      std::stringstream ls(line);
+      for (std::string x; std::getline(ls, x, ',');) r.push_back(x);
+      rows.push_back(r);
+    }
+    return rows;
+  };
+  const auto first_reading = read_steady(dir / "study/steady.csv");
+  def.report_only = true;
+  def.mixing_file = "mixing_shifted.csv";
+  std::ostringstream log4;
+  ASSERT_EQ(jamix::study::single_pass_study(def, log4), 0) << log4.str();
+  for (const char* f : {"steady_shifted.csv", "table_shifted.md", "efflux_totals_shifted.csv", "fig2c_M_vs_drop_shifted.png"})
+    EXPECT_TRUE(fs::exists(dir / "study" / f)) << f;
+  EXPECT_EQ(read_steady(dir / "study/steady.csv"), first_reading) << "the first reading's report was overwritten";
+  const auto shifted = read_steady(dir / "study/steady_shifted.csv");
+  ASSERT_EQ(shifted.size(), first_reading.size());
+  int compared = 0;
+  for (std::size_t r = 0; r < shifted.size(); ++r) {
+    ASSERT_EQ(shifted[r].size(), first_reading[r].size());
+    if (first_reading[r].size() < 4 || first_reading[r][3].empty()) continue;  // no steady state in this row
+    ASSERT_FALSE(shifted[r][3].empty()) << "row " << r;
+    EXPECT_NEAR(std::stod(shifted[r][3]), std::stod(first_reading[r][3]) + 0.1, 2e-5) << "row " << r;
+    ++compared;
+  }
+  EXPECT_GT(compared, 0) << "no variant reached a steady state: nothing was compared";
+  {
+    std::ifstream in(dir / "study/table_shifted.md");
+    std::stringstream t;
+    t << in.rdbuf();
+    EXPECT_NE(t.str().find("M read from each variant's mixing_shifted.csv."), std::string::npos) << t.str();
+  }
+  // A reading no variant has is said per variant, and none is reported; a name with a folder in it is refused.
+  def.mixing_file = "mixing_none.csv";
+  std::ostringstream log5;
+  ASSERT_EQ(jamix::study::single_pass_study(def, log5), 0) << log5.str();
+  EXPECT_NE(log5.str().find("T0 has no mixing_none.csv"), std::string::npos) << log5.str();
+  EXPECT_NE(log5.str().find("nothing to report"), std::string::npos) << log5.str();
+  for (const char* bad : {"../mixing.csv", "sub/mixing.csv", "mixing.txt", ""}) {
+    def.mixing_file = bad;
+    std::ostringstream o;
+    try {
+      jamix::study::single_pass_study(def, o);
+      ADD_FAILURE() << "--mixing-file '" << bad << "' was accepted";
+    } catch (const jamix::InputError& e) {
+      EXPECT_NE(std::string(e.what()).find("--mixing-file"), std::string::npos) << e.what();
+    }
+  }
+  EXPECT_EQ(jamix::study::reading_suffix("mixing.csv"), "");
+  EXPECT_EQ(jamix::study::reading_suffix("mixing_contiguous.csv"), "_contiguous");
+  EXPECT_EQ(jamix::study::reading_suffix("other.csv"), "_other");
+
+  // A finished run extended by --resume keeps its old summary.json (an earlier end) until it ends again: its rows
+  // past that end make it unfinished in the report, not "ended early" or final.
+  {
+    std::ifstream in(dir / "study/T0/summary.json");
+    auto summary = nlohmann::json::parse(in);
+    in.close();
+    summary["drop"] = 1.0;  // as after a first end at 1 d of drop; the rows go on to 3 d
+    std::ofstream(dir / "study/T0/summary.json") << summary.dump(2);
+  }
+  def.mixing_file = "mixing.csv";
+  std::ostringstream log6;
+  ASSERT_EQ(jamix::study::single_pass_study(def, log6), 0) << log6.str();
+  EXPECT_NE(log6.str().find("T0 has rows to 3."), std::string::npos) << log6.str();
+  std::ifstream extended(dir / "study/table.md");
+  std::stringstream te;
+  te << extended.rdbuf();
+  EXPECT_NE(te.str().find("T0 is unfinished"), std::string::npos) << te.str();
+  EXPECT_EQ(te.str().find("ended early"), std::string::npos) << te.str();
   fs::remove_all(dir);
 }
 

@@ -29,10 +29,18 @@ struct SinglePassStudyDef {
   std::string out;                      ///< study folder
   int shard_index = 0, shard_count = 1; ///< run variants with index % count == index
   bool report_only = false;             ///< only write the report (finished variants, and unfinished ones marked)
+  /// The file in each variant's folder the report reads M from: the run's own mixing.csv, or another reading of
+  /// the same run (`jamix remeasure-mixing` writes mixing_contiguous.csv). The report's files then carry the
+  /// reading's name (mixing_contiguous.csv: table_contiguous.md, steady_contiguous.csv, fig2c_..._contiguous.png).
+  std::string mixing_file = "mixing.csv";
   RunConfig run{};                      ///< threads, fill cache, quiet (out and resume are set per variant)
 
   void validate() const;
 };
+
+/// What the report's files carry after their name for a reading: "" for mixing.csv, "_contiguous" for
+/// mixing_contiguous.csv, "_" + stem for any other name.
+std::string reading_suffix(const std::string& mixing_file);
 
 /// Runs (or resumes) the variants of this shard, then writes the report:
 /// DIR/steady.csv, DIR/table.md, DIR/fig*.png, from the finished variants and

@@ -15,6 +15,7 @@
 #include "jamix/dem/errors.hpp"
 #include "jamix/study/analysis/flow.hpp"
 #include "jamix/study/analysis/flow_field.hpp"
+#include "jamix/study/analysis/mixing.hpp"
 #include "jamix/study/analysis/mixing_curve.hpp"
 #include "jamix/study/analysis/remeasure_mixing.hpp"
 #include "jamix/study/analysis/steady_state.hpp"
@@ -470,35 +471,50 @@ int flow_field_command(const std::string& dump_a, const std::string& dump_b, con
   return 0;
 }
 
+namespace {
+
+// A band layout named on the command line: the values of silo.band_layout.
+dem::BandLayout band_layout_option(const std::string& command, const std::string& layout) {
+  if (layout != "contiguous" && layout != "centered")
+    throw InputError(fmt::format("{}: --band-layout {}: give \"contiguous\" or \"centered\" (the values of "
+                                 "silo.band_layout)",
+                                 command, layout));
+  return layout == "centered" ? dem::BandLayout::Centered : dem::BandLayout::Contiguous;
+}
+
+// The scene a run ran with: the finished run's summary, else the checkpoint of the run under way. `source` is set
+// to the file it came from.
+nlohmann::json scene_of_run(const std::string& command, const std::string& run_dir, std::string& source) {
+  namespace fs = std::filesystem;
+  if (!fs::is_directory(run_dir)) throw InputError(fmt::format("{}: no run folder '{}'", command, run_dir));
+  const auto scene_of = [&](const nlohmann::json& j) {
+    if (!j.is_object() || !j.contains("scene") || !j.at("scene").is_object())
+      throw InputError(fmt::format("{}: {} holds no scene (not a jamix run's)", command, source));
+    return j.at("scene");
+  };
+  if (fs::exists(fs::path(run_dir) / "summary.json")) {
+    source = (fs::path(run_dir) / "summary.json").string();
+    return scene_of(read_json(source));
+  }
+  if (fs::exists(fs::path(run_dir) / "checkpoint.jck")) {
+    source = (fs::path(run_dir) / "checkpoint.jck").string();
+    return scene_of(parse_checkpoint_meta(dem::Checkpoint::read(source), source));
+  }
+  throw InputError(
+      fmt::format("{}: '{}' has neither summary.json nor checkpoint.jck: not a run folder", command, run_dir));
+}
+
+}  // namespace
+
 int remeasure_mixing_command(const std::string& run_dir, const std::string& layout,
                              const std::vector<double>& heights, const std::string& csv, std::ostream& out,
                              std::ostream& log) {
   namespace fs = std::filesystem;
-  if (layout != "contiguous" && layout != "centered")
-    throw InputError(fmt::format("remeasure-mixing: --band-layout {}: give \"contiguous\" or \"centered\" (the values "
-                                 "of silo.band_layout)",
-                                 layout));
-  if (!fs::is_directory(run_dir)) throw InputError(fmt::format("remeasure-mixing: no run folder '{}'", run_dir));
-  // The scene: the finished run's summary, else the checkpoint of the run under way.
-  nlohmann::json scene;
+  const dem::BandLayout read_as = band_layout_option("remeasure-mixing", layout);
   std::string scene_source;
-  const auto scene_of = [&](const nlohmann::json& j) {
-    if (!j.is_object() || !j.contains("scene") || !j.at("scene").is_object())
-      throw InputError(fmt::format("remeasure-mixing: {} holds no scene (not a jamix run's)", scene_source));
-    return j.at("scene");
-  };
-  if (fs::exists(fs::path(run_dir) / "summary.json")) {
-    scene_source = (fs::path(run_dir) / "summary.json").string();
-    scene = scene_of(read_json(scene_source));
-  } else if (fs::exists(fs::path(run_dir) / "checkpoint.jck")) {
-    scene_source = (fs::path(run_dir) / "checkpoint.jck").string();
-    scene = scene_of(parse_checkpoint_meta(dem::Checkpoint::read(scene_source), scene_source));
-  } else {
-    throw InputError(fmt::format("remeasure-mixing: '{}' has neither summary.json nor checkpoint.jck: not a run folder",
-                                 run_dir));
-  }
+  const nlohmann::json scene = scene_of_run("remeasure-mixing", run_dir, scene_source);
   RemeasureMixingDef def;
-  def.layout = layout == "centered" ? dem::BandLayout::Centered : dem::BandLayout::Contiguous;
+  def.layout = read_as;
   def.heights = heights;
   const std::string path =
       csv.empty() ? (fs::path(run_dir) / fmt::format("mixing_{}.csv", layout)).string() : csv;
@@ -521,6 +537,47 @@ int remeasure_mixing_command(const std::string& run_dir, const std::string& layo
                             {"rows", r.t.size()},
                             {"csv", path},
                             {"left_out", r.left_out}};
+  out << j.dump(2) << "\n";
+  return 0;
+}
+
+int picture_command(const PictureDef& def, std::ostream& out) {
+  namespace fs = std::filesystem;
+  if (def.out.empty()) throw InputError("picture: give --out FILE.png");
+  if (!def.view.empty() && def.view.size() != 4)
+    throw InputError(fmt::format("picture: --view takes 4 numbers, x_min x_max z_min z_max [d]; got {}", def.view.size()));
+  if (def.run_dir.empty() && (!def.layout.empty() || def.boxes))
+    throw InputError(fmt::format("picture: {} needs --run RUN, the run the dump is from (its scene gives the band "
+                                 "layout it ran with and its boxes)",
+                                 def.boxes ? "--boxes" : "--band-layout"));
+  const dem::Snapshot snap = dem::read_lammps_dump_file(def.dump);
+  std::vector<int> colour(snap.color.begin(), snap.color.end());
+  if (!snap.has_color) colour.assign(snap.size(), -1);  // every mobile grain drawn uncoloured
+  SiloRenderDef render;
+  render.width_px = def.width_px;
+  if (!def.view.empty()) render.view = std::array<double, 4>{def.view[0], def.view[1], def.view[2], def.view[3]};
+  std::string scene_source;
+  if (!def.run_dir.empty()) {
+    const SceneGeometry g = scene_geometry_from_json(scene_of_run("picture", def.run_dir, scene_source), scene_source);
+    if (!def.layout.empty()) colour = colours_in_layout(snap, g.silo, band_layout_option("picture", def.layout));
+    if (def.boxes) {
+      const fs::path initial = fs::path(def.run_dir) / "snapshots" / "silo_initial.dump";
+      if (!fs::exists(initial))
+        throw InputError(fmt::format("picture: --boxes: {} is missing (the boxes are the run's mixing meter's)",
+                                     initial.string()));
+      render.overlays = overlays_for(MixingMeter(g.mixing, g.silo, dem::read_lammps_dump_file(initial.string())).boxes());
+    }
+  }
+  std::vector<std::uint8_t> frozen(snap.size());
+  for (std::size_t j = 0; j < snap.size(); ++j) frozen[j] = snap.is_frozen(j) ? 1 : 0;
+  if (fs::path(def.out).has_parent_path()) fs::create_directories(fs::path(def.out).parent_path());
+  render_silo_png(def.out, snap.position, snap.radius, colour, frozen, render);
+  const nlohmann::json j = {{"dump", def.dump},
+                            {"time", snap.time},
+                            {"png", def.out},
+                            {"band_layout", def.layout.empty() ? std::string("the dump's colours") : def.layout},
+                            {"scene_from", scene_source.empty() ? nlohmann::json() : nlohmann::json(scene_source)},
+                            {"boxes", def.boxes}};
   out << j.dump(2) << "\n";
   return 0;
 }

@@ -186,6 +186,19 @@ int main(int argc, char** argv) {
   remeasure_cmd->add_option("--height", remeasure_heights, "Box height [d] (repeatable; default the run's heights)");
   remeasure_cmd->add_option("--out", remeasure_out, "CSV to write (default RUN/mixing_<layout>.csv)");
 
+  jamix::study::PictureDef picture;
+  CLI::App* picture_cmd = app.add_subcommand(
+      "picture", "A dump as a front-view PNG, its colours read in either band layout, the mixing boxes outlined");
+  picture_cmd->add_option("dump", picture.dump, "LAMMPS dump (a run's snapshots/silo_*.dump)")->required();
+  picture_cmd->add_option("--out", picture.out, "PNG to write")->required();
+  picture_cmd->add_option("--run", picture.run_dir,
+                          "The run folder the dump is from (its scene: for --band-layout and --boxes)");
+  picture_cmd->add_option("--band-layout", picture.layout,
+                          "Read the colours as this silo.band_layout (contiguous or centered; default the dump's own)");
+  picture_cmd->add_option("--width", picture.width_px, "Image width [px] (default 900)")->check(CLI::Range(16, 20000));
+  picture_cmd->add_option("--view", picture.view, "x_min x_max z_min z_max [d] (default: all grains)")->expected(4);
+  picture_cmd->add_flag("--boxes", picture.boxes, "Outline the run's mixing boxes");
+
   CLI::App* jamstats_cmd = app.add_subcommand("jamstats", "Jamming statistics over one or more run folders");
   jamstats_cmd->add_option("dirs", run_dirs, "Run folders (events.jsonl, efflux.csv)")->required();
   jamstats_cmd->add_option("--out", out, "Output folder (default: the first run folder)");
@@ -396,6 +409,7 @@ int main(int argc, char** argv) {
     if (*remeasure_cmd)
       return st::remeasure_mixing_command(remeasure_run, remeasure_layout, remeasure_heights, remeasure_out, std::cout,
                                           std::cerr);
+    if (*picture_cmd) return st::picture_command(picture, std::cout);
     if (*overlaps_cmd) return st::overlaps_command(overlaps_dump, overlaps_layer, std::cout);
     if (*flow_field_cmd)
       return st::flow_field_command(flow_field_a, flow_field_b, flow_field_def, flow_field_csv, flow_field_png,

@@ -7,7 +7,9 @@
 // - on a real centred run, the run's own layout gives back the run's own
 //   mixing.csv at the dumps' times (the meter is the run's): this is the
 //   comparison that a broken colour map or box would fail;
-// - refusals: a contiguous run read as centred, a bad layout name.
+// - refusals: a contiguous run read as centred, a bad layout name;
+// - `jamix picture` draws a dump in either reading, with the boxes.
+#include <cairo.h>
 #include <gtest/gtest.h>
 
 #include <algorithm>
@@ -22,6 +24,7 @@
 #include "jamix/study/analysis/mixing_curve.hpp"
 #include "jamix/study/analysis/remeasure_mixing.hpp"
 #include "jamix/study/cli/commands.hpp"
+#include "jamix/study/plot/plot.hpp"
 #include "jamix/study/run/run.hpp"
 #include "jamix/study/run/scene.hpp"
 #include "scratch.hpp"
@@ -195,6 +198,69 @@ TEST(RemeasureMixing, AContiguousRunDoesNotReadAsCentred) {
   }
   scene["silo"].erase("edge");
   EXPECT_THROW(js::scene_geometry_from_json(scene, "s.json"), jamix::InputError);
+  fs::remove_all(d);
+}
+
+// `jamix picture`: the same dump drawn in the run's own colours and read as contiguous bands. At 10 px per d
+// (600 px over the 60 d view) the strip grain at x = 5.5 d, z = 4 d is centred on pixel (55, 40): uncoloured in the
+// dump's colours, band 0's in the contiguous reading; the one at x = 50.5 d band 1's. With --boxes, the left edge
+// of box 0 (x = 13.5 d) is a 2 px black line through pixel (135, 30), where no grain is (z = 5 d).
+TEST(RemeasureMixing, ThePictureDrawsTheDumpInEitherLayoutWithTheBoxes) {
+  const fs::path d = hand_made_run("picture_layouts");
+  js::PictureDef def;
+  def.dump = (d / "snapshots" / "silo_t00010.00.dump").string();
+  def.width_px = 600;
+  def.view = {0.0, 60.0, 0.0, 8.0};
+  const auto draw = [&](const std::string& layout, bool boxes, const std::string& name) {
+    js::PictureDef p = def;
+    p.run_dir = layout.empty() && !boxes ? "" : d.string();
+    p.layout = layout;
+    p.boxes = boxes;
+    p.out = (d / name).string();
+    std::ostringstream out;
+    EXPECT_EQ(js::picture_command(p, out), 0);
+    EXPECT_NE(out.str().find(name), std::string::npos) << out.str();
+    return p.out;
+  };
+  const auto pixel_of = [](const std::string& png, int px, int py) {
+    cairo_surface_t* img = cairo_image_surface_create_from_png(png.c_str());
+    EXPECT_EQ(cairo_surface_status(img), CAIRO_STATUS_SUCCESS) << png;
+    EXPECT_EQ(cairo_image_surface_get_width(img), 600);
+    EXPECT_EQ(cairo_image_surface_get_height(img), 80);
+    const auto* q = cairo_image_surface_get_data(img) + py * cairo_image_surface_get_stride(img) + 4 * px;
+    const js::Rgb c{q[2], q[1], q[0]};  // B, G, R, A on little-endian
+    cairo_surface_destroy(img);
+    return c;
+  };
+  const js::SiloRenderDef colours;
+  const std::string own = draw("", false, "own.png");
+  const std::string contiguous = draw("contiguous", false, "contiguous.png");
+  const std::string with_boxes = draw("contiguous", true, "boxes.png");
+  EXPECT_EQ(pixel_of(own, 55, 40), colours.uncoloured_color);
+  EXPECT_EQ(pixel_of(contiguous, 55, 40), colours.band_colors[0]);
+  EXPECT_EQ(pixel_of(own, 505, 40), colours.uncoloured_color);
+  EXPECT_EQ(pixel_of(contiguous, 505, 40), colours.band_colors[1]);
+  EXPECT_EQ(pixel_of(contiguous, 135, 30), colours.background);
+  EXPECT_EQ(pixel_of(with_boxes, 135, 30), (js::Rgb{0, 0, 0}));
+  // A layout or boxes need the run (its scene); a view is 4 numbers.
+  js::PictureDef bad = def;
+  bad.out = (d / "bad.png").string();
+  bad.layout = "contiguous";
+  try {
+    std::ostringstream out;
+    js::picture_command(bad, out);
+    ADD_FAILURE() << "a layout without --run was accepted";
+  } catch (const jamix::InputError& e) {
+    EXPECT_NE(std::string(e.what()).find("--run"), std::string::npos) << e.what();
+  }
+  bad.run_dir = d.string();
+  bad.layout = "diagonal";
+  std::ostringstream ignored;
+  EXPECT_THROW(js::picture_command(bad, ignored), jamix::InputError);
+  bad.layout.clear();
+  bad.view = {0.0, 60.0, 0.0};
+  EXPECT_THROW(js::picture_command(bad, ignored), jamix::InputError);
+  EXPECT_FALSE(fs::exists(d / "bad.png"));
   fs::remove_all(d);
 }
 

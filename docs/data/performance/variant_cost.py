@@ -39,23 +39,29 @@ LEVELS = [  # (name, k_n, steps per collision)
 ]
 
 
-def core_hours(grains, drop, rate, kn, spc):
+def core_hours(grains, drop, rate, kn, spc, throughput):
     dt = DT50[kn] * 50.0 / spc
-    return grains * (drop / rate / dt) / THROUGHPUT / 3600.0
+    return grains * (drop / rate / dt) / throughput / 3600.0
 
 
 def main():
+    import argparse
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--throughput", type=float, default=THROUGHPUT,
+                        help="grain-steps/s per core (default %(default).2g, the production figure before issue 21's "
+                             "levers; docs/performance.md gives the figure after them)")
+    throughput = parser.parse_args().throughput
     head = "| variant | tau | " + " | ".join(name for name, _, _ in LEVELS) + " |"
     print(head)
     print("|" + "---|" * (2 + len(LEVELS)))
     for label, grains, drop, rate in VARIANTS:
         cells = []
         for _, kn, spc in LEVELS:
-            h = core_hours(grains, drop, rate, kn, spc)
+            h = core_hours(grains, drop, rate, kn, spc, throughput)
             cells.append(f"{h:,.0f}" if h >= 10 else f"{h:.1f}")
         print(f"| {label} | {drop / rate:,.0f} | " + " | ".join(cells) + " |")
     print()
-    print(f"core-hours at {THROUGHPUT:.1e} grain-steps/s per core; one run on both cores takes "
+    print(f"core-hours at {throughput:.2e} grain-steps/s per core; one run on both cores takes "
           f"1/{TWO_THREADS} of them in wall hours")
 
 

@@ -85,6 +85,22 @@ int flow_field_command(const std::string& dump_a, const std::string& dump_b, con
 int remeasure_mixing_command(const std::string& run_dir, const std::string& layout,
                              const std::vector<double>& heights, const std::string& csv, std::ostream& out,
                              std::ostream& log);
+/// `jamix picture DUMP --out F.png`: the front view of a dump (plot.hpp's
+/// render_silo_png). With `run_dir` (the run the dump is from: its scene, from
+/// summary.json or checkpoint.jck) the colours may be read in another band
+/// layout (`layout`, remeasure-mixing's rule; empty: the dump's own) and the
+/// run's mixing boxes outlined. `view`: x_min, x_max, z_min, z_max [d], or
+/// empty for the grains' bounding box.
+struct PictureDef {
+  std::string dump;              ///< LAMMPS dump with a colour column
+  std::string run_dir;           ///< optional: the run folder, for layout and boxes
+  std::string layout;            ///< "", "contiguous" or "centered"
+  std::string out;               ///< PNG to write
+  int width_px = 900;            ///< [px]
+  std::vector<double> view;      ///< [d] empty or 4 numbers
+  bool boxes = false;            ///< outline the run's mixing boxes
+};
+int picture_command(const PictureDef& def, std::ostream& out);
 /// `jamix arches --dump FILE --scene SCENE`: blocked or not per orifice, with the arch's ids, as JSON.
 int arches_command(const std::string& dump, const std::string& scene, std::ostream& out);
 /// PNG plots of what `jamix jamstats` wrote in `dir` (avalanche sizes, jam

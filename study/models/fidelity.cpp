@@ -901,8 +901,8 @@ int plan_command(const Scene& scene, std::ostream& out) {
       gaps += fmt::format("{}{:.3f}", k > 1 ? ", " : "", s.silo.orifice_gap(k).clear_width());
     out << fmt::format("  orifices as built: {} floor, D = {} d, clear gaps [d] {}\n", dem::floor_kind_name(s.silo.floor),
                        s.silo.geometry.orifice_width, gaps);
-    out << fmt::format("  estimated cost: {:.0f} CPU s at 3e6 grain-steps/s (the discharge; the fill comes on top)\n",
-                       estimated_cpu_seconds(s));
+    out << fmt::format("  estimated cost: {:.0f} CPU s at {:g} grain-steps/s (the discharge; the fill comes on top)\n",
+                       estimated_cpu_seconds(s), kPlanningSpeed);
     // The same lines as jamix run prints before its fill.
     const SizeEstimate size = estimate_size(s);
     const MachineMemory memory = machine_memory();

@@ -165,8 +165,8 @@ std::string describe_planned_discharge(const Scene& s) {
   else
     length = fmt::format("{} switches of T = {:g} d (protocol.switches, protocol.T), about {:.3g} tau",
                          s.protocol.switches, s.protocol.T, estimated_discharge_time(s));
-  return fmt::format("planned discharge: {}; about {} of CPU at 3e6 grain-steps/s (the fill comes on top)", length,
-                     readable_seconds(estimated_cpu_seconds(s)));
+  return fmt::format("planned discharge: {}; about {} of CPU at {:g} grain-steps/s (the fill comes on top)", length,
+                     readable_seconds(estimated_cpu_seconds(s)), kPlanningSpeed);
 }
 
 }  // namespace jamix::study

@@ -15,6 +15,7 @@
 #include "jamix/study/analysis/map_compare.hpp"
 #include "jamix/study/run/run.hpp"
 #include "jamix/study/run/scene.hpp"
+#include "jamix/study/run/size_estimate.hpp"
 #include "scratch.hpp"
 
 namespace {
@@ -263,7 +264,9 @@ TEST(FidelityStudy, RunsTheLadderAndWritesTheTable) {
   def.out = (dir / "out").string();
   def.seeds = {1, 2};
   def.levels = {"paper", "soft_2e4", "kinematic", "map"};
-  def.budget_s = 20.0;  // the paper's stiffness is estimated above this: skipped, with the reason
+  // The paper's stiffness is estimated above this budget (skipped, with the reason) and soft_2e4 below it: the
+  // 20 s that split them at the old planning speed of 3e6 grain-steps/s, scaled to the present one.
+  def.budget_s = 20.0 * 3e6 / jamix::study::kPlanningSpeed;
   def.run.quiet = true;
   std::ostringstream log;
   ASSERT_EQ(fidelity_study(def, log), 0) << log.str();

@@ -47,6 +47,7 @@
 #include "jamix/study/run/fidelity_levels.hpp"
 #include "jamix/study/run/run.hpp"
 #include "jamix/study/run/scene.hpp"
+#include "jamix/study/run/size_estimate.hpp"
 
 namespace jamix::study {
 
@@ -71,7 +72,7 @@ struct FidelityDef {
   std::vector<std::uint64_t> seeds{1, 2, 3};
   std::vector<std::string> levels;   ///< empty = every level
   double budget_s = 3600.0;          ///< [s] a level whose estimated CPU time per run exceeds this is skipped
-  double speed = 3e6;                ///< [grain-steps/s] for the estimate when no run of the level has finished
+  double speed = kPlanningSpeed;     ///< [grain-steps/s] for the estimate when no run of the level has finished
   LadderDef ladder{};
   int shard_index = 0, shard_count = 1;  ///< DEM runs with index % count == index
   bool report_only = false;

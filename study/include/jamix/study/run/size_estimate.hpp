@@ -64,15 +64,20 @@ void warn_if_more_threads_than_cores(int threads, std::ostream& log);
 double default_grains_per_area(const Scene& scene);
 double beverloo_area_flux(double orifice_width);
 
+/// [grain-steps/s per core] What the estimates below assume one core steps: the production rate of
+/// docs/performance.md ("What a variant costs": 1.0e7 before issue 21's last levers, 1.46e7 after them on the
+/// 160 d study runs, two runs side by side), rounded down. Runs beside a build or a third process go slower.
+inline constexpr double kPlanningSpeed = 1.0e7;
+
 /// Estimated CPU seconds of one DEM run of the scene: grains from the
 /// packing estimate, steps from the duration or the drop at the Beverloo
 /// flow rate, at `speed` grain-steps per second.
-double estimated_cpu_seconds(const Scene& scene, double speed = 3e6);
+double estimated_cpu_seconds(const Scene& scene, double speed = kPlanningSpeed);
 /// [tau] The discharge a scene plans: its duration, or its drop (given, or
 /// protocol.switches x protocol.T) at the Beverloo flow rate.
 double estimated_discharge_time(const Scene& scene);
-/// "planned discharge: a mean drop of 1e+12 d (integration.drop), about 2.1e+12 tau; about 3e+05 years of CPU
-/// at 3e6 grain-steps/s (the fill comes on top)": what jamix run prints before its fill, and jamix plan.
+/// "planned discharge: a mean drop of 1e+12 d (integration.drop), about 2.1e+12 tau; about 1e+05 years of CPU
+/// at 1e7 grain-steps/s (the fill comes on top)": what jamix run prints before its fill, and jamix plan.
 std::string describe_planned_discharge(const Scene& scene);
 /// [CPU s] A DEM discharge estimated to take longer than this (a year) is
 /// refused by jamix run unless --allow-long is given: `drop = 1e12` used to

@@ -54,6 +54,14 @@ task() {
     st_H160_T0) extend runs/sp_centered_leaver/H160_s1 scenes/study_single_pass_centered_leaver.toml \
         --set 'protocol.kind="open"' --set silo.fill_height=160 --set integration.drop=537.6 \
         --set 'mixing.heights=[4.0,6.0,8.0,14.0,30.0,60.0,120.0]' --set output.snapshot_every=25 ;;  # 25 (100 before 2026-12-22 05:40): the contiguous reading (remeasure-mixing) needs the dumps
+    # The study's random mechanism at 160 d (issue 19, section 2): the calibrated random scene (2.3 d gap) at the
+    # study's fidelity (k_n = 2e4, e = 0.96, t_c/20), coloured and fed as the controlled variants (centred bands,
+    # leaver feed; read both ways by remeasure-mixing), the same heights and drop. Its first tau say whether the
+    # regime holds at this stiffness (jamix regime; stop_when_all_jammed ends a jam-out).
+    st_H160_random) run_or_resume runs/sp_study160/random scenes/random.toml --set contact.kn=2e4 --set contact.gamma_n=5 \
+        --set 'integration.dt="auto"' --set integration.steps_per_collision=20 --set integration.drop=537.6 \
+        --set 'silo.band_layout="centered"' --set 'silo.feed_color="leaver"' \
+        --set 'mixing.heights=[4.0,6.0,8.0,14.0,30.0,60.0,120.0]' --set output.snapshot_every=25 ;;
     # One cause at the 160 d column: friction mu = 0.2 (0.5 in cb_H160), 60 d of drop.
     cl_H160_mu02) leaver runs/sp_causes_leaver/H160_mu02 --set silo.fill_height=160 --set integration.drop=60 \
         --set contact.mu=0.2 --set 'mixing.heights=[4.0,6.0,8.0,14.0,30.0,60.0,120.0]' --set output.snapshot_every=100 ;;
@@ -77,7 +85,7 @@ task() {
     cl_e05) leaver runs/sp_causes_leaver/e05 --set integration.drop=60 --set contact.gamma_n=83.0 ;;
     # A third seed of the 40 d column, the baseline of the causes and of the column's convergence.
     cb_H40s3) leaver runs/sp_centered_leaver/H40_s3 --set integration.drop=60 --set seed=3 ;;
-    *) echo "queue: no task '$1'; known: cb_H160 st_H160_T0 st_H160_T384 cl_H160_mu02 cl_H160_contig cb_H80s2 cb_H40s3 cl_mu02 cl_e05 cl_mu08 cl_kn2e5" >&2; return 2 ;;
+    *) echo "queue: no task '$1'; known: cb_H160 st_H160_T0 st_H160_T384 st_H160_random cl_H160_mu02 cl_H160_contig cb_H80s2 cb_H40s3 cl_mu02 cl_e05 cl_mu08 cl_kn2e5" >&2; return 2 ;;
   esac
 }
 

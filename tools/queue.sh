@@ -75,6 +75,11 @@ task() {
     # 25 tau for the contiguous reading (jamix remeasure-mixing).
     cb_H80s2) leaver runs/sp_centered_leaver/H80_s2 --set silo.fill_height=80 --set integration.drop=300 --set seed=2 \
         --set 'mixing.heights=[4.0,6.0,8.0,14.0,30.0,60.0]' --set output.snapshot_every=25 ;;
+    # Issue 20: the multipass study at the calibrated stiffness (k_n = 2e5, dt = 1e-4 = t_c/39, as the scenes are
+    # committed; k_n = 2e4 did not hold the random regime at 80 d, docs/mapping.md), ten cycles (800 d of drop),
+    # resumed session after session. About 50 core-hours for the random one at 1.46e7 grain-steps/s.
+    mp_random_kn2e5) run_or_resume runs/mp_random_kn2e5 scenes/multipass_random.toml ;;
+    mp_controlled_kn2e5) run_or_resume runs/mp_controlled_kn2e5 scenes/multipass_controlled.toml ;;
     # One cause at a time under the standing reading, 40 d column, 60 d of drop.
     cl_mu02) leaver runs/sp_causes_leaver/mu02 --set integration.drop=60 --set contact.mu=0.2 ;;
     cl_mu08) leaver runs/sp_causes_leaver/mu08 --set integration.drop=60 --set contact.mu=0.8 ;;
@@ -85,7 +90,7 @@ task() {
     cl_e05) leaver runs/sp_causes_leaver/e05 --set integration.drop=60 --set contact.gamma_n=83.0 ;;
     # A third seed of the 40 d column, the baseline of the causes and of the column's convergence.
     cb_H40s3) leaver runs/sp_centered_leaver/H40_s3 --set integration.drop=60 --set seed=3 ;;
-    *) echo "queue: no task '$1'; known: cb_H160 st_H160_T0 st_H160_T384 st_H160_random cl_H160_mu02 cl_H160_contig cb_H80s2 cb_H40s3 cl_mu02 cl_e05 cl_mu08 cl_kn2e5" >&2; return 2 ;;
+    *) echo "queue: no task '$1'; known: cb_H160 st_H160_T0 st_H160_T384 st_H160_random mp_random_kn2e5 mp_controlled_kn2e5 cl_H160_mu02 cl_H160_contig cb_H80s2 cb_H40s3 cl_mu02 cl_e05 cl_mu08 cl_kn2e5" >&2; return 2 ;;
   esac
 }
 

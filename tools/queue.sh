@@ -98,5 +98,5 @@ for t in "$@"; do
   echo "queue: $(date -u +%FT%TZ) start $t ($JAMIX)"
   rc=0; task "$t" || rc=$?
   echo "queue: $(date -u +%FT%TZ) end $t rc=$rc"
-  [ "$rc" -eq 4 ] && { echo "queue: stopped by a signal; the rest not started"; exit 4; }
+  if [ "$rc" -eq 4 ]; then echo "queue: stopped by a signal; the rest not started"; exit 4; fi
 done

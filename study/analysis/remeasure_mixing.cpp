@@ -56,14 +56,15 @@ SceneGeometry scene_geometry_from_json(const nlohmann::json& scene, const std::s
 }
 
 std::vector<int> colours_in_layout(const dem::Snapshot& snap, const dem::SiloGeometry& as_run,
-                                   dem::BandLayout layout) {
+                                   dem::BandLayout layout, const std::string& command) {
   if (!snap.has_color)
-    throw InputError("remeasure-mixing: the dump has no `color` column; the mixing meter needs each grain's band");
+    throw InputError(fmt::format("{}: the dump has no `color` column: each grain's band is needed", command));
   if (layout == as_run.band_layout) return snap.color;
   if (layout == dem::BandLayout::Centered)
-    throw InputError(
-        "remeasure-mixing: --band-layout centered for a run made with contiguous bands: which grains were in the "
-        "wall strips at the start is not in a dump; a contiguous run reads only as itself");
+    throw InputError(fmt::format(
+        "{}: --band-layout centered for a run made with contiguous bands: which grains were in the wall strips at "
+        "the start is not in a dump; a contiguous run reads only as itself",
+        command));
   // Centred read as contiguous. With no uncoloured strip (one narrower than
   // kMinUncoloredStrip went to the outer band) the dump has no -1 and nothing changes.
   const double middle = as_run.orifice_center(1) + 0.5 * (as_run.orifice_center(as_run.orifices) -

@@ -559,7 +559,7 @@ int picture_command(const PictureDef& def, std::ostream& out) {
   std::string scene_source;
   if (!def.run_dir.empty()) {
     const SceneGeometry g = scene_geometry_from_json(scene_of_run("picture", def.run_dir, scene_source), scene_source);
-    if (!def.layout.empty()) colour = colours_in_layout(snap, g.silo, band_layout_option("picture", def.layout));
+    if (!def.layout.empty()) colour = colours_in_layout(snap, g.silo, band_layout_option("picture", def.layout), "picture");
     if (def.boxes) {
       const fs::path initial = fs::path(def.run_dir) / "snapshots" / "silo_initial.dump";
       if (!fs::exists(initial))

@@ -31,19 +31,19 @@ void SinglePassStudyDef::validate() const {
     if (!(t >= 0.0)) throw InputError(fmt::format("study: --T contains {}: periods must be >= 0 d", t));
   if (shard_count < 1 || shard_index < 0 || shard_index >= shard_count)
     throw InputError(fmt::format("study: --shard {}/{}: need 0 <= i < n", shard_index, shard_count));
+  // mixing.csv or mixing_<reading>.csv: the reading's name then tells the report's files apart.
   const fs::path m(mixing_file);
-  if (mixing_file.empty() || m.has_parent_path() || m.extension() != ".csv" || m.stem().empty() ||
-      m.stem().string().front() == '.')
-    throw InputError(fmt::format("study: --mixing-file '{}': give a file name in each variant's folder ending in "
-                                 ".csv (mixing.csv, or mixing_contiguous.csv from jamix remeasure-mixing)",
+  const std::string stem = m.stem().string();
+  if (m.has_parent_path() || m.extension() != ".csv" ||
+      !(stem == "mixing" || (stem.rfind("mixing_", 0) == 0 && stem.size() > 7)))
+    throw InputError(fmt::format("study: --mixing-file '{}': give mixing.csv or mixing_<reading>.csv, a file in each "
+                                 "variant's folder (jamix remeasure-mixing writes mixing_contiguous.csv)",
                                  mixing_file));
 }
 
 std::string reading_suffix(const std::string& mixing_file) {
   const std::string stem = fs::path(mixing_file).stem().string();
-  if (stem == "mixing") return "";
-  if (stem.rfind("mixing_", 0) == 0) return stem.substr(6);  // keeps the underscore
-  return "_" + stem;
+  return stem.rfind("mixing_", 0) == 0 ? stem.substr(6) : "";  // "_contiguous": keeps the underscore
 }
 
 namespace {
@@ -131,8 +131,9 @@ void report(const SinglePassStudyDef& def, const std::vector<Variant>& vs, std::
     const fs::path dir = fs::path(def.out) / v.name;
     if (!fs::exists(dir / reading)) {
       if (reading != "mixing.csv" && fs::exists(dir / "mixing.csv"))
-        log << fmt::format("jamix study: {} has no {} (jamix remeasure-mixing {} writes it); left out\n", v.name,
-                           reading, dir.string());
+        log << fmt::format("jamix study: {} has no {}; left out (jamix remeasure-mixing {} --band-layout L writes "
+                           "mixing_L.csv)\n",
+                           v.name, reading, dir.string());
       continue;
     }
     bool finished = fs::exists(dir / "summary.json");
@@ -152,23 +153,41 @@ void report(const SinglePassStudyDef& def, const std::vector<Variant>& vs, std::
       std::ifstream in(dir / "summary.json");
       summary = nlohmann::json::parse(in);
       summary_drop = summary.value("drop", 0.0);
+      // mixing.csv writes 8 digits: a row at the summary's end agrees with it to this.
+      const double tol = 1e-5 * std::max(1.0, summary_drop);
       // A finished run extended by --resume (a longer integration.drop) keeps its old summary until it ends again:
-      // rows past the summary's drop say it has gone on, and it is reported as unfinished.
-      if (!d.curve.drop.empty() && d.curve.drop.back() > summary_drop + 1e-6 * std::max(1.0, summary_drop)) {
+      // the run's own rows past the summary's drop say it has gone on, and it is reported as unfinished.
+      double run_last = d.curve.drop.empty() ? 0.0 : d.curve.drop.back();
+      if (reading != "mixing.csv") {
+        try {
+          const MixingCurve own = read_mixing_csv((dir / "mixing.csv").string());
+          if (!own.drop.empty()) run_last = own.drop.back();
+        } catch (const InputError&) {  // no readable mixing.csv of its own: the reading's rows say what they can
+        }
+      }
+      if (run_last > summary_drop + tol) {
         finished = false;
         log << fmt::format("jamix study: {} has rows to {:.1f} d of drop past its summary.json's end at {:.1f} d (an "
                            "extended run): reported as unfinished\n",
-                           v.name, d.curve.drop.back(), summary_drop);
+                           v.name, run_last, summary_drop);
+      } else if (!d.curve.drop.empty() && d.curve.drop.back() < summary_drop - tol) {
+        // Another reading made before the run ended (remeasure-mixing reads the dumps there were): not final.
+        finished = false;
+        d.unfinished = fmt::format("a stale reading: its {} ends at {:.1f} d of drop, the run at {:.1f} d (rerun "
+                                   "jamix remeasure-mixing on it)",
+                                   reading, d.curve.drop.back(), summary_drop);
+        log << fmt::format("jamix study: {}: {}; reported as unfinished\n", v.name, d.unfinished);
       }
     }
     if (!finished) {
       // Running, or stopped (with a checkpoint: it resumes; without one, it failed): reported from its rows so far,
       // marked so, never as final.
       if (d.curve.drop.size() < 3) continue;
-      d.unfinished = fmt::format("unfinished ({}): at {:.1f} d of drop of {:g}, as {} was last written",
-                                 fs::exists(dir / "checkpoint.jck") ? "running, or stopped with a checkpoint"
-                                                                    : "no checkpoint: it failed or was killed early",
-                                 d.curve.drop.back(), v.scene.drop.value_or(0.0), reading);
+      if (d.unfinished.empty())
+        d.unfinished = fmt::format("unfinished ({}): at {:.1f} d of drop of {:g}, as {} was last written",
+                                   fs::exists(dir / "checkpoint.jck") ? "running, or stopped with a checkpoint"
+                                                                      : "no checkpoint: it failed or was killed early",
+                                   d.curve.drop.back(), v.scene.drop.value_or(0.0), reading);
     } else {
       const double drop = summary_drop, target = v.scene.drop.value_or(0.0);
       // A run that stopped well short of the common drop (every orifice
@@ -178,7 +197,7 @@ void report(const SinglePassStudyDef& def, const std::vector<Variant>& vs, std::
                                     summary.value("ended_because", std::string("?")));
     }
     if (d.curve.t.empty()) {
-      d.no_efflux = "mixing.csv has no rows";
+      d.no_efflux = reading + " has no rows";
     } else {
       try {
         d.exits = exit_times(dir / "efflux.csv", d.curve.t.front(), d.curve.t.back());

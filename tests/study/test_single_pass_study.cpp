@@ -206,7 +206,7 @@ TEST(SinglePassStudy, RunsReportsAndSkipsFinishedVariants) {
   ASSERT_EQ(jamix::study::single_pass_study(def, log5), 0) << log5.str();
   EXPECT_NE(log5.str().find("T0 has no mixing_none.csv"), std::string::npos) << log5.str();
   EXPECT_NE(log5.str().find("nothing to report"), std::string::npos) << log5.str();
-  for (const char* bad : {"../mixing.csv", "sub/mixing.csv", "mixing.txt", ""}) {
+  for (const char* bad : {"../mixing.csv", "sub/mixing.csv", "mixing.txt", "", "other.csv", "mixing_.csv"}) {
     def.mixing_file = bad;
     std::ostringstream o;
     try {
@@ -218,7 +218,25 @@ TEST(SinglePassStudy, RunsReportsAndSkipsFinishedVariants) {
   }
   EXPECT_EQ(jamix::study::reading_suffix("mixing.csv"), "");
   EXPECT_EQ(jamix::study::reading_suffix("mixing_contiguous.csv"), "_contiguous");
-  EXPECT_EQ(jamix::study::reading_suffix("other.csv"), "_other");
+
+  // A reading made before its run ended (cut short here: its last third of rows gone) is stale: not final.
+  {
+    std::ifstream in(dir / "study/T0/mixing_shifted.csv");
+    std::vector<std::string> lines;
+    for (std::string line; std::getline(in, line);) lines.push_back(line);
+    in.close();
+    ASSERT_GT(lines.size(), 6u);
+    std::ofstream out(dir / "study/T0/mixing_shifted.csv");
+    for (std::size_t k = 0; k < lines.size() * 2 / 3; ++k) out << lines[k] << "\n";
+  }
+  def.mixing_file = "mixing_shifted.csv";
+  std::ostringstream log_stale;
+  ASSERT_EQ(jamix::study::single_pass_study(def, log_stale), 0) << log_stale.str();
+  EXPECT_NE(log_stale.str().find("T0: a stale reading: its mixing_shifted.csv ends at"), std::string::npos)
+      << log_stale.str();
+  EXPECT_EQ(log_stale.str().find("T1: a stale reading"), std::string::npos) << log_stale.str();
+  for (const auto& row : read_steady(dir / "study/steady_shifted.csv"))
+    EXPECT_EQ(row.back(), row[0] == "T0" ? "0" : "1") << "final flag of " << row[0];
 
   // A finished run extended by --resume keeps its old summary.json (an earlier end) until it ends again: its rows
   // past that end make it unfinished in the report, not "ended early" or final.

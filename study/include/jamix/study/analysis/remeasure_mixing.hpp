@@ -56,8 +56,9 @@ SceneGeometry scene_geometry_from_json(const nlohmann::json& scene, const std::s
 /// silo's middle in x and band n_o - 1's from it on; frozen grains keep theirs.
 /// Throws InputError for a contiguous run read as centred (which grains were in
 /// the strips is not in a dump) and for a snapshot without colours.
+/// `command` begins the messages (the jamix command that asked).
 std::vector<int> colours_in_layout(const dem::Snapshot& snap, const dem::SiloGeometry& as_run,
-                                   dem::BandLayout layout);
+                                   dem::BandLayout layout, const std::string& command = "remeasure-mixing");
 
 /// [tau] How close a dump's time and a mixing row's must be to be the same
 /// instant: max(1e-6, 1e-7 |t|), since mixing.csv writes t to 8 significant digits.

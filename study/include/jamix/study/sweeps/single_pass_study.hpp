@@ -39,7 +39,7 @@ struct SinglePassStudyDef {
 };
 
 /// What the report's files carry after their name for a reading: "" for mixing.csv, "_contiguous" for
-/// mixing_contiguous.csv, "_" + stem for any other name.
+/// mixing_contiguous.csv (validate() admits only mixing.csv and mixing_<reading>.csv).
 std::string reading_suffix(const std::string& mixing_file);
 
 /// Runs (or resumes) the variants of this shard, then writes the report:

@@ -6,6 +6,7 @@
 #include <unistd.h>
 
 #include <algorithm>
+#include <cmath>
 #include <filesystem>
 #include <fstream>
 #include <nlohmann/json.hpp>
@@ -144,22 +145,35 @@ TEST(SinglePassStudy, RunsReportsAndSkipsFinishedVariants) {
   ASSERT_EQ(jamix::study::single_pass_study(def, log3), 0);
   EXPECT_NE(log3.str().find("T0 is finished; skipped"), std::string::npos);
 
-  // Another reading of the same runs (--mixing-file): each variant's M from the file named, the report's files
-  // under the reading's name beside the first reading's, which stay as they were. The reading here is every M
-  // plus 0.1: the tenth-degree fit is linear in the data and the absolute spread does not move, so each M_s must
-  // be the first reading's plus 0.1 (to 2e-5: steady.csv writes 5 decimals).
+  // Other readings of the same runs (--mixing-file): each variant's M from the file named, the report's files
+  // under the reading's name beside the first reading's, which stay as they were. The readings are made by hand
+  // on each variant's own drops, so that every row has a steady state whatever the realization did: "plateau" is
+  // P(drop) = 0.3 - 0.2 exp(-drop / 0.3) in every M column (flat to 0.1 % of 0.3 past drop 1.4 of 3), "shifted"
+  // is P + 0.1. The tenth-degree fit is linear in the data and the window rule sees the same curve shape, so each
+  // M_s of "shifted" must be that of "plateau" plus 0.1 (to 2e-5: steady.csv writes 5 decimals), and each M_s of
+  // "plateau" lies below 0.3 and above 0.28 (the window, of absolute spread < 0.01, starts where the rise has
+  // decayed to about that: the rule's bias, steady_state.hpp rule 5).
+  const auto plateau = [](double drop) { return 0.3 - 0.2 * std::exp(-drop / 0.3); };
   for (const char* v : {"T0", "T1"}) {
     std::ifstream in(dir / "study" / v / "mixing.csv");
-    std::ofstream out(dir / "study" / v / "mixing_shifted.csv");
+    std::ofstream out_plateau(dir / "study" / v / "mixing_plateau.csv");
+    std::ofstream out_shifted(dir / "study" / v / "mixing_shifted.csv");
     std::string line;
     std::getline(in, line);
-    out << line << "\n";
+    ASSERT_EQ(line.rfind("t,drop,", 0), 0u) << line;  // the drop is field 1
+    out_plateau << line << "\n";
+    out_shifted << line << "\n";
     while (std::getline(in, line)) {
       std::stringstream ls(line);
       std::string field;
-      for (int k = 0; std::getline(ls, field, ','); ++k)
-        out << (k ? "," : "") << (k < 2 ? field : fmt::format("{:.17g}", std::stod(field) + 0.1));
-      out << "\n";
+      double drop = 0.0;
+      for (int k = 0; std::getline(ls, field, ','); ++k) {
+        if (k == 1) drop = std::stod(field);
+        out_plateau << (k ? "," : "") << (k < 2 ? field : fmt::format("{:.17g}", plateau(drop)));
+        out_shifted << (k ? "," : "") << (k < 2 ? field : fmt::format("{:.17g}", plateau(drop) + 0.1));
+      }
+      out_plateau << "\n";
+      out_shifted << "\n";
     }
   }
   const auto read_steady = [](const fs::path& f) {
@@ -177,23 +191,30 @@ TEST(SinglePassStudy, RunsReportsAndSkipsFinishedVariants) {
   };
   const auto first_reading = read_steady(dir / "study/steady.csv");
   def.report_only = true;
-  def.mixing_file = "mixing_shifted.csv";
-  std::ostringstream log4;
-  ASSERT_EQ(jamix::study::single_pass_study(def, log4), 0) << log4.str();
-  for (const char* f : {"steady_shifted.csv", "table_shifted.md", "efflux_totals_shifted.csv", "fig2c_M_vs_drop_shifted.png"})
+  for (const char* reading : {"mixing_plateau.csv", "mixing_shifted.csv"}) {
+    def.mixing_file = reading;
+    std::ostringstream log4;
+    ASSERT_EQ(jamix::study::single_pass_study(def, log4), 0) << log4.str();
+  }
+  for (const char* f : {"steady_shifted.csv", "table_shifted.md", "efflux_totals_shifted.csv", "fig2c_M_vs_drop_shifted.png",
+                        "steady_plateau.csv", "fig3b_Ms_vs_T_plateau.png"})
     EXPECT_TRUE(fs::exists(dir / "study" / f)) << f;
   EXPECT_EQ(read_steady(dir / "study/steady.csv"), first_reading) << "the first reading's report was overwritten";
+  const auto by_plateau = read_steady(dir / "study/steady_plateau.csv");
   const auto shifted = read_steady(dir / "study/steady_shifted.csv");
-  ASSERT_EQ(shifted.size(), first_reading.size());
-  int compared = 0;
+  ASSERT_EQ(shifted.size(), by_plateau.size());
+  ASSERT_EQ(by_plateau.size(), first_reading.size());
+  ASSERT_FALSE(by_plateau.empty());
   for (std::size_t r = 0; r < shifted.size(); ++r) {
-    ASSERT_EQ(shifted[r].size(), first_reading[r].size());
-    if (first_reading[r].size() < 4 || first_reading[r][3].empty()) continue;  // no steady state in this row
+    ASSERT_EQ(shifted[r].size(), by_plateau[r].size());
+    ASSERT_GE(by_plateau[r].size(), 4u) << "row " << r;
+    ASSERT_FALSE(by_plateau[r][3].empty()) << "the plateau reading has no steady state in row " << r;
     ASSERT_FALSE(shifted[r][3].empty()) << "row " << r;
-    EXPECT_NEAR(std::stod(shifted[r][3]), std::stod(first_reading[r][3]) + 0.1, 2e-5) << "row " << r;
-    ++compared;
+    const double Ms = std::stod(by_plateau[r][3]);
+    EXPECT_GT(Ms, 0.28) << "row " << r;
+    EXPECT_LE(Ms, 0.3 + 1e-5) << "row " << r;
+    EXPECT_NEAR(std::stod(shifted[r][3]), Ms + 0.1, 2e-5) << "row " << r;
   }
-  EXPECT_GT(compared, 0) << "no variant reached a steady state: nothing was compared";
   {
     std::ifstream in(dir / "study/table_shifted.md");
     std::stringstream t;

@@ -8,6 +8,14 @@ namespace jamix::dem {
 
 const char* band_layout_name(BandLayout b) { return b == BandLayout::Centered ? "centered" : "contiguous"; }
 
+std::optional<BandLayout> band_layout_from_name(std::string_view name) {
+  for (BandLayout b : {BandLayout::Contiguous, BandLayout::Centered})
+    if (name == band_layout_name(b)) return b;
+  return std::nullopt;
+}
+
+const char* band_layout_names() { return "\"contiguous\" or \"centered\""; }
+
 double SiloGeometry::uncolored_strip() const {
   if (band_layout != BandLayout::Centered) return 0.0;
   const double strip = edge - 0.5 * spacing;

@@ -44,11 +44,12 @@ SceneGeometry scene_geometry_from_json(const nlohmann::json& scene, const std::s
   if (silo.contains("band_layout") && !silo.at("band_layout").is_string())
     throw InputError(fmt::format("{}: the scene's silo.band_layout = {} is not a string", source,
                                  silo.at("band_layout").dump()));
-  const std::string layout = silo.value("band_layout", "contiguous");
-  if (layout != "contiguous" && layout != "centered")
-    throw InputError(fmt::format("{}: the scene's silo.band_layout = \"{}\" is neither \"contiguous\" nor \"centered\"",
-                                 source, layout));
-  g.silo.band_layout = layout == "centered" ? dem::BandLayout::Centered : dem::BandLayout::Contiguous;
+  const std::string layout = silo.value("band_layout", dem::band_layout_name(dem::BandLayout::Contiguous));
+  const auto b = dem::band_layout_from_name(layout);
+  if (!b)
+    throw InputError(fmt::format("{}: the scene's silo.band_layout = \"{}\": the values are {}", source, layout,
+                                 dem::band_layout_names()));
+  g.silo.band_layout = *b;
   g.mixing.heights = scene_value<std::vector<double>>(scene, "mixing", "heights", source);
   g.mixing.box_height = scene_value<double>(scene, "mixing", "box_height", source);
   g.mixing.box_width = scene_value<double>(scene, "mixing", "box_width", source);

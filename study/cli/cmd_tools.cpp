@@ -205,13 +205,46 @@ int beverloo_command(const std::vector<std::string>& runs, const std::string& pn
   return 0;
 }
 
+namespace {
+nlohmann::json scene_of_run(const std::string& command, const std::string& run_dir, std::string& source);
+}  // namespace
+
 int compare_mixing_command(const CompareMixingDef& def, std::ostream& out) {
   namespace fs = std::filesystem;
-  const auto& [runs, heights, from, to, labels, png, profile_png, boxes, fit] = def;
+  const auto& [runs, heights, from, to, labels, png, profile_png, boxes, fit, spread, column_png, column_heights] = def;
   if (runs.empty()) throw InputError("compare-mixing: give at least one run folder");
   if (!labels.empty() && labels.size() != runs.size())
     throw InputError(fmt::format("compare-mixing: {} labels for {} runs: give one per run, or none", labels.size(),
                                  runs.size()));
+  if (!column_heights.empty() && column_heights.size() != runs.size())
+    throw InputError(fmt::format("compare-mixing: {} --column-height values for {} runs: give one per run, or none "
+                                 "(then each run's silo.fill_height)",
+                                 column_heights.size(), runs.size()));
+  if (!column_heights.empty() && column_png.empty())
+    throw InputError("compare-mixing: --column-height is for the --column-png figure: give --column-png too");
+  // Each run's column height, asked for before any work: a folder without a scene is refused by name.
+  std::vector<double> column(runs.size(), 0.0);
+  if (!column_png.empty()) {
+    for (std::size_t i = 0; i < runs.size(); ++i) {
+      if (!column_heights.empty()) {
+        column[i] = column_heights[i];
+        if (!(column[i] > 0.0))
+          throw InputError(fmt::format("compare-mixing: --column-height {} for '{}': a fill height is > 0 d",
+                                       column[i], runs[i]));
+        continue;
+      }
+      if (!fs::is_directory(runs[i]))
+        throw InputError(fmt::format("compare-mixing: '{}' is a file, so its column height is not known: give "
+                                     "--column-height, one per run",
+                                     runs[i]));
+      std::string source;
+      const nlohmann::json scene = scene_of_run("compare-mixing", runs[i], source);
+      if (!scene.contains("silo") || !scene.at("silo").contains("fill_height") ||
+          !scene.at("silo").at("fill_height").is_number())
+        throw InputError(fmt::format("compare-mixing: {} has no number silo.fill_height: give --column-height", source));
+      column[i] = scene.at("silo").at("fill_height").get<double>();
+    }
+  }
   if (!(to > from)) throw InputError(fmt::format("compare-mixing: --from {} d must be below --to {} d", from, to));
   std::vector<MixingCurve> curves;
   for (const std::string& r : runs) {
@@ -326,8 +359,10 @@ int compare_mixing_command(const CompareMixingDef& def, std::ostream& out) {
   }
   // The paper's M_s (the whole curve, not the window): per run, per height; the first height's fit is drawn.
   std::vector<SteadyStateResult> first_fit;
+  std::vector<std::vector<SteadyStateResult>> fits(runs.size());  // [run][table height], with `fit`
   if (fit) {
-    const SteadyStateDef rule;
+    SteadyStateDef rule;
+    rule.spread = spread;
     out << fmt::format("\nM_s by the paper's rule over each whole curve (jamix steady: a degree-{} fit, the longest "
                        "stretch whose {} spread stays below {}; +- the block error of the data in it)\n\n| run |",
                        rule.degree, spread_name(rule.spread), rule.tolerance);
@@ -345,8 +380,10 @@ int compare_mixing_command(const CompareMixingDef& def, std::ostream& out) {
         } catch (const InputError& e) {  // too few rows for the fit: say so in its cell, go on with the others
           out << " none | " << e.what() << " |";
           if (k == 0) first_fit.push_back(r);
+          fits[i].push_back(r);
           continue;
         }
+        fits[i].push_back(r);
         if (r.steady)
           out << fmt::format(" {:.3f}{} | {:.0f} - {:.0f} |", *r.M_s,
                              r.M_s_error ? fmt::format(" +- {:.3f}", *r.M_s_error) : std::string(), *r.window_from,
@@ -416,6 +453,52 @@ int compare_mixing_command(const CompareMixingDef& def, std::ostream& out) {
     plot.write_png(profile_png);
     out << fmt::format("\nwrote {}\n", profile_png);
   }
+  if (!column_png.empty()) {
+    // The convergence in the column height: one line per box height, a point per run (runs sorted by H). With
+    // `fit` a run without a steady state at a height has no point there, and the output says so.
+    std::vector<std::size_t> order(runs.size());
+    for (std::size_t i = 0; i < order.size(); ++i) order[i] = i;
+    std::stable_sort(order.begin(), order.end(), [&](std::size_t a, std::size_t b) { return column[a] < column[b]; });
+    LinePlot plot;
+    plot.title = fit ? fmt::format("M_s by the paper's rule ({} spread < {:g}) against the column height (bars: "
+                                   "block error)",
+                                   spread_name(spread), SteadyStateDef{}.tolerance)
+                     : fmt::format("M over {:g} d - {} of drop against the column height (bars: block error)", from,
+                                   to >= 1e29 ? "end" : end + " d");
+    plot.x_axis.label = "column height H [d]";
+    plot.y_axis.label = fit ? "M_s" : "M";
+    plot.x_axis.min = 0.0;
+    plot.y_axis.min = 0.0;
+    plot.legend_corner = LegendCorner::TopLeft;
+    std::string missing;
+    for (std::size_t k = 0; k < hs.size(); ++k) {
+      Series s{fmt::format("z = {:g} d", hs[k]), {}, {}, kSeriesPalette[k % kSeriesPalette.size()]};
+      s.marker = Marker::Circle;
+      s.marker_size = 4.0;
+      for (std::size_t i : order) {
+        const MixingCurve& c = curves[i];
+        if (fit) {
+          const SteadyStateResult& r = fits[i][k];
+          if (!r.steady) {
+            missing += fmt::format("{}{} at z = {:g} d", missing.empty() ? "" : ", ", label(i), hs[k]);
+            continue;
+          }
+          s.x.push_back(column[i]), s.y.push_back(*r.M_s), s.y_err.push_back(r.M_s_error.value_or(0.0));
+        } else {
+          const MixingWindow w = mixing_window(c, index_of(c, hs[k], runs[i]), from, to);
+          s.x.push_back(column[i]), s.y.push_back(w.mean), s.y_err.push_back(w.error);
+        }
+      }
+      if (!s.x.empty()) plot.add(s);
+    }
+    if (plot.series().empty()) {
+      out << fmt::format("\nno {}: no run has a steady state at any height ({})\n", column_png, missing);
+    } else {
+      plot.write_png(column_png);
+      out << fmt::format("\nwrote {}{}\n", column_png,
+                         missing.empty() ? "" : " (no steady state, so no point: " + missing + ")");
+    }
+  }
   return 0;
 }
 
@@ -475,11 +558,11 @@ namespace {
 
 // A band layout named on the command line: the values of silo.band_layout.
 dem::BandLayout band_layout_option(const std::string& command, const std::string& layout) {
-  if (layout != "contiguous" && layout != "centered")
-    throw InputError(fmt::format("{}: --band-layout {}: give \"contiguous\" or \"centered\" (the values of "
-                                 "silo.band_layout)",
-                                 command, layout));
-  return layout == "centered" ? dem::BandLayout::Centered : dem::BandLayout::Contiguous;
+  const auto b = dem::band_layout_from_name(layout);
+  if (!b)
+    throw InputError(fmt::format("{}: --band-layout {}: give {} (the values of silo.band_layout)", command, layout,
+                                 dem::band_layout_names()));
+  return *b;
 }
 
 // The scene a run ran with: the finished run's summary, else the checkpoint of the run under way. `source` is set

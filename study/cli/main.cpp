@@ -154,6 +154,17 @@ int main(int argc, char** argv) {
   compare_mixing_cmd->add_flag("--fit", compare_mixing.fit,
                                "Also each run's M_s by the paper's rule over its whole curve (as jamix steady), and "
                                "its degree-10 fit dashed in the --png");
+  std::string compare_mixing_spread = "relative";
+  compare_mixing_cmd->add_option("--spread", compare_mixing_spread,
+                                 "The rule's spread for --fit: relative (the paper's 1 %) or absolute (sd in units of "
+                                 "M, as jamix study's report uses)")
+      ->check(CLI::IsMember({"relative", "absolute"}));
+  compare_mixing_cmd->add_option("--column-png", compare_mixing.column_png,
+                                 "Also draw the table's M (M_s with --fit) at each height against each run's column "
+                                 "height H");
+  compare_mixing_cmd->add_option("--column-height", compare_mixing.column_heights,
+                                 "The column height H [d] of each run, in order (repeatable; default: each run "
+                                 "folder's silo.fill_height)");
   compare_mixing_cmd->add_flag("--boxes", compare_mixing.boxes,
                                "Also give each box's phi = N_k(t) / N_k(0) over the window (RUN/mixing_boxes.csv)");
 
@@ -399,8 +410,10 @@ int main(int argc, char** argv) {
     if (*import_cmd) return st::lammps_efflux_command(dump, scene, colors, out, std::cerr);
     if (*compare_cmd) return st::compare_flow_command(a, b, max_relative, std::cout);
     if (*beverloo_cmd) return st::beverloo_command(run_dirs, png, std::cout);
-    if (*compare_mixing_cmd)
+    if (*compare_mixing_cmd) {
+      compare_mixing.spread = compare_mixing_spread == "absolute" ? st::Spread::Absolute : st::Spread::Relative;
       return st::compare_mixing_command(compare_mixing, std::cout);
+    }
     if (*arches_cmd) return st::arches_command(dump, scene, std::cout);
     if (*steady_cmd) {
       steady_def.spread = steady_spread == "absolute" ? st::Spread::Absolute : st::Spread::Relative;

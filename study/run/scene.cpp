@@ -345,9 +345,9 @@ Scene parse_scene(const std::string& text, const std::string& source, const std:
     g.spacing = t.number("spacing", g.spacing, "centre-to-centre orifice spacing w in d (paper: 15)");
     g.edge = t.number("edge", g.edge, "wall to nearest orifice centre in d (paper: 22.5 or 7.5)");
     g.thickness = t.number("thickness", g.thickness, "periodic depth in d, 0 for 2D disks (paper: 3)");
-    g.band_layout = t.choice("band_layout", "contiguous", {"contiguous", "centered"}) == "centered"
-                        ? dem::BandLayout::Centered
-                        : dem::BandLayout::Contiguous;
+    g.band_layout = *dem::band_layout_from_name(  // choice() admits only the names
+        t.choice("band_layout", dem::band_layout_name(g.band_layout),
+                 {dem::band_layout_name(dem::BandLayout::Contiguous), dem::band_layout_name(dem::BandLayout::Centered)}));
     s.silo.fill_height = t.number("fill_height", s.silo.fill_height, "settled fill height H in d (paper: 160)");
     const std::string floor = t.choice("floor", "clear-gap", {"clear-gap", "lattice"});
     s.silo.floor = floor == "lattice" ? dem::FloorKind::Lattice : dem::FloorKind::ClearGap;

@@ -134,6 +134,17 @@ TEST(ColourBands, CenteredLayoutLeavesTheWallStripsUncoloured) {
   EXPECT_EQ(color_band(r, 0.0), 0);
 }
 
+// The one parser of the layout names (scene key, --band-layout options, a run's summary): each name reads back as
+// its layout, and nothing else is a layout, not even a name in other case or with a space.
+TEST(ColourBands, LayoutNamesReadBack) {
+  using jamix::dem::BandLayout;
+  for (BandLayout b : {BandLayout::Contiguous, BandLayout::Centered})
+    EXPECT_EQ(jamix::dem::band_layout_from_name(jamix::dem::band_layout_name(b)), b);
+  for (const char* bad : {"", "Centered", "centred", "contiguous ", "lowest"})
+    EXPECT_FALSE(jamix::dem::band_layout_from_name(bad).has_value()) << bad;
+  EXPECT_STREQ(jamix::dem::band_layout_names(), "\"contiguous\" or \"centered\"");
+}
+
 INSTANTIATE_TEST_SUITE_P(Thickness, SiloBuilder, ::testing::Values(3.0, 0.0),
                          [](const auto& info) { return info.param > 0 ? "quasi3D" : "disks2D"; });
 

@@ -1,6 +1,7 @@
 // A run's mixing curve and its window mean (study/analysis/mixing_curve.hpp),
 // and `jamix compare-mixing` on hand-made curves whose means and block
 // errors are worked out by hand.
+#include <fmt/format.h>
 #include <gtest/gtest.h>
 
 #include <cmath>
@@ -297,6 +298,74 @@ TEST(MixingCurve, CompareMixingFitGivesThePapersSteadyStateOrSaysThereIsNone) {
   EXPECT_NEAR(std::stod(t.substr(row + std::string("| plateau | ").size())), 0.3, 0.003) << t;
   EXPECT_NE(t.find("| ramp | none | longest:"), std::string::npos) << t;
   EXPECT_GT(fs::file_size(png), 1000u);
+}
+
+}  // namespace
+
+namespace {
+
+// A run folder holding a summary.json whose scene has silo.fill_height = H, and a mixing.csv of M(drop) at z = 4 d
+// sampled every d over 0..400 d.
+fs::path write_column_run(const std::string& name, double H, double (*M)(double)) {
+  const fs::path dir = jamix::test::scratch_dir(name);
+  std::ofstream(dir / "summary.json") << fmt::format(R"({{"scene": {{"silo": {{"fill_height": {}}}}}}})", H);
+  std::ofstream f(dir / "mixing.csv");
+  f << "t,drop,M,M_z4\n";
+  for (int i = 0; i <= 400; ++i) f << i << "," << i << "," << M(i) << "," << M(i) << "\n";
+  return dir;
+}
+
+// --column-png: M_s against each run's fill height, read from its summary.json or given by --column-height. A
+// plateau near 0 (0.005 +- 0.001, slow enough for the degree-10 fit to follow) has a steady state by the absolute spread (sd 0.0007 < 0.01) and none by the
+// relative one (sd / mean = 14 % > 1 %), so --spread decides whether its point is drawn; a ramp never has one.
+TEST(MixingCurve, ColumnFigureDrawsEachRunsSteadyStateAgainstItsFillHeight) {
+  const fs::path low = write_column_run("column_low", 20.0, [](double d) { return 0.005 + 0.001 * std::sin(d / 40.0); });
+  const fs::path high = write_column_run("column_high", 160.0, [](double d) { return 0.3 * (1.0 - std::exp(-d / 20.0)); });
+  const fs::path ramp = write_column_run("column_ramp", 80.0, [](double d) { return 0.3 * d / 400.0; });
+  const fs::path png = jamix::test::scratch_dir("column_png") / "column.png";
+  auto def = compare({low.string(), high.string(), ramp.string()}, {4.0}, 100.0, 1e30, {"H20", "H160", "ramp"});
+  def.fit = true;
+  def.column_png = png.string();
+  for (const auto spread : {jamix::study::Spread::Absolute, jamix::study::Spread::Relative}) {
+    def.spread = spread;
+    fs::remove(png);
+    std::ostringstream out;
+    ASSERT_EQ(jamix::study::compare_mixing_command(def, out), 0);
+    const std::string t = out.str();
+    EXPECT_TRUE(fs::exists(png)) << t;
+    EXPECT_NE(t.find("wrote " + png.string()), std::string::npos) << t;
+    EXPECT_NE(t.find("ramp at z = 4 d"), std::string::npos) << "the ramp has no M_s: " << t;
+    // The near-zero plateau: steady by the absolute spread only.
+    const bool absolute = spread == jamix::study::Spread::Absolute;
+    EXPECT_EQ(t.find("H20 at z = 4 d") == std::string::npos, absolute) << t;
+    EXPECT_EQ(t.find("| H20 | 0.005") != std::string::npos, absolute) << t;
+  }
+  // Given heights replace the summaries'; their count must match the runs', and a height must be > 0.
+  def.column_heights = {20.0, 160.0, 80.0};
+  std::ostringstream given;
+  ASSERT_EQ(jamix::study::compare_mixing_command(def, given), 0);
+  for (const std::vector<double>& bad : {std::vector<double>{20.0}, std::vector<double>{20.0, 0.0, 80.0}}) {
+    def.column_heights = bad;
+    std::ostringstream o;
+    EXPECT_THROW(jamix::study::compare_mixing_command(def, o), jamix::InputError);
+  }
+  // A mixing.csv given as a file has no scene: its height must be given, and the message says so.
+  def.column_heights.clear();
+  def.runs = {(low / "mixing.csv").string()};
+  def.labels.clear();
+  try {
+    std::ostringstream o;
+    jamix::study::compare_mixing_command(def, o);
+    ADD_FAILURE() << "a file without a column height was accepted";
+  } catch (const jamix::InputError& e) {
+    EXPECT_NE(std::string(e.what()).find("--column-height"), std::string::npos) << e.what();
+  }
+  // Without --fit the points are the window means, every run has one.
+  def.runs = {low.string(), high.string(), ramp.string()};
+  def.fit = false;
+  std::ostringstream means;
+  ASSERT_EQ(jamix::study::compare_mixing_command(def, means), 0);
+  EXPECT_EQ(means.str().find("no steady state"), std::string::npos) << means.str();
 }
 
 }  // namespace

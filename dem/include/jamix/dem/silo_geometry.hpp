@@ -5,6 +5,9 @@
 // left wall, y periodic in [0, thickness), z up from the top of the floor.
 // Orifice k (counted from 1) is centred at x = edge + (k - 1) * spacing.
 
+#include <optional>
+#include <string_view>
+
 namespace jamix::dem {
 
 /// Where the colour bands lie (the colours the mixing meter and the
@@ -22,6 +25,14 @@ enum class BandLayout { Contiguous, Centered };
 
 /// Scene spelling: "contiguous", "centered".
 const char* band_layout_name(BandLayout b);
+
+/// The layout spelled `name` (band_layout_name's inverse); empty for any other
+/// name, so each caller says which key or option held it.
+std::optional<BandLayout> band_layout_from_name(std::string_view name);
+
+/// The names band_layout_from_name accepts, quoted, for error messages:
+/// "\"contiguous\" or \"centered\"".
+const char* band_layout_names();
 
 /// [d] The narrowest uncoloured strip the centred layout keeps (two grains).
 inline constexpr double kMinUncoloredStrip = 2.0;

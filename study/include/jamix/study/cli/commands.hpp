@@ -9,6 +9,7 @@
 
 #include "jamix/study/analysis/flow_field.hpp"
 #include "jamix/study/analysis/map_compare.hpp"
+#include "jamix/study/analysis/steady_state.hpp"
 
 namespace jamix::study {
 
@@ -57,13 +58,22 @@ struct CompareMixingDef {
   /// curve: degree-10 fit, a window of 1 % relative spread; analysis/steady_state.hpp), and in the
   /// PNG each run's fit dashed in place of its window mean (the paper's Fig. 2c).
   bool fit = false;
+  Spread spread = Spread::Relative;  ///< the rule's spread for `fit` (jamix steady --spread)
+  /// The column-height convergence (issue 19): M at each table height (M_s by the rule with `fit`) against each
+  /// run's fill height H, one line per box height. Empty: no figure.
+  std::string column_png;
+  /// [d] one fill height per run for column_png; empty = each run's silo.fill_height (summary.json or
+  /// checkpoint.jck of its folder).
+  std::vector<double> column_heights;
 };
-/// `jamix compare-mixing RUN... [--height H]... [--from D] [--to D] [--png F] [--profile-png F] [--boxes] [--fit]`:
+/// `jamix compare-mixing RUN... [--height H]... [--from D] [--to D] [--png F] [--profile-png F] [--boxes] [--fit]
+/// [--spread S] [--column-png F [--column-height H]...]`:
 /// each run's M at each height, its mean over a window of mean drop with the
 /// error of 4 block means (analysis/mixing_curve.hpp), as a Markdown table,
 /// and the figures `def` asks for. With `boxes`, each box's phi over the
 /// same window too (a run without mixing_boxes.csv is listed as such); with
-/// `fit`, each run's M_s by the paper's rule, or why it has none.
+/// `fit`, each run's M_s by the paper's rule (spread `spread`), or why it has none;
+/// with `column_png`, the table's values against each run's column height.
 int compare_mixing_command(const CompareMixingDef& def, std::ostream& out);
 /// `jamix beverloo RUN...`: the Beverloo fit W = C (D - k)^{3/2} of the mean
 /// flow rate per orifice against D over runs that differ in orifice width, as

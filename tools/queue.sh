@@ -2,6 +2,7 @@
 # The long science runs of issues 19 and 20, one task after another on one core.
 #   sh tools/queue.sh TASK [TASK...]     (from the repository root; runs in the foreground)
 #   nohup sh tools/queue.sh cb_H160 > runs/queue/A.out 2>&1 &
+#   THREADS=2 JAMIX=runs/bin/jamix-aa3f1dd sh tools/queue.sh st_H160_T0   (one run on both cores)
 # Each task runs `jamix run` into its own folder under runs/ and resumes it from its
 # checkpoint when the folder is already there, so stopping (SIGTERM) and starting again
 # loses nothing. The binary is copied to runs/bin/jamix-<commit> on first use, so a
@@ -13,6 +14,7 @@ cd "$(dirname "$0")/.."
 mkdir -p runs/bin runs/fills runs/queue
 commit=$(git rev-parse --short HEAD)
 JAMIX=${JAMIX:-runs/bin/jamix-$commit}
+THREADS=${THREADS:-1}  # engine threads per run: 2 for a run alone on the machine (the same bits on any count)
 [ -x "$JAMIX" ] || cp build/bin/jamix "$JAMIX"
 
 # run_or_resume OUT ARGS...: a fresh run, or --resume of the one already in OUT.
@@ -22,9 +24,9 @@ run_or_resume() {
     echo "queue: $out has finished; skipped"; return 0
   fi
   if [ -d "$out" ]; then
-    "$JAMIX" run "$@" --out "$out" --resume --threads 1 --fill-cache runs/fills
+    "$JAMIX" run "$@" --out "$out" --resume --threads "$THREADS" --fill-cache runs/fills
   else
-    "$JAMIX" run "$@" --out "$out" --threads 1 --fill-cache runs/fills
+    "$JAMIX" run "$@" --out "$out" --threads "$THREADS" --fill-cache runs/fills
   fi
 }
 
@@ -32,7 +34,7 @@ run_or_resume() {
 # one it finished at (jamix run goes on from its last state; a shorter end is refused).
 extend() {
   out=$1; shift
-  "$JAMIX" run "$@" --out "$out" --resume --threads 1 --fill-cache runs/fills
+  "$JAMIX" run "$@" --out "$out" --resume --threads "$THREADS" --fill-cache runs/fills
 }
 
 # The standing reading of the paper (issue 19): centred bands, leaver feed, all open.

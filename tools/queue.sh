@@ -57,11 +57,13 @@ task() {
         --set 'protocol.kind="open"' --set silo.fill_height=160 --set integration.drop=537.6 \
         --set 'mixing.heights=[4.0,6.0,8.0,14.0,30.0,60.0,120.0]' --set output.snapshot_every=25 ;;  # 25 (100 before 2026-12-22 05:40): the contiguous reading (remeasure-mixing) needs the dumps
     # The study's random mechanism at 160 d (issue 19, section 2): the calibrated random scene (2.3 d gap) at the
-    # study's fidelity (k_n = 2e4, e = 0.96, t_c/20), coloured and fed as the controlled variants (centred bands,
-    # leaver feed; read both ways by remeasure-mixing), the same heights and drop. Its first tau say whether the
-    # regime holds at this stiffness (jamix regime; stop_when_all_jammed ends a jam-out).
+    # study's stiffness (k_n = 2e4, e = 0.96) but the step t_c/39 (dt = 3.1623e-4), not the controlled variants'
+    # t_c/20: docs/jamming.md measured t_c/20 unsafe for jamming at 2e4 (jam rate 1.9 x, one seed of two jammed
+    # out) and t_c/39 as at 2e5. Coloured and fed as the controlled variants (centred bands, leaver feed; read both
+    # ways by remeasure-mixing), the same heights and drop. Its first tau say whether the regime holds at this
+    # stiffness under 160 d (jamix regime; stop_when_all_jammed ends a jam-out).
     st_H160_random) run_or_resume runs/sp_study160/random scenes/random.toml --set contact.kn=2e4 --set contact.gamma_n=5 \
-        --set 'integration.dt="auto"' --set integration.steps_per_collision=20 --set integration.drop=537.6 \
+        --set integration.dt=3.1623e-4 --set integration.drop=537.6 \
         --set 'silo.band_layout="centered"' --set 'silo.feed_color="leaver"' \
         --set 'mixing.heights=[4.0,6.0,8.0,14.0,30.0,60.0,120.0]' --set output.snapshot_every=25 ;;
     # One cause at the 160 d column: friction mu = 0.2 (0.5 in cb_H160), 60 d of drop.

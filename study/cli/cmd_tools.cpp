@@ -222,7 +222,15 @@ int compare_mixing_command(const CompareMixingDef& def, std::ostream& out) {
                                  column_heights.size(), runs.size()));
   if (!column_heights.empty() && column_png.empty())
     throw InputError("compare-mixing: --column-height is for the --column-png figure: give --column-png too");
-  // Each run's column height, asked for before any work: a folder without a scene is refused by name.
+  if (!(to > from)) throw InputError(fmt::format("compare-mixing: --from {} d must be below --to {} d", from, to));
+  std::vector<MixingCurve> curves;
+  for (const std::string& r : runs) {
+    const fs::path p = fs::is_directory(r) ? fs::path(r) / "mixing.csv" : fs::path(r);
+    if (!fs::exists(p)) throw InputError(fmt::format("compare-mixing: no mixing.csv in '{}'", r));
+    curves.push_back(read_mixing_csv(p.string()));
+  }
+  // Each run's column height: given, else the scene of the run folder (a run given as its mixing file: the folder
+  // holding it), from its summary.json or checkpoint.jck.
   std::vector<double> column(runs.size(), 0.0);
   if (!column_png.empty()) {
     for (std::size_t i = 0; i < runs.size(); ++i) {
@@ -233,24 +241,23 @@ int compare_mixing_command(const CompareMixingDef& def, std::ostream& out) {
                                        column[i], runs[i]));
         continue;
       }
-      if (!fs::is_directory(runs[i]))
-        throw InputError(fmt::format("compare-mixing: '{}' is a file, so its column height is not known: give "
-                                     "--column-height, one per run",
-                                     runs[i]));
+      const fs::path dir = fs::is_directory(runs[i]) ? fs::path(runs[i]) : fs::path(runs[i]).parent_path();
       std::string source;
-      const nlohmann::json scene = scene_of_run("compare-mixing", runs[i], source);
+      nlohmann::json scene;
+      try {
+        scene = scene_of_run("compare-mixing", dir.empty() ? "." : dir.string(), source);
+      } catch (const InputError& e) {
+        throw InputError(fmt::format("{}; so the column height of '{}' is not known: give --column-height H, one "
+                                     "per run",
+                                     e.what(), runs[i]));
+      }
       if (!scene.contains("silo") || !scene.at("silo").contains("fill_height") ||
           !scene.at("silo").at("fill_height").is_number())
-        throw InputError(fmt::format("compare-mixing: {} has no number silo.fill_height: give --column-height", source));
+        throw InputError(fmt::format("compare-mixing: {} has no number silo.fill_height: give --column-height H, one "
+                                     "per run",
+                                     source));
       column[i] = scene.at("silo").at("fill_height").get<double>();
     }
-  }
-  if (!(to > from)) throw InputError(fmt::format("compare-mixing: --from {} d must be below --to {} d", from, to));
-  std::vector<MixingCurve> curves;
-  for (const std::string& r : runs) {
-    const fs::path p = fs::is_directory(r) ? fs::path(r) / "mixing.csv" : fs::path(r);
-    if (!fs::exists(p)) throw InputError(fmt::format("compare-mixing: no mixing.csv in '{}'", r));
-    curves.push_back(read_mixing_csv(p.string()));
   }
   // The heights asked for, else those of the first run; every run must have each.
   const std::vector<double> hs = heights.empty() ? curves.front().heights : heights;
@@ -360,9 +367,10 @@ int compare_mixing_command(const CompareMixingDef& def, std::ostream& out) {
   // The paper's M_s (the whole curve, not the window): per run, per height; the first height's fit is drawn.
   std::vector<SteadyStateResult> first_fit;
   std::vector<std::vector<SteadyStateResult>> fits(runs.size());  // [run][table height], with `fit`
+  SteadyStateDef rule;
+  rule.spread = spread;
+  const double rule_tolerance = rule.tolerance;
   if (fit) {
-    SteadyStateDef rule;
-    rule.spread = spread;
     out << fmt::format("\nM_s by the paper's rule over each whole curve (jamix steady: a degree-{} fit, the longest "
                        "stretch whose {} spread stays below {}; +- the block error of the data in it)\n\n| run |",
                        rule.degree, spread_name(rule.spread), rule.tolerance);
@@ -462,7 +470,7 @@ int compare_mixing_command(const CompareMixingDef& def, std::ostream& out) {
     LinePlot plot;
     plot.title = fit ? fmt::format("M_s by the paper's rule ({} spread < {:g}) against the column height (bars: "
                                    "block error)",
-                                   spread_name(spread), SteadyStateDef{}.tolerance)
+                                   spread_name(spread), rule_tolerance)
                      : fmt::format("M over {:g} d - {} of drop against the column height (bars: block error)", from,
                                    to >= 1e29 ? "end" : end + " d");
     plot.x_axis.label = "column height H [d]";
@@ -490,7 +498,10 @@ int compare_mixing_command(const CompareMixingDef& def, std::ostream& out) {
         }
       }
       if (!s.x.empty()) plot.add(s);
+      out << fmt::format("\ncolumn figure, z = {:g} d: H [d], {}:", hs[k], fit ? "M_s" : "M");
+      for (std::size_t j = 0; j < s.x.size(); ++j) out << fmt::format(" ({:g}, {:.3f})", s.x[j], s.y[j]);
     }
+    out << "\n";
     if (plot.series().empty()) {
       out << fmt::format("\nno {}: no run has a steady state at any height ({})\n", column_png, missing);
     } else {

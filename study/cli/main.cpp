@@ -155,7 +155,7 @@ int main(int argc, char** argv) {
                                "Also each run's M_s by the paper's rule over its whole curve (as jamix steady), and "
                                "its degree-10 fit dashed in the --png");
   std::string compare_mixing_spread = "relative";
-  compare_mixing_cmd->add_option("--spread", compare_mixing_spread,
+  CLI::Option* compare_mixing_spread_opt = compare_mixing_cmd->add_option("--spread", compare_mixing_spread,
                                  "The rule's spread for --fit: relative (the paper's 1 %) or absolute (sd in units of "
                                  "M, as jamix study's report uses)")
       ->check(CLI::IsMember({"relative", "absolute"}));
@@ -411,6 +411,8 @@ int main(int argc, char** argv) {
     if (*compare_cmd) return st::compare_flow_command(a, b, max_relative, std::cout);
     if (*beverloo_cmd) return st::beverloo_command(run_dirs, png, std::cout);
     if (*compare_mixing_cmd) {
+      if (compare_mixing_spread_opt->count() > 0 && !compare_mixing.fit)
+        throw jamix::InputError("compare-mixing: --spread is the rule's spread for --fit: give --fit too");
       compare_mixing.spread = compare_mixing_spread == "absolute" ? st::Spread::Absolute : st::Spread::Relative;
       return st::compare_mixing_command(compare_mixing, std::cout);
     }

@@ -316,8 +316,9 @@ fs::path write_column_run(const std::string& name, double H, double (*M)(double)
 }
 
 // --column-png: M_s against each run's fill height, read from its summary.json or given by --column-height. A
-// plateau near 0 (0.005 +- 0.001, slow enough for the degree-10 fit to follow) has a steady state by the absolute spread (sd 0.0007 < 0.01) and none by the
-// relative one (sd / mean = 14 % > 1 %), so --spread decides whether its point is drawn; a ramp never has one.
+// plateau near 0 (0.005 +- 0.001, slow enough for the degree-10 fit to follow) has a steady state by the
+// absolute spread (sd 0.0007 < 0.01) and none by the relative one (sd / mean = 14 % > 1 %), so --spread decides
+// whether its point is drawn; a ramp never has one.
 TEST(MixingCurve, ColumnFigureDrawsEachRunsSteadyStateAgainstItsFillHeight) {
   const fs::path low = write_column_run("column_low", 20.0, [](double d) { return 0.005 + 0.001 * std::sin(d / 40.0); });
   const fs::path high = write_column_run("column_high", 160.0, [](double d) { return 0.3 * (1.0 - std::exp(-d / 20.0)); });
@@ -340,31 +341,57 @@ TEST(MixingCurve, ColumnFigureDrawsEachRunsSteadyStateAgainstItsFillHeight) {
     EXPECT_EQ(t.find("H20 at z = 4 d") == std::string::npos, absolute) << t;
     EXPECT_EQ(t.find("| H20 | 0.005") != std::string::npos, absolute) << t;
   }
+  // The figure's points, listed in the output per box height, go by H: here the ramp (80 d) has none.
+  {
+    def.spread = jamix::study::Spread::Absolute;
+    std::ostringstream out;
+    ASSERT_EQ(jamix::study::compare_mixing_command(def, out), 0);
+    EXPECT_NE(out.str().find("column figure, z = 4 d: H [d], M_s: (20, 0.005) (160, 0."), std::string::npos)
+        << out.str();
+  }
   // Given heights replace the summaries'; their count must match the runs', and a height must be > 0.
-  def.column_heights = {20.0, 160.0, 80.0};
+  def.column_heights = {25.0, 150.0, 90.0};
   std::ostringstream given;
   ASSERT_EQ(jamix::study::compare_mixing_command(def, given), 0);
+  EXPECT_NE(given.str().find("M_s: (25, 0.005) (150, 0."), std::string::npos) << given.str();
   for (const std::vector<double>& bad : {std::vector<double>{20.0}, std::vector<double>{20.0, 0.0, 80.0}}) {
     def.column_heights = bad;
     std::ostringstream o;
-    EXPECT_THROW(jamix::study::compare_mixing_command(def, o), jamix::InputError);
+    try {
+      jamix::study::compare_mixing_command(def, o);
+      ADD_FAILURE() << "--column-height of " << bad.size() << " values was accepted";
+    } catch (const jamix::InputError& e) {
+      EXPECT_NE(std::string(e.what()).find("--column-height"), std::string::npos) << e.what();
+    }
   }
-  // A mixing.csv given as a file has no scene: its height must be given, and the message says so.
+  // A mixing file is read with the scene of the folder that holds it; one in a folder without a scene must have
+  // its height given, and the message says so.
   def.column_heights.clear();
-  def.runs = {(low / "mixing.csv").string()};
   def.labels.clear();
+  def.runs = {(low / "mixing.csv").string()};
+  std::ostringstream in_folder;
+  ASSERT_EQ(jamix::study::compare_mixing_command(def, in_folder), 0);
+  EXPECT_NE(in_folder.str().find("M_s: (20, 0.005)"), std::string::npos) << in_folder.str();
+  const fs::path bare = jamix::test::scratch_dir("column_bare");
+  fs::copy_file(low / "mixing.csv", bare / "reading.csv", fs::copy_options::overwrite_existing);
+  def.runs = {(bare / "reading.csv").string()};
   try {
     std::ostringstream o;
     jamix::study::compare_mixing_command(def, o);
     ADD_FAILURE() << "a file without a column height was accepted";
   } catch (const jamix::InputError& e) {
-    EXPECT_NE(std::string(e.what()).find("--column-height"), std::string::npos) << e.what();
+    EXPECT_NE(std::string(e.what()).find("give --column-height"), std::string::npos) << e.what();
   }
-  // Without --fit the points are the window means, every run has one.
+  // Without --fit the points are the window means over [100 d, end]: every run has one, in the order of H.
   def.runs = {low.string(), high.string(), ramp.string()};
+  def.labels = {"H20", "H160", "ramp"};
   def.fit = false;
+  fs::remove(png);
   std::ostringstream means;
   ASSERT_EQ(jamix::study::compare_mixing_command(def, means), 0);
+  EXPECT_TRUE(fs::exists(png));
+  EXPECT_NE(means.str().find("H [d], M: (20, 0.005) (80, 0.1"), std::string::npos) << means.str();
+  EXPECT_NE(means.str().find(") (160, 0.3"), std::string::npos) << means.str();
   EXPECT_EQ(means.str().find("no steady state"), std::string::npos) << means.str();
 }
 

@@ -55,15 +55,15 @@ struct CompareMixingDef {
   std::string profile_png;          ///< empty, or each run's window mean against the box height, at all its heights
   bool boxes = false;               ///< also each box's phi over the window (RUN/mixing_boxes.csv)
   /// Also the paper's steady state of each run at each height (`jamix steady`'s rule on the whole
-  /// curve: degree-10 fit, a window of 1 % relative spread; analysis/steady_state.hpp), and in the
+  /// curve: degree-10 fit, a window whose `spread` stays below 1 %; analysis/steady_state.hpp), and in the
   /// PNG each run's fit dashed in place of its window mean (the paper's Fig. 2c).
   bool fit = false;
   Spread spread = Spread::Relative;  ///< the rule's spread for `fit` (jamix steady --spread)
   /// The column-height convergence (issue 19): M at each table height (M_s by the rule with `fit`) against each
   /// run's fill height H, one line per box height. Empty: no figure.
   std::string column_png;
-  /// [d] one fill height per run for column_png; empty = each run's silo.fill_height (summary.json or
-  /// checkpoint.jck of its folder).
+  /// [d] one fill height per run for column_png, all or none; empty = each run's silo.fill_height (summary.json
+  /// or checkpoint.jck of its folder, or of the folder holding the mixing file given).
   std::vector<double> column_heights;
 };
 /// `jamix compare-mixing RUN... [--height H]... [--from D] [--to D] [--png F] [--profile-png F] [--boxes] [--fit]

@@ -410,15 +410,19 @@ int main(int argc, char** argv) {
     if (*import_cmd) return st::lammps_efflux_command(dump, scene, colors, out, std::cerr);
     if (*compare_cmd) return st::compare_flow_command(a, b, max_relative, std::cout);
     if (*beverloo_cmd) return st::beverloo_command(run_dirs, png, std::cout);
+    // --spread's two values (CLI::IsMember admits no other), spelled as st::spread_name spells them.
+    const auto spread_of = [](const std::string& name) {
+      return name == st::spread_name(st::Spread::Absolute) ? st::Spread::Absolute : st::Spread::Relative;
+    };
     if (*compare_mixing_cmd) {
       if (compare_mixing_spread_opt->count() > 0 && !compare_mixing.fit)
         throw jamix::InputError("compare-mixing: --spread is the rule's spread for --fit: give --fit too");
-      compare_mixing.spread = compare_mixing_spread == "absolute" ? st::Spread::Absolute : st::Spread::Relative;
+      compare_mixing.spread = spread_of(compare_mixing_spread);
       return st::compare_mixing_command(compare_mixing, std::cout);
     }
     if (*arches_cmd) return st::arches_command(dump, scene, std::cout);
     if (*steady_cmd) {
-      steady_def.spread = steady_spread == "absolute" ? st::Spread::Absolute : st::Spread::Relative;
+      steady_def.spread = spread_of(steady_spread);
       return st::steady_command(csv, std::cout, steady_def, steady_column);
     }
     if (*remeasure_cmd)

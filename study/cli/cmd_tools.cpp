@@ -229,36 +229,6 @@ int compare_mixing_command(const CompareMixingDef& def, std::ostream& out) {
     if (!fs::exists(p)) throw InputError(fmt::format("compare-mixing: no mixing.csv in '{}'", r));
     curves.push_back(read_mixing_csv(p.string()));
   }
-  // Each run's column height: given, else the scene of the run folder (a run given as its mixing file: the folder
-  // holding it), from its summary.json or checkpoint.jck.
-  std::vector<double> column(runs.size(), 0.0);
-  if (!column_png.empty()) {
-    for (std::size_t i = 0; i < runs.size(); ++i) {
-      if (!column_heights.empty()) {
-        column[i] = column_heights[i];
-        if (!(column[i] > 0.0))
-          throw InputError(fmt::format("compare-mixing: --column-height {} for '{}': a fill height is > 0 d",
-                                       column[i], runs[i]));
-        continue;
-      }
-      const fs::path dir = fs::is_directory(runs[i]) ? fs::path(runs[i]) : fs::path(runs[i]).parent_path();
-      std::string source;
-      nlohmann::json scene;
-      try {
-        scene = scene_of_run("compare-mixing", dir.empty() ? "." : dir.string(), source);
-      } catch (const InputError& e) {
-        throw InputError(fmt::format("{}; so the column height of '{}' is not known: give --column-height H, one "
-                                     "per run",
-                                     e.what(), runs[i]));
-      }
-      if (!scene.contains("silo") || !scene.at("silo").contains("fill_height") ||
-          !scene.at("silo").at("fill_height").is_number())
-        throw InputError(fmt::format("compare-mixing: {} has no number silo.fill_height: give --column-height H, one "
-                                     "per run",
-                                     source));
-      column[i] = scene.at("silo").at("fill_height").get<double>();
-    }
-  }
   // The heights asked for, else those of the first run; every run must have each.
   const std::vector<double> hs = heights.empty() ? curves.front().heights : heights;
   auto index_of = [&](const MixingCurve& c, double h, const std::string& run) {
@@ -294,6 +264,36 @@ int compare_mixing_command(const CompareMixingDef& def, std::ostream& out) {
       if (unique || parts > 16) return mine;
     }
   };
+  // Each run's column height: given, else the scene of the run folder (a run given as its mixing file: the folder
+  // holding it), from its summary.json or checkpoint.jck.
+  std::vector<double> column(runs.size(), 0.0);
+  if (!column_png.empty()) {
+    for (std::size_t i = 0; i < runs.size(); ++i) {
+      if (!column_heights.empty()) {
+        column[i] = column_heights[i];
+        if (!(column[i] > 0.0))
+          throw InputError(fmt::format("compare-mixing: --column-height {} for '{}': a fill height is > 0 d",
+                                       column[i], runs[i]));
+        continue;
+      }
+      const fs::path dir = folder(i);
+      std::string source;
+      nlohmann::json scene;
+      try {
+        scene = scene_of_run("compare-mixing", dir.empty() ? "." : dir.string(), source);
+      } catch (const InputError& e) {
+        throw InputError(fmt::format("{}; so the column height of '{}' is not known: give --column-height H, one "
+                                     "per run",
+                                     e.what(), runs[i]));
+      }
+      if (!scene.contains("silo") || !scene.at("silo").contains("fill_height") ||
+          !scene.at("silo").at("fill_height").is_number())
+        throw InputError(fmt::format("compare-mixing: {} has no number silo.fill_height: give --column-height H, one "
+                                     "per run",
+                                     source));
+      column[i] = scene.at("silo").at("fill_height").get<double>();
+    }
+  }
   const std::string end = to >= 1e29 ? "end" : fmt::format("{:g}", to);
   out << fmt::format("M over mean drop [{:g} d, {}]: the mean of 4 equal blocks of rows, +- their standard error\n\n",
                      from, to >= 1e29 ? "each run's end" : end + " d");
@@ -338,7 +338,7 @@ int compare_mixing_command(const CompareMixingDef& def, std::ostream& out) {
     std::vector<std::optional<MixingBoxes>> per_run(runs.size());
     int n_boxes = 0;
     for (std::size_t i = 0; i < runs.size(); ++i) {
-      const fs::path dir = fs::is_directory(runs[i]) ? fs::path(runs[i]) : fs::path(runs[i]).parent_path();
+      const fs::path dir = folder(i);
       if (!fs::exists(dir / "mixing_boxes.csv")) continue;
       per_run[i] = read_mixing_boxes_csv((dir / "mixing_boxes.csv").string());
       n_boxes = std::max(n_boxes, per_run[i]->orifices);
@@ -364,12 +364,11 @@ int compare_mixing_command(const CompareMixingDef& def, std::ostream& out) {
       }
     }
   }
-  // The paper's M_s (the whole curve, not the window): per run, per height; the first height's fit is drawn.
-  std::vector<SteadyStateResult> first_fit;
+  // The paper's M_s (the whole curve, not the window): per run, per height; the first height's fit is drawn, and
+  // the column figure shows them all.
   std::vector<std::vector<SteadyStateResult>> fits(runs.size());  // [run][table height], with `fit`
   SteadyStateDef rule;
   rule.spread = spread;
-  const double rule_tolerance = rule.tolerance;
   if (fit) {
     out << fmt::format("\nM_s by the paper's rule over each whole curve (jamix steady: a degree-{} fit, the longest "
                        "stretch whose {} spread stays below {}; +- the block error of the data in it)\n\n| run |",
@@ -387,7 +386,6 @@ int compare_mixing_command(const CompareMixingDef& def, std::ostream& out) {
           r = steady_state(c.drop, c.M[index_of(c, hs[k], runs[i])], rule);
         } catch (const InputError& e) {  // too few rows for the fit: say so in its cell, go on with the others
           out << " none | " << e.what() << " |";
-          if (k == 0) first_fit.push_back(r);
           fits[i].push_back(r);
           continue;
         }
@@ -398,7 +396,6 @@ int compare_mixing_command(const CompareMixingDef& def, std::ostream& out) {
                              *r.window_to);
         else
           out << fmt::format(" none | longest: {:.0f} % of the curve |", 100.0 * r.longest_fraction);
-        if (k == 0) first_fit.push_back(r);
       }
       out << "\n";
     }
@@ -418,8 +415,8 @@ int compare_mixing_command(const CompareMixingDef& def, std::ostream& out) {
       Series s{label(i), c.drop, c.M[index_of(c, hs.front(), runs[i])], color};
       s.line_width = 1.0;
       plot.add(s);
-      if (fit && first_fit[i].points > 0) {  // a curve too short to fit has no fit to draw
-        const ChebyshevFit& f = first_fit[i].fit;
+      if (fit && fits[i].front().points > 0) {  // a curve too short to fit has no fit to draw
+        const ChebyshevFit& f = fits[i].front().fit;
         Series curve{"", {}, {}, color};
         constexpr int kPoints = 400;
         for (int j = 0; j <= kPoints; ++j) {
@@ -470,7 +467,7 @@ int compare_mixing_command(const CompareMixingDef& def, std::ostream& out) {
     LinePlot plot;
     plot.title = fit ? fmt::format("M_s by the paper's rule ({} spread < {:g}) against the column height (bars: "
                                    "block error)",
-                                   spread_name(spread), rule_tolerance)
+                                   spread_name(rule.spread), rule.tolerance)
                      : fmt::format("M over {:g} d - {} of drop against the column height (bars: block error)", from,
                                    to >= 1e29 ? "end" : end + " d");
     plot.x_axis.label = "column height H [d]";

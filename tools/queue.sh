@@ -1,5 +1,5 @@
 #!/bin/sh
-# The long science runs of issues 19 and 20, one task after another (one core each, THREADS=2 for both).
+# The long science runs of issues 19 and 20, one task after another (one engine thread each; THREADS=2 gives a run both cores).
 #   sh tools/queue.sh TASK [TASK...]     (from the repository root; runs in the foreground)
 #   nohup sh tools/queue.sh cb_H160 > runs/queue/A.out 2>&1 &
 #   THREADS=2 JAMIX=runs/bin/jamix-aa3f1dd sh tools/queue.sh st_H160_T0   (one run on both cores)
